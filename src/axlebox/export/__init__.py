@@ -1,0 +1,1 @@
+"""axlebox.export stage."""

@@ -1,0 +1,1 @@
+"""axlebox.process stage."""
