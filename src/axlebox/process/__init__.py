@@ -1,1 +1,27 @@
-"""axlebox.process stage."""
+"""axlebox.process stage: forces, system identification, inversion, metrics."""
+
+from axlebox.process.sysid import (
+    CRITERIA,
+    FitReport,
+    PolyModel,
+    ararx,
+    armax,
+    arx,
+    bj,
+    iv4,
+    oe,
+    pem,
+)
+
+__all__ = [
+    "CRITERIA",
+    "FitReport",
+    "PolyModel",
+    "ararx",
+    "armax",
+    "arx",
+    "bj",
+    "iv4",
+    "oe",
+    "pem",
+]

@@ -1,0 +1,36 @@
+"""System identification: polynomial models (MATLAB ``idpoly``), estimators, search, validation.
+
+Modules: :mod:`.polymodel` (the :class:`PolyModel` type), :mod:`.arx` (QR least squares),
+:mod:`.pem` (prediction-error family: armax, oe, bj, ararx, pem), :mod:`.iv` (iv4),
+:mod:`.criteria` (fit %, FPE, AIC, AICc, BIC), :mod:`.search` (order search),
+:mod:`.validation` (residual tests, compare, spectra, pole-stability diagram).
+"""
+
+from axlebox.process.sysid.arx import arx
+from axlebox.process.sysid.criteria import CRITERIA, aic, aicc, bic, fit_percent, fpe
+from axlebox.process.sysid.iv import iv4
+from axlebox.process.sysid.pem import ESTIMATORS, ararx, armax, bj, oe, pem
+from axlebox.process.sysid.polymodel import FreqResponse, PoleInfo, PolyModel, damp
+from axlebox.process.sysid.report import FitReport
+
+__all__ = [
+    "CRITERIA",
+    "ESTIMATORS",
+    "FitReport",
+    "FreqResponse",
+    "PoleInfo",
+    "PolyModel",
+    "aic",
+    "aicc",
+    "ararx",
+    "armax",
+    "arx",
+    "bic",
+    "bj",
+    "damp",
+    "fit_percent",
+    "fpe",
+    "iv4",
+    "oe",
+    "pem",
+]
