@@ -30,7 +30,7 @@ from axlebox.process.sysid._signals import (
 )
 from axlebox.process.sysid.arx import model_from_theta, regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
-from axlebox.process.sysid.polymodel import PolyModel
+from axlebox.process.sysid.polymodel import PolyModel, bfilter
 from axlebox.process.sysid.report import make_report
 from axlebox.process.sysid.stability import stabilize
 
@@ -64,7 +64,7 @@ def _simulated(
     for i, (b, k) in enumerate(zip(nb, nk, strict=True)):
         bi = np.concatenate([np.zeros(k), theta_b[pos : pos + b]])
         pos += b
-        x += lfilter(bi, a_s, u[:, i])
+        x += bfilter(bi, a_s, u[:, i])
     return x
 
 

@@ -42,7 +42,7 @@ from axlebox.process.sysid._signals import (
 from axlebox.process.sysid.arx import regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.iv import iv4
-from axlebox.process.sysid.polymodel import PolyModel
+from axlebox.process.sysid.polymodel import PolyModel, bfilter
 from axlebox.process.sysid.report import make_report
 from axlebox.process.sysid.stability import stabilize
 
@@ -134,7 +134,7 @@ def _pred_error(
 ) -> tuple[FloatArray, FloatArray | None]:
     p = _unpack(theta, s)
     n = y.size
-    w = [lfilter(b, f, u[:, i]) for i, (b, f) in enumerate(zip(p.B, p.F, strict=True))]
+    w = [bfilter(b, f, u[:, i]) for i, (b, f) in enumerate(zip(p.B, p.F, strict=True))]
     v = lfilter(p.A, [1.0], y) if s.na else y.copy()
     for wi in w:
         v -= wi
@@ -173,7 +173,7 @@ def _sim_error(
     p = _unpack(theta, s)
     n = y.size
     g = [
-        lfilter(b, np.convolve(p.A, f), u[:, i])
+        bfilter(b, np.convolve(p.A, f), u[:, i])
         for i, (b, f) in enumerate(zip(p.B, p.F, strict=True))
     ]
     e = y - np.sum(g, axis=0)
@@ -375,7 +375,63 @@ def _init_armax(y: FloatArray, u: FloatArray, s: Structure) -> _Polys:
     return _Polys(a, b, c, one, f)
 
 
+def _pick_roots(
+    roots: NDArray[np.complex128], near: NDArray[np.complex128], k: int
+) -> NDArray[np.bool_]:
+    """Mask of ``k`` roots (conjugate pairs kept together) closest to the roots ``near``."""
+    mask = np.zeros(roots.size, dtype=bool)
+    if k == 0 or roots.size == 0:
+        return mask
+    dist = np.min(np.abs(roots[:, None] - near[None, :]), axis=1) if near.size else np.abs(roots)
+    for i in np.argsort(dist):
+        if mask.sum() >= k:
+            break
+        if mask[i]:
+            continue
+        if abs(roots[i].imag) > 1e-12:
+            j = int(np.argmin(np.abs(roots - np.conj(roots[i])) + np.where(mask, np.inf, 0.0)))
+            if j != i and mask.sum() + 2 <= k:
+                mask[i] = mask[j] = True
+            continue
+        mask[i] = True
+    return mask
+
+
+def _init_shared_a(y: FloatArray, u: FloatArray, s: Structure) -> _Polys | None:
+    """Both A and F (SISO): split the iv4 denominator of order na+nf between A and F.
+
+    A is shared by the dynamics ``B/(A·F)`` and the noise ``C/(A·D)``, so its roots are those of
+    the dynamics denominator closest to the roots of an AR(na+nd) noise model of the residual.
+    """
+    if s.n_inputs != 1 or not s.nb[0]:
+        return None
+    n_den = s.na + s.nf[0]
+    try:
+        m = iv4(y, u[:, 0], n_den, s.nb[0], s.nk[0])
+    except OrderError:
+        return None
+    rg = np.roots(stabilize(m.A))
+    v = y - m.simulate(u[:, 0])
+    c, dh = _ls_ar_ma(v, s.na + s.nd, s.nc)
+    rh = np.roots(dh) if dh.size > 1 else np.zeros(0, dtype=complex)
+    in_a = _pick_roots(rg, rh, s.na)
+    if in_a.sum() != s.na:
+        return None
+    a = np.real(np.poly(rg[in_a])) if s.na else np.ones(1)
+    f = np.real(np.poly(rg[~in_a])) if s.nf[0] else np.ones(1)
+    in_ad = _pick_roots(rh, rg[in_a], s.na) if rh.size else np.zeros(0, dtype=bool)
+    d = np.real(np.poly(rh[~in_ad])) if s.nd and rh.size - in_ad.sum() == s.nd else None
+    if d is None:
+        d = np.concatenate([[1.0], np.zeros(s.nd)])
+    b = np.asarray(m.B, dtype=float).copy()
+    return _Polys(a, [b], c, stabilize(d), [stabilize(f)])
+
+
 def _initial(y: FloatArray, u: FloatArray, s: Structure) -> FloatArray:
+    if s.na and any(s.nf):
+        shared = _init_shared_a(y, u, s)
+        if shared is not None:
+            return _pack(shared, s)
     if s.nc and s.na and not any(s.nf):
         p = _init_armax(y, u, s)
         c = p.C
@@ -395,7 +451,7 @@ def _initial(y: FloatArray, u: FloatArray, s: Structure) -> FloatArray:
 def _noise_residual(p: _Polys, y: FloatArray, u: FloatArray) -> FloatArray:
     v = lfilter(p.A, [1.0], y)
     for i, (b, f) in enumerate(zip(p.B, p.F, strict=True)):
-        v -= lfilter(b, f, u[:, i])
+        v -= bfilter(b, f, u[:, i])
     return v
 
 

@@ -62,15 +62,23 @@ def _rows(p: ArrayLike | Sequence[ArrayLike], name: str) -> list[FloatArray]:
         else:
             raise OrderError(f"{name} must be 1-D or (n_inputs, L), got shape {arr.shape}")
     for i, r in enumerate(rows):
-        if r.size == 0:
+        if r.size == 0 and name != "B":
             raise OrderError(f"{name}[{i}] is empty")
         if not np.all(np.isfinite(r)):
             raise InputError(f"{name}[{i}] has non-finite coefficients: {r!r}")
     return rows
 
 
+def bfilter(b: FloatArray, a: FloatArray, x: FloatArray) -> FloatArray:
+    """``lfilter(b, a, x)`` that accepts an empty or all-zero ``b`` (``nb = 0``)."""
+    if b.size == 0 or not np.any(b):
+        return np.zeros(x.shape[0])
+    out: FloatArray = lfilter(b, a, x)
+    return out
+
+
 def _pad(rows: Sequence[FloatArray]) -> FloatArray:
-    width = max(r.size for r in rows)
+    width = max(1, *(r.size for r in rows))
     out = np.zeros((len(rows), width))
     for i, r in enumerate(rows):
         out[i, : r.size] = r
@@ -158,7 +166,9 @@ class FreqResponse:
 
 
 def _polyval_zinv(p: FloatArray, zinv: NDArray[np.complex128]) -> NDArray[np.complex128]:
-    out: NDArray[np.complex128] = np.polynomial.polynomial.polyval(zinv, p)
+    out: NDArray[np.complex128] = np.asarray(
+        np.polynomial.polynomial.polyval(zinv, p), dtype=np.complex128
+    )
     return out
 
 
@@ -360,7 +370,7 @@ class PolyModel:
         """Σᵢ Bᵢ/(A·Fᵢ)·uᵢ."""
         out = np.zeros(u.shape[0])
         for i, (b, f) in enumerate(zip(self._b_rows, self._f_rows, strict=True)):
-            out += lfilter(b, np.convolve(self.A, f), u[:, i])
+            out += bfilter(b, np.convolve(self.A, f), u[:, i])
         return out
 
     def simulate(self, u: ArrayLike, e: ArrayLike | None = None) -> FloatArray:
@@ -418,7 +428,7 @@ class PolyModel:
         fkd = np.convolve(fk, self.D)
         out = yy - lfilter(np.convolve(fkd, self.A), self.C, yy)
         for i, (b, f) in enumerate(zip(self._b_rows, self._f_rows, strict=True)):
-            out += lfilter(np.convolve(fkd, b), np.convolve(self.C, f), uu[:, i])
+            out += bfilter(np.convolve(fkd, b), np.convolve(self.C, f), uu[:, i])
         return out
 
     def residuals(self, y: ArrayLike, u: ArrayLike) -> FloatArray:
@@ -427,7 +437,7 @@ class PolyModel:
         uu = self._u(u, yy.size)
         v = lfilter(self.A, [1.0], yy)
         for i, (b, f) in enumerate(zip(self._b_rows, self._f_rows, strict=True)):
-            v -= lfilter(b, f, uu[:, i])
+            v -= bfilter(b, f, uu[:, i])
         return lfilter(self.D, self.C, v)
 
     def freqresp(self, omega: ArrayLike | None = None, *, n: int = 512) -> FreqResponse:
