@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -375,9 +376,7 @@ def _init_armax(y: FloatArray, u: FloatArray, s: Structure) -> _Polys:
     return _Polys(a, b, c, one, f)
 
 
-def _pick_roots(
-    roots: NDArray[np.complex128], near: NDArray[np.complex128], k: int
-) -> NDArray[np.bool_]:
+def _pick_roots(roots: NDArray[Any], near: NDArray[Any], k: int) -> NDArray[np.bool_]:
     """Mask of ``k`` roots (conjugate pairs kept together) closest to the roots ``near``."""
     mask = np.zeros(roots.size, dtype=bool)
     if k == 0 or roots.size == 0:
