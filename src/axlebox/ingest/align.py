@@ -1,0 +1,208 @@
+"""Time base, the uniform grid, interpolation per signal kind, timing reports, distance.
+
+Time base
+---------
+Each channel's sample times come from ``time_source``: ``"header"`` (the message's
+``header.stamp``; for types without a header, or a channel whose stamps are all zero, the
+publish time, or the log time when the publish time is zero), ``"publish_time"`` or
+``"log_time"`` (the MCAP Message record's fields). Samples are sorted by that time (stable);
+repeated times keep the first sample.
+
+Grid
+----
+One uniform grid at ``rate_hz`` from the earliest to the latest sample of all mapped
+channels: ``t_k = t_0 + round(k · 10⁹ / rate_hz)`` ns.
+
+Interpolation (per signal, ``SignalSpec.interp``)
+-------------------------------------------------
+``linear`` (the default for every built-in signal: accelerations, rates, strains, forces,
+speed, profiles are continuous physical quantities sampled at or near the grid rate, where linear
+interpolation moves a value by at most one sampling interval of jitter and adds no overshoot);
+``previous`` (sample-and-hold, for states and counters); ``nearest``.
+A grid point is *valid* only if it lies between two samples of the channel that are at most
+``max_gap`` apart, with ``max_gap = max(max_gap_s, 2.5 × the channel's median period)``; otherwise
+it is NaN and its validity-mask entry is False (nothing is interpolated across a gap, nor
+extrapolated before the first or after the last sample).
+
+Timing report (per channel)
+---------------------------
+``samples``; ``dropped`` = Σ max(round(Δt/T) − 1, 0) over intervals (T the median period);
+``max_jitter_s`` = max |Δt − T| over intervals within (0.5 T, 1.5 T); ``out_of_order`` = number of
+times a sample is older than the one before it in the file; ``duplicates``; ``clock_jumps`` =
+number of steps larger than :data:`CLOCK_JUMP_S` in the offset between the chosen time and the
+recorder's log time (the publish time when the log time is the chosen one).
+
+Distance
+--------
+``distance = ∫ speed dt`` by the trapezoid rule on the grid, from 0 at the first grid point;
+where the speed is invalid it is interpolated linearly between valid values for this purpose only
+(held constant before the first and after the last); NaN when there is no speed signal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from axlebox.errors import InputError
+
+__all__ = [
+    "CLOCK_JUMP_S",
+    "TIME_SOURCES",
+    "ChannelTiming",
+    "Grid",
+    "choose_times",
+    "integrate_distance",
+    "interpolate",
+    "make_grid",
+    "timing",
+]
+
+TIME_SOURCES = ("header", "publish_time", "log_time")
+#: A step of more than this in (chosen time − log time) counts as a clock jump.
+CLOCK_JUMP_S = 0.1
+#: Gap limit as a multiple of a channel's median period (so a 10 Hz speed survives one drop).
+GAP_PERIODS = 2.5
+
+
+@dataclass(frozen=True)
+class ChannelTiming:
+    """Timing figures of one channel (see the module docstring)."""
+
+    time_source: str
+    samples: int
+    dropped: int
+    duplicates: int
+    out_of_order: int
+    clock_jumps: int
+    max_jitter_s: float
+    median_period_s: float
+    first_time: int
+    last_time: int
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The uniform time grid: ``time`` int64 ns UTC, shape (n,)."""
+
+    time: np.ndarray
+    rate_hz: float
+
+
+def choose_times(
+    header: np.ndarray | None, publish: np.ndarray, log: np.ndarray, source: str
+) -> tuple[np.ndarray, str]:
+    """The sample times of a channel for ``source`` and the name of what was used."""
+    if source not in TIME_SOURCES:
+        raise InputError(f"time_source must be one of {TIME_SOURCES}, got {source!r}")
+    if source == "header" and header is not None and header.size and (header > 0).any():
+        return header, "header"
+    if source in ("header", "publish_time") and publish.size and (publish > 0).all():
+        return publish, "publish_time"
+    return log, "log_time"
+
+
+def timing(t: np.ndarray, reference: np.ndarray, source: str) -> tuple[np.ndarray, ChannelTiming]:
+    """Sort ``t`` (stable), drop repeated times and report; returns (kept indices, timing)."""
+    n = int(t.shape[0])
+    if n == 0:
+        return np.zeros(0, np.int64), ChannelTiming(source, 0, 0, 0, 0, 0, 0.0, 0.0, 0, 0)
+    raw_dt = np.diff(t)
+    out_of_order = int((raw_dt < 0).sum())
+    order = np.argsort(t, kind="stable") if out_of_order else np.arange(n)
+    ts = t[order]
+    dup = np.diff(ts) == 0
+    if dup.any():
+        order = order[np.concatenate(([True], ~dup))]
+        ts = t[order]
+    dts = np.diff(ts).astype(np.float64)
+    period = float(np.median(dts)) if dts.size else 0.0
+    dropped = 0
+    jitter = 0.0
+    if period > 0:
+        steps = np.rint(dts / period)
+        dropped = int(np.maximum(steps - 1, 0).sum())
+        near = (dts > 0.5 * period) & (dts < 1.5 * period)
+        if near.any():
+            jitter = float(np.abs(dts[near] - period).max()) * 1e-9
+    offset = (t - reference).astype(np.float64)
+    jumps = int((np.abs(np.diff(offset)) > CLOCK_JUMP_S * 1e9).sum()) if n > 1 else 0
+    return order, ChannelTiming(
+        source,
+        n,
+        dropped,
+        int(dup.sum()),
+        out_of_order,
+        jumps,
+        jitter,
+        period * 1e-9,
+        int(ts[0]),
+        int(ts[-1]),
+    )
+
+
+def make_grid(start: int, stop: int, rate_hz: float, *, max_samples: int) -> Grid:
+    """Uniform grid from ``start`` to ``stop`` (int64 ns, inclusive where it falls on a point)."""
+    if not (rate_hz > 0 and np.isfinite(rate_hz)):
+        raise InputError(f"rate_hz must be a positive number, got {rate_hz!r}")
+    step = 1e9 / rate_hz
+    n = int(np.floor((stop - start) / step)) + 1
+    if n > max_samples:
+        raise ValueError(
+            f"{n} grid samples at {rate_hz} Hz (span {(stop - start) * 1e-9:.1f} s) exceeds "
+            f"the limit of {max_samples}"
+        )
+    k = np.arange(n, dtype=np.float64)
+    return Grid(start + np.rint(k * step).astype(np.int64), float(rate_hz))
+
+
+def interpolate(
+    ts: np.ndarray, values: np.ndarray, grid: np.ndarray, kind: str, max_gap_ns: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Values of samples (``ts`` sorted, unique) at ``grid``, with the validity mask.
+
+    Returns ``(values on grid, valid)``; invalid points are NaN.
+    """
+    out = np.full(grid.shape[0], np.nan)
+    valid = np.zeros(grid.shape[0], bool)
+    finite = np.isfinite(values)
+    if not finite.all():
+        ts, values = ts[finite], values[finite]
+    n = ts.shape[0]
+    if n == 0:
+        return out, valid
+    if n == 1:
+        hit = grid == ts[0]
+        out[hit] = values[0]
+        return out, hit
+    lo = np.searchsorted(ts, grid, side="right") - 1
+    at_end = grid == ts[-1]
+    inside = (lo >= 0) & ((lo < n - 1) | at_end)
+    lo = np.clip(lo, 0, n - 2)
+    hi = lo + 1
+    span = (ts[hi] - ts[lo]).astype(np.float64)
+    ok = inside & (span <= max_gap_ns)
+    frac = (grid - ts[lo]).astype(np.float64) / span
+    if kind == "linear":
+        v = values[lo] + (values[hi] - values[lo]) * frac
+    elif kind == "previous":
+        v = np.where(frac >= 1.0, values[hi], values[lo])
+    elif kind == "nearest":
+        v = np.where(frac >= 0.5, values[hi], values[lo])
+    else:
+        raise InputError(f"interpolation must be linear, previous or nearest, got {kind!r}")
+    out[ok] = v[ok]
+    return out, ok
+
+
+def integrate_distance(time: np.ndarray, speed: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Cumulative trapezoid of speed over ``time`` (ns); see the module docstring."""
+    if not valid.any():
+        return np.full(time.shape[0], np.nan)
+    t = (time - time[0]).astype(np.float64) * 1e-9
+    v = speed if valid.all() else np.interp(t, t[valid], speed[valid])
+    d = np.zeros(time.shape[0])
+    if time.shape[0] > 1:
+        d[1:] = np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))
+    return d

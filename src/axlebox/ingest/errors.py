@@ -1,0 +1,89 @@
+"""Errors and warnings of the ingest stage.
+
+Every class is a :class:`axlebox.errors.DataError` (so also a :class:`ValueError`) and builds its
+own message from the file and what was wrong with it, so that the CLI can print it as one line.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+from axlebox.errors import AxleboxWarning, DataError
+
+__all__ = [
+    "CorruptRecordError",
+    "CrcMismatchError",
+    "DecodeError",
+    "EmptyFileError",
+    "IngestError",
+    "IngestWarning",
+    "MissingTopicError",
+    "NotMcapError",
+    "SchemaError",
+    "TimeBaseError",
+    "TruncatedFileError",
+    "UnknownEncodingError",
+]
+
+
+def _name(path: str | PathLike[str] | None) -> str:
+    return str(path) if path is not None else "<stream>"
+
+
+class IngestError(DataError):
+    """An MCAP file cannot be turned into a ride table. The message starts with the file name."""
+
+    def __init__(self, path: str | PathLike[str] | None, problem: str) -> None:
+        self.path = None if path is None else str(path)
+        self.problem = problem
+        super().__init__(f"{_name(path)}: {problem}")
+
+    def __reduce__(self) -> tuple[type, tuple[str | None, str]]:  # picklable for process pools
+        return (type(self), (self.path, self.problem))
+
+
+class EmptyFileError(IngestError):
+    """The file has zero bytes."""
+
+    def __init__(self, path: str | PathLike[str] | None, problem: str = "") -> None:
+        super().__init__(path, problem or "file is empty (0 bytes), expected an MCAP file")
+
+
+class NotMcapError(IngestError):
+    """The file does not start with the MCAP magic bytes."""
+
+
+class TruncatedFileError(IngestError):
+    """The file ends inside a record (a power cut while recording); refused in strict mode."""
+
+
+class CorruptRecordError(IngestError):
+    """A record is malformed: a length field points outside its container, a bad opcode, ..."""
+
+
+class CrcMismatchError(CorruptRecordError):
+    """A chunk's CRC-32 does not match its contents (bit flip, bad copy)."""
+
+
+class SchemaError(IngestError):
+    """A channel's schema is missing or cannot be parsed."""
+
+
+class UnknownEncodingError(IngestError):
+    """A message encoding, schema encoding or chunk compression that no decoder understands."""
+
+
+class DecodeError(IngestError):
+    """A message does not match its schema."""
+
+
+class MissingTopicError(IngestError):
+    """A topic or signal that was required (mapping file or ``require=``) is not in the file."""
+
+
+class TimeBaseError(IngestError):
+    """The time stamps cannot make a grid (no samples, absurd span, unknown time source)."""
+
+
+class IngestWarning(AxleboxWarning):
+    """A problem that ingest worked around in lenient mode (also recorded in the report)."""

@@ -1,0 +1,437 @@
+"""Decode the mapped channels of an MCAP file into per-channel arrays (before alignment).
+
+For each channel whose topic the mapping knows, the fields its signals need (and the header
+stamp) are decoded: by :mod:`axlebox.ingest.cdr_fast` for fixed-layout ROS 2 types, a whole chunk
+at a time, otherwise by the per-message decoders of :mod:`axlebox.ingest.decoders`. Topics the
+mapping does not know are counted and listed, not decoded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from axlebox.ingest.cdr_fast import CdrProgram, compile_program, decode_batch
+from axlebox.ingest.decoders import DECODER_FACTORIES, DecoderFactory, decoder_for, field_getter
+from axlebox.ingest.errors import DecodeError, SchemaError, UnknownEncodingError
+from axlebox.ingest.mapping import Mapping, TopicMap, default_mapping
+from axlebox.ingest.policy import Policy, Problem
+from axlebox.ingest.records import ChannelRecord, MetadataRecord, SchemaRecord
+from axlebox.ingest.ros2msg import parse_ros2msg
+from axlebox.ingest.scan import McapScanner, MessageBatch
+
+__all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
+
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+#: Encodings whose messages cannot be read without a schema.
+_NEEDS_SCHEMA = frozenset({"cdr", "protobuf", "ros1", "flatbuffer"})
+
+
+@dataclass(frozen=True)
+class ChannelData:
+    """Decoded samples of one topic, in file order (not yet sorted or aligned).
+
+    ``fields`` maps field paths (e.g. ``linear_acceleration.x``) to raw float64 values;
+    ``header_time`` is None when the message type has no ``header.stamp``.
+    """
+
+    topic: str
+    schema_name: str
+    message_encoding: str
+    topic_map: TopicMap
+    log_time: np.ndarray
+    publish_time: np.ndarray
+    header_time: np.ndarray | None
+    fields: MappingProxyType[str, np.ndarray]
+    fast_messages: int
+    slow_messages: int
+    failed_messages: int
+
+    def __len__(self) -> int:
+        return int(self.log_time.shape[0])
+
+
+@dataclass(frozen=True)
+class UnmappedTopic:
+    """A topic with messages that no mapping rule turns into signals."""
+
+    topic: str
+    schema_name: str
+    message_encoding: str
+    messages: int
+
+
+@dataclass(frozen=True)
+class DecodedFile:
+    """Everything :func:`decode_file` read from one file."""
+
+    path: Path
+    profile: str
+    library: str
+    channels: MappingProxyType[str, ChannelData]
+    unmapped: tuple[UnmappedTopic, ...]
+    metadata: MappingProxyType[str, MappingProxyType[str, str]]
+    file_size: int
+    chunks: int
+    chunks_skipped: int
+    bytes_lost: int
+    truncated: bool
+    problems: tuple[Problem, ...]
+
+
+class _Channel:
+    """Per-channel decoding state (mutable while the file is read)."""
+
+    def __init__(self, rec: ChannelRecord, schema: SchemaRecord | None, tmap: TopicMap | None):
+        self.rec = rec
+        self.schema = schema
+        self.tmap = tmap
+        self.messages = 0
+        self.checked = False
+        self.skip = tmap is None
+        self.program: CdrProgram | None = None
+        self.decoder: Callable[[bytes], Any] | None = None
+        self.getters: list[Callable[[Any], float]] = []
+        self.wanted: list[str] = []
+        self.optional = 0  # leading wanted fields that may be missing (header stamp)
+        self.has_header: bool | None = None
+        self.vals: list[np.ndarray] = []
+        self.log: list[np.ndarray] = []
+        self.pub: list[np.ndarray] = []
+        self.fast = 0
+        self.slow = 0
+        self.failed = 0
+
+
+class _Decoder:
+    def __init__(self, path: Path, mapping: Mapping, policy: Policy, fast: bool) -> None:
+        self.path = path
+        self.mapping = mapping
+        self.policy = policy
+        self.fast = fast
+        self.schemas: dict[int, SchemaRecord] = {}
+        self.channels: dict[int, _Channel] = {}
+        self.metadata: dict[str, MappingProxyType[str, str]] = {}
+        self._factories: list[DecoderFactory] | None = None
+
+    @property
+    def factories(self) -> list[DecoderFactory]:
+        if self._factories is None:
+            self._factories = [make() for make in DECODER_FACTORIES]
+        return self._factories
+
+    # -- definitions ------------------------------------------------------------------------
+    def add_channel(self, rec: ChannelRecord) -> None:
+        if rec.id in self.channels:
+            return
+        schema = self.schemas.get(rec.schema_id) if rec.schema_id else None
+        tmap = self.mapping.resolve(rec.topic, schema.name if schema else "")
+        self.channels[rec.id] = _Channel(rec, schema, tmap)
+
+    def _setup(self, ch: _Channel) -> None:
+        """Check schema and encoding and prepare decoding (at the channel's first message)."""
+        ch.checked = True
+        rec = ch.rec
+        where = f"topic {rec.topic!r} (channel {rec.id})"
+        if rec.schema_id and ch.schema is None:
+            ch.skip = True
+            self.policy.handle(
+                SchemaError(
+                    self.path,
+                    f"{where} refers to schema id {rec.schema_id}, which no Schema record "
+                    "before its messages defines",
+                )
+            )
+            return
+        if ch.schema is None and rec.message_encoding in _NEEDS_SCHEMA:
+            ch.skip = True
+            self.policy.handle(
+                SchemaError(
+                    self.path, f"{where} has no schema, but {rec.message_encoding!r} needs one"
+                )
+            )
+            return
+        if ch.tmap is None:
+            return
+        wanted: list[str] = []
+        for spec in ch.tmap.signals:
+            wanted.append(spec.field)
+            if spec.omit_if is not None:
+                wanted.append(spec.omit_if[0])
+        wanted = list(dict.fromkeys(wanted))
+        ch.wanted = [*STAMP_FIELDS, *(w for w in wanted if w not in STAMP_FIELDS)]
+        ch.optional = len(STAMP_FIELDS)
+        schema = ch.schema
+        if (
+            self.fast
+            and rec.message_encoding == "cdr"
+            and schema is not None
+            and schema.encoding == "ros2msg"
+        ):
+            try:
+                defs = parse_ros2msg(schema.name, schema.data.decode("utf-8"))
+            except (ValueError, UnicodeDecodeError) as err:
+                ch.skip = True
+                self.policy.handle(
+                    SchemaError(self.path, f"{where}: cannot parse schema {schema.name!r}: {err}")
+                )
+                return
+            root = defs[next(iter(defs))]
+            ch.has_header = bool(root) and root[0].name == "header"
+            if not ch.has_header:
+                ch.wanted = ch.wanted[ch.optional :]
+                ch.optional = 0
+            ch.program = compile_program(defs, schema.name, ch.wanted)
+        try:
+            ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
+        except Exception as err:  # the libraries raise their own types on bad schemas
+            ch.skip = True
+            self.policy.handle(
+                SchemaError(self.path, f"{where}: cannot use schema {_sname(schema)}: {err}")
+            )
+            return
+        if ch.decoder is None and ch.program is None:
+            ch.skip = True
+            enc = schema.encoding if schema is not None else "none"
+            self.policy.handle(
+                UnknownEncodingError(
+                    self.path,
+                    f"{where}: no decoder for message encoding {rec.message_encoding!r} "
+                    f"with schema encoding {enc!r}",
+                )
+            )
+            return
+        ch.getters = [field_getter(w) for w in ch.wanted]
+
+    # -- messages ---------------------------------------------------------------------------
+    def add_batch(self, batch: MessageBatch) -> None:
+        cids = batch.channel_id
+        first = int(cids[0])
+        ids = [first] if (cids == first).all() else [int(c) for c in np.unique(cids)]
+        for cid in ids:
+            idx = None if len(ids) == 1 else np.flatnonzero(cids == cid)
+            ch = self.channels.get(cid)
+            if ch is None:
+                n = len(batch) if idx is None else idx.shape[0]
+                self.policy.handle(
+                    SchemaError(
+                        self.path,
+                        f"{n} messages on channel id {cid}, which no Channel record defines "
+                        f"(chunk at byte {batch.file_offset})",
+                    )
+                )
+                continue
+            if not ch.checked:
+                self._setup(ch)
+            ch.messages += len(batch) if idx is None else idx.shape[0]
+            if ch.skip:
+                continue
+            self._decode(ch, batch, idx)
+
+    def _decode(self, ch: _Channel, batch: MessageBatch, idx: np.ndarray | None) -> None:
+        take: Callable[[np.ndarray], np.ndarray] = (
+            (lambda a: a) if idx is None else (lambda a: a[idx])
+        )
+        ds, dl = take(batch.data_start), take(batch.data_length)
+        log, pub = take(batch.log_time), take(batch.publish_time)
+        if ch.program is not None:
+            vals, status = decode_batch(ch.program, batch.buf, ds, dl)
+            bad = np.flatnonzero(status)
+            ch.fast += int(vals.shape[0] - bad.shape[0])
+            for i in bad:
+                row = self._slow_one(ch, batch, int(ds[i]), int(dl[i]))
+                if row is None:
+                    vals[i] = np.nan
+                    log[i] = -1
+                else:
+                    vals[i] = row
+        else:
+            n = ds.shape[0]
+            vals = np.full((n, len(ch.wanted)), np.nan)
+            for i in range(n):
+                row = self._slow_one(ch, batch, int(ds[i]), int(dl[i]))
+                if row is None:
+                    log[i] = -1
+                else:
+                    vals[i] = row
+        keep = log != -1
+        if not keep.all():
+            vals, log, pub = vals[keep], log[keep], pub[keep]
+        ch.vals.append(vals)
+        ch.log.append(np.array(log, copy=True) if idx is None else log)
+        ch.pub.append(np.array(pub, copy=True) if idx is None else pub)
+
+    def _slow_one(self, ch: _Channel, batch: MessageBatch, start: int, length: int) -> Any:
+        """Decode one message with the per-message decoder; None when it fails."""
+        where = f"topic {ch.rec.topic!r}"
+        if ch.decoder is None:
+            ch.failed += 1
+            self.policy.handle(
+                DecodeError(
+                    self.path,
+                    f"{where}: a message is not plain CDR (chunk at byte "
+                    f"{batch.file_offset}) and no other decoder exists",
+                )
+            )
+            return None
+        payload = batch.buf[start : start + length].tobytes()
+        try:
+            msg = ch.decoder(payload)
+        except Exception as err:  # decoders raise assorted types on corrupt payloads
+            ch.failed += 1
+            self.policy.handle(
+                DecodeError(
+                    self.path,
+                    f"{where}: message of {length} bytes does not decode as "
+                    f"{_sname(ch.schema)} (chunk at byte {batch.file_offset}): {err}",
+                )
+            )
+            return None
+        row = np.full(len(ch.getters), np.nan)
+        for j, get in enumerate(ch.getters):
+            try:
+                row[j] = get(msg)
+            except (KeyError, ValueError, TypeError):
+                if j < ch.optional:
+                    continue
+                ch.failed += 1
+                self.policy.handle(
+                    DecodeError(self.path, f"{where}: message lacks field {ch.wanted[j]!r}")
+                )
+                return None
+        ch.slow += 1
+        return row
+
+    # -- results ----------------------------------------------------------------------------
+    def channel_data(self) -> tuple[dict[str, ChannelData], list[UnmappedTopic]]:
+        by_topic: dict[str, list[_Channel]] = {}
+        for ch in self.channels.values():
+            by_topic.setdefault(ch.rec.topic, []).append(ch)
+        out: dict[str, ChannelData] = {}
+        unmapped: list[UnmappedTopic] = []
+        for topic, chans in by_topic.items():
+            first = chans[0]
+            total = sum(c.messages for c in chans)
+            if first.tmap is None:
+                if total:
+                    unmapped.append(
+                        UnmappedTopic(
+                            topic, _sname(first.schema), first.rec.message_encoding, total
+                        )
+                    )
+                continue
+            live = [c for c in chans if not c.skip and c.wanted and c.vals]
+            if not live:
+                continue
+            wanted = live[0].wanted
+            live = [c for c in live if c.wanted == wanted]
+            vals = np.concatenate([v for c in live for v in c.vals])
+            log = np.concatenate([v for c in live for v in c.log]).astype(np.int64)
+            pub = np.concatenate([v for c in live for v in c.pub]).astype(np.int64)
+            fields = {w: np.ascontiguousarray(vals[:, j]) for j, w in enumerate(wanted)}
+            header: np.ndarray | None = None
+            if STAMP_FIELDS[0] in fields:
+                sec = fields.pop(STAMP_FIELDS[0])
+                nsec = fields.pop(STAMP_FIELDS[1])
+                if not np.isnan(sec).all():
+                    ok = np.isfinite(sec) & np.isfinite(nsec)
+                    header = np.where(
+                        ok,
+                        np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
+                        + np.nan_to_num(nsec).astype(np.int64),
+                        np.int64(-1),
+                    )
+            out[topic] = ChannelData(
+                topic=topic,
+                schema_name=_sname(first.schema),
+                message_encoding=first.rec.message_encoding,
+                topic_map=first.tmap,
+                log_time=log,
+                publish_time=pub,
+                header_time=header,
+                fields=MappingProxyType(fields),
+                fast_messages=sum(c.fast for c in live),
+                slow_messages=sum(c.slow for c in live),
+                failed_messages=sum(c.failed for c in chans),
+            )
+        return out, unmapped
+
+
+def _sname(schema: SchemaRecord | None) -> str:
+    return schema.name if schema is not None else ""
+
+
+def decode_file(
+    path: str | PathLike[str],
+    *,
+    mapping: Mapping | None = None,
+    fast: bool = True,
+    strict: bool = False,
+    lenient: bool = False,
+    verify_crc: bool = True,
+    policy: Policy | None = None,
+) -> DecodedFile:
+    """Read one MCAP file and decode the fields of its mapped topics.
+
+    Parameters
+    ----------
+    path : path-like
+        The MCAP file.
+    mapping : Mapping, optional
+        Topic → signal rules (default: :func:`axlebox.ingest.mapping.default_mapping`).
+    fast : bool
+        Use the vectorised CDR decoder where the type allows (False: per-message decoders only).
+    strict, lenient : bool
+        Problem handling, see :mod:`axlebox.ingest.policy`.
+    verify_crc : bool
+        Check chunk CRCs.
+    policy : Policy, optional
+        Give one to collect problems across calls (then ``strict``/``lenient`` are ignored).
+
+    Returns
+    -------
+    DecodedFile
+    """
+    p = Path(path)
+    pol = policy if policy is not None else Policy(p, strict=strict, lenient=lenient)
+    dec = _Decoder(p, mapping if mapping is not None else default_mapping(), pol, fast)
+    scanner = McapScanner(p, pol, verify_crc=verify_crc)
+    try:
+        for item in scanner:
+            if isinstance(item, MessageBatch):
+                dec.add_batch(item)
+            elif isinstance(item, ChannelRecord):
+                dec.add_channel(item)
+            elif isinstance(item, SchemaRecord):
+                dec.schemas.setdefault(item.id, item)
+            elif isinstance(item, MetadataRecord):
+                dec.metadata[item.name] = item.metadata
+    except FileNotFoundError as err:
+        from axlebox.ingest.errors import IngestError
+
+        raise IngestError(p, "file not found") from err
+    except IsADirectoryError as err:
+        from axlebox.ingest.errors import IngestError
+
+        raise IngestError(p, "is a directory, expected an MCAP file") from err
+    channels, unmapped = dec.channel_data()
+    return DecodedFile(
+        path=p,
+        profile=scanner.profile,
+        library=scanner.library,
+        channels=MappingProxyType(channels),
+        unmapped=tuple(unmapped),
+        metadata=MappingProxyType(dict(dec.metadata)),
+        file_size=scanner.file_size,
+        chunks=scanner.chunks,
+        chunks_skipped=scanner.chunks_skipped,
+        bytes_lost=scanner.bytes_lost,
+        truncated=scanner.truncated,
+        problems=tuple(pol.problems),
+    )

@@ -1,0 +1,298 @@
+"""MCAP file → ride table: decode, map, align, report. The functions the CLI and batch call."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable
+from dataclasses import asdict
+from os import PathLike
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from axlebox import __version__
+from axlebox.errors import InputError
+from axlebox.ingest.align import (
+    GAP_PERIODS,
+    TIME_SOURCES,
+    choose_times,
+    integrate_distance,
+    interpolate,
+    make_grid,
+    timing,
+)
+from axlebox.ingest.errors import IngestError, MissingTopicError, TimeBaseError
+from axlebox.ingest.extract import DecodedFile, decode_file
+from axlebox.ingest.mapping import Mapping, default_mapping, load_mapping
+from axlebox.ingest.policy import Policy
+from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTable
+from axlebox.ingest.write import write_ride_table
+
+__all__ = ["DEFAULT_MAX_GAP_S", "file_sha256", "ingest_file", "read_ride"]
+
+#: Default gap limit (s): 7.5 samples at 150 Hz; see :mod:`axlebox.ingest.align`.
+DEFAULT_MAX_GAP_S = 0.05
+#: Longest ride accepted (s); beyond this the clocks are wrong, not the ride long.
+DEFAULT_MAX_SPAN_S = 2 * 86400.0
+SPEED_SIGNAL = "vehicle.speed"
+
+
+def file_sha256(path: str | PathLike[str]) -> str:
+    """Hex SHA-256 of a file, read in 4 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(1 << 22):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _mapping(mapping: Mapping | str | PathLike[str] | None) -> Mapping:
+    if mapping is None:
+        return default_mapping()
+    if isinstance(mapping, Mapping):
+        return mapping
+    return load_mapping(mapping)
+
+
+def read_ride(
+    path: str | PathLike[str],
+    *,
+    mapping: Mapping | str | PathLike[str] | None = None,
+    rate_hz: float = 150.0,
+    time_source: str = "header",
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+    strict: bool = False,
+    lenient: bool = False,
+    require: Iterable[str] = (),
+    fast: bool = True,
+    verify_crc: bool = True,
+    max_span_s: float = DEFAULT_MAX_SPAN_S,
+) -> RideTable:
+    """Read one MCAP ride log into a :class:`RideTable` on a uniform grid.
+
+    Parameters
+    ----------
+    path : path-like
+        The MCAP file.
+    mapping : Mapping or path-like, optional
+        Topic → signal rules, or a TOML mapping file (:mod:`axlebox.ingest.mapping`);
+        default: the built-in rules (standard types and the simulator's topics).
+    rate_hz : float
+        Grid rate (150 Hz, the sensors' nominal rate).
+    time_source : {"header", "publish_time", "log_time"}
+        Which time stamps the samples (:mod:`axlebox.ingest.align`).
+    max_gap_s : float
+        Gaps longer than ``max(max_gap_s, 2.5 periods)`` stay NaN (mask False).
+    strict, lenient : bool
+        Problem handling (:mod:`axlebox.ingest.policy`): strict refuses truncated files too;
+        lenient records every recoverable problem in the report instead of raising.
+    require : iterable of str
+        Topics that must have messages (added to the mapping's ``require``).
+    fast : bool
+        Use the vectorised CDR decoder where possible (False: per-message decoders only).
+    verify_crc : bool
+        Check chunk CRCs.
+    max_span_s : float
+        Refuse grids longer than this (a wrong clock, not a long ride).
+
+    Returns
+    -------
+    RideTable
+
+    Raises
+    ------
+    axlebox.ingest.errors.IngestError
+        Subclasses name the problem: EmptyFileError, NotMcapError, TruncatedFileError,
+        CorruptRecordError, CrcMismatchError, SchemaError, UnknownEncodingError, DecodeError,
+        MissingTopicError, TimeBaseError.
+
+    Examples
+    --------
+    >>> ride = read_ride("ride.mcap")                          # doctest: +SKIP
+    >>> ride.signals["axlebox_fl.acc.z"], ride.valid["axlebox_fl.acc.z"]  # doctest: +SKIP
+    """
+    if time_source not in TIME_SOURCES:
+        raise InputError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
+    if not (isinstance(rate_hz, int | float) and rate_hz > 0 and np.isfinite(rate_hz)):
+        raise InputError(f"rate_hz must be a positive number, got {rate_hz!r}")
+    if not (max_gap_s >= 0 and np.isfinite(max_gap_s)):
+        raise InputError(f"max_gap_s must be a non-negative number, got {max_gap_s!r}")
+    p = Path(path)
+    rules = _mapping(mapping)
+    policy = Policy(p, strict=strict, lenient=lenient)
+    decoded = decode_file(p, mapping=rules, fast=fast, verify_crc=verify_crc, policy=policy)
+    required = set(rules.require) | set(require)
+    missing = sorted(t for t in required if t not in decoded.channels)
+    if missing:
+        have = sorted(decoded.channels)
+        raise MissingTopicError(
+            p,
+            f"required topic {missing[0]!r} has no decodable messages"
+            + (f" ({len(missing)} missing)" if len(missing) > 1 else "")
+            + f"; mapped topics in the file: {', '.join(have[:8]) or 'none'}"
+            + (" ..." if len(have) > 8 else ""),
+        )
+    return _assemble(decoded, policy, rate_hz, time_source, max_gap_s, max_span_s)
+
+
+def _assemble(
+    decoded: DecodedFile,
+    policy: Policy,
+    rate_hz: float,
+    time_source: str,
+    max_gap_s: float,
+    max_span_s: float,
+) -> RideTable:
+    p = decoded.path
+    # 1. per channel: times, order, timing; per signal: scaled values
+    prepared: list[tuple[str, Any, np.ndarray, float, list[tuple[Any, np.ndarray]]]] = []
+    channel_reports: dict[str, dict[str, Any]] = {}
+    for topic, ch in decoded.channels.items():
+        t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
+        reference = ch.log_time if used != "log_time" else ch.publish_time
+        order, tim = timing(t, reference, used)
+        ts = t[order]
+        specs = []
+        for spec in ch.topic_map.signals:
+            if spec.omit_if is not None:
+                flag = ch.fields[spec.omit_if[0]]
+                if flag.size and (flag == spec.omit_if[1]).all():
+                    continue
+            raw = ch.fields[spec.field][order]
+            values = raw * spec.scale + spec.offset if (spec.scale, spec.offset) != (1, 0) else raw
+            specs.append((spec, values))
+        gap_ns = max(max_gap_s * 1e9, GAP_PERIODS * tim.median_period_s * 1e9)
+        prepared.append((topic, tim, ts, gap_ns, specs))
+        channel_reports[topic] = {
+            "schema": ch.schema_name,
+            "encoding": ch.message_encoding,
+            "rule": ch.topic_map.rule,
+            **asdict(tim),
+            "fast_messages": ch.fast_messages,
+            "slow_messages": ch.slow_messages,
+            "failed_messages": ch.failed_messages,
+            "signals": [s.name for s, _ in specs],
+        }
+    # 2. grid over every channel that yields signals
+    spans = [(ts[0], ts[-1]) for _, _, ts, _, specs in prepared if specs and ts.size]
+    if spans:
+        start = int(min(s for s, _ in spans))
+        stop = int(max(e for _, e in spans))
+        if (stop - start) * 1e-9 > max_span_s:
+            raise TimeBaseError(
+                p,
+                f"the mapped channels span {(stop - start) * 1e-9:.0f} s "
+                f"(limit {max_span_s:.0f} s): a clock is wrong; try time_source='log_time'",
+            )
+        grid = make_grid(start, stop, rate_hz, max_samples=int(max_span_s * rate_hz) + 2).time
+    else:
+        grid = np.zeros(0, np.int64)
+        policy.note("NoSignals", "no topic maps to a signal; the ride table is empty")
+    # 3. interpolate
+    signals: dict[str, np.ndarray] = {}
+    valid: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    sig_meta: dict[str, dict[str, Any]] = {}
+    for topic, _tim, ts, gap_ns, specs in prepared:
+        for spec, values in specs:
+            if spec.name in signals:
+                policy.note(
+                    "DuplicateSignal",
+                    f"signal {spec.name!r} from topic {topic!r} is also made by topic "
+                    f"{sig_meta[spec.name]['topic']!r}; the first is kept",
+                )
+                continue
+            v, ok = interpolate(ts, values, grid, spec.interp, gap_ns)
+            signals[spec.name], valid[spec.name], units[spec.name] = v, ok, spec.unit
+            sig_meta[spec.name] = {
+                "unit": spec.unit,
+                "topic": topic,
+                "field": spec.field,
+                "scale": spec.scale,
+                "offset": spec.offset,
+                "interp": spec.interp,
+                "valid_fraction": float(ok.mean()) if ok.size else 0.0,
+            }
+    order_names = sorted(signals)
+    # 4. distance
+    if SPEED_SIGNAL in signals:
+        distance = integrate_distance(grid, signals[SPEED_SIGNAL], valid[SPEED_SIGNAL])
+    else:
+        distance = np.full(grid.shape[0], np.nan)
+        if grid.size:
+            policy.note("NoSpeed", f"no {SPEED_SIGNAL!r} signal: distance is NaN")
+    # 5. metadata
+    ride_md = dict(decoded.metadata.get("axlebox.ride", {}))
+    vehicle_md: Any = decoded.metadata.get("axlebox.vehicle", {})
+    report = {
+        "file": p.name,
+        "file_size": decoded.file_size,
+        "profile": decoded.profile,
+        "library": decoded.library,
+        "chunks": decoded.chunks,
+        "chunks_skipped": decoded.chunks_skipped,
+        "truncated": decoded.truncated,
+        "bytes_lost": decoded.bytes_lost,
+        "time_source": time_source,
+        "rate_hz": float(rate_hz),
+        "max_gap_s": float(max_gap_s),
+        "samples": int(grid.shape[0]),
+        "start_time": int(grid[0]) if grid.size else None,
+        "channels": channel_reports,
+        "unmapped_topics": [asdict(u) for u in decoded.unmapped],
+        "problems": [pr.to_dict() for pr in policy.problems],
+    }
+    units_all = {"time": TIME_UNIT, "distance": "m", **{n: units[n] for n in order_names}}
+    meta: dict[str, Any] = {
+        "schema": SCHEMA_NAME,
+        "schema_version": SCHEMA_VERSION,
+        "software_version": __version__,
+        "rate_hz": float(rate_hz),
+        "time_source": time_source,
+        "units": units_all,
+        "vehicle": ride_md.get("vehicle"),
+        "ride_id": ride_md.get("ride_id"),
+        "route_id": ride_md.get("route_id"),
+        "ride": ride_md,
+        "vehicle_toml": vehicle_md.get("toml"),
+        "source": {
+            "name": p.name,
+            "sha256": file_sha256(p),
+            "size": decoded.file_size,
+            "profile": decoded.profile,
+            "library": decoded.library,
+        },
+        "signals": {n: sig_meta[n] for n in order_names},
+        "ingest_report": report,
+    }
+    return RideTable(
+        time=grid,
+        distance=distance,
+        signals=MappingProxyType({n: signals[n] for n in order_names}),
+        valid=MappingProxyType({n: valid[n] for n in order_names}),
+        units=MappingProxyType({n: units[n] for n in order_names}),
+        rate_hz=float(rate_hz),
+        meta=MappingProxyType(meta),
+    )
+
+
+def ingest_file(
+    src: str | PathLike[str],
+    out_dir: str | PathLike[str],
+    **options: Any,
+) -> Path:
+    """Read ``src`` with :func:`read_ride` (``options`` passed on) and write
+    ``out_dir/<src stem>.parquet`` atomically; returns the path written.
+
+    Nothing is written when reading fails.
+    """
+    src_p = Path(src)
+    out = Path(out_dir)
+    table = read_ride(src_p, **options)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise IngestError(out, f"cannot create the output directory: {err}") from err
+    return write_ride_table(table, out / f"{src_p.stem}.parquet")

@@ -1,0 +1,159 @@
+"""The ride table: one ride's signals on one uniform grid, and its Arrow form.
+
+Arrow / Parquet layout (the contract with the process stage)
+------------------------------------------------------------
+- ``time``: ``timestamp("ns", "UTC")``, sorted, uniform at ``rate_hz``.
+- ``distance``: float64, m, from integrated ``vehicle.speed`` (NaN without a speed signal).
+- one float64 column per signal, named ``<place>.<quantity>.<axis>``, in SI units, sorted by
+  name. Invalid samples (gaps, before the first / after the last sample of the channel) are
+  *null* in Arrow (the validity bitmap is the validity mask) and NaN underneath.
+- each signal field's metadata holds ``unit``.
+- schema metadata key ``axlebox`` holds JSON (see :data:`METADATA_KEY`, :func:`ride_metadata`):
+  ``schema`` ("axlebox.ride_table"), ``schema_version``, ``software_version``, ``rate_hz``,
+  ``time_source``, ``units`` (every column), ``vehicle``, ``ride_id``, ``route_id``, ``ride``
+  (all keys of the MCAP ``axlebox.ride`` metadata record), ``vehicle_toml`` (the
+  ``axlebox.vehicle`` record's ``toml``, or null), ``source`` (``name``, ``sha256``, ``size``,
+  ``profile``, ``library``), ``signals`` (per signal: ``unit``, ``topic``, ``field``, ``scale``,
+  ``offset``, ``interp``, ``valid_fraction``) and ``ingest_report`` (see
+  :class:`axlebox.ingest.report.IngestReport`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from axlebox.ingest.errors import IngestError
+
+__all__ = ["METADATA_KEY", "SCHEMA_NAME", "SCHEMA_VERSION", "RideTable"]
+
+METADATA_KEY = b"axlebox"
+SCHEMA_NAME = "axlebox.ride_table"
+SCHEMA_VERSION = 1
+TIME_UNIT = "ns since the Unix epoch, UTC"
+
+
+@dataclass(frozen=True)
+class RideTable:
+    """One ride on a uniform grid.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,), int64
+        Nanoseconds since the Unix epoch, UTC.
+    distance : ndarray, shape (n,), float64
+        Distance along the track in m (NaN without a speed signal).
+    signals : mapping of str to ndarray, shape (n,), float64
+        SI values, NaN where invalid.
+    valid : mapping of str to ndarray, shape (n,), bool
+        The validity mask of each signal.
+    units : mapping of str to str
+        Unit of each signal (``"1"`` for dimensionless, ``""`` unknown).
+    rate_hz : float
+        Grid rate.
+    meta : mapping
+        The JSON metadata (module docstring), ``meta["ingest_report"]`` included.
+    """
+
+    time: np.ndarray
+    distance: np.ndarray
+    signals: MappingProxyType[str, np.ndarray]
+    valid: MappingProxyType[str, np.ndarray]
+    units: MappingProxyType[str, str]
+    rate_hz: float
+    meta: MappingProxyType[str, Any]
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Signal names, sorted."""
+        return tuple(self.signals)
+
+    @property
+    def report(self) -> Mapping[str, Any]:
+        """The ingest report (JSON-ready dict)."""
+        rep: Mapping[str, Any] = self.meta.get("ingest_report", {})
+        return rep
+
+    @property
+    def vehicle(self) -> str | None:
+        """Vehicle id from the ride metadata, if any."""
+        v = self.meta.get("vehicle")
+        return None if v is None else str(v)
+
+    @property
+    def ride_id(self) -> str | None:
+        """Ride id from the ride metadata, if any."""
+        v = self.meta.get("ride_id")
+        return None if v is None else str(v)
+
+    def to_arrow(self) -> pa.Table:
+        """The Arrow table (layout in the module docstring)."""
+        fields = [
+            pa.field(
+                "time", pa.timestamp("ns", "UTC"), nullable=False, metadata={"unit": TIME_UNIT}
+            ),
+            pa.field("distance", pa.float64(), metadata={"unit": "m"}),
+        ]
+        arrays: list[pa.Array] = [
+            pa.array(self.time, pa.timestamp("ns", "UTC")),
+            pa.array(self.distance, pa.float64()),
+        ]
+        for name, values in self.signals.items():
+            fields.append(pa.field(name, pa.float64(), metadata={"unit": self.units[name]}))
+            arrays.append(pa.array(values, pa.float64(), mask=~self.valid[name]))
+        meta = {METADATA_KEY: json.dumps(dict(self.meta), separators=(",", ":")).encode()}
+        return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+    @classmethod
+    def from_arrow(cls, table: pa.Table, *, source: str = "<table>") -> RideTable:
+        """Rebuild a ride table from its Arrow form (e.g. a Parquet file read back).
+
+        Raises
+        ------
+        IngestError
+            If the table lacks the ``axlebox`` metadata, ``time`` or ``distance``.
+        """
+        raw = (table.schema.metadata or {}).get(METADATA_KEY)
+        if raw is None:
+            raise IngestError(source, f"not a ride table: no {METADATA_KEY.decode()!r} metadata")
+        try:
+            meta = json.loads(raw)
+        except ValueError as err:
+            raise IngestError(source, f"ride table metadata is not JSON: {err}") from err
+        if meta.get("schema") != SCHEMA_NAME:
+            raise IngestError(source, f"not a ride table: schema {meta.get('schema')!r}")
+        for col in ("time", "distance"):
+            if col not in table.column_names:
+                raise IngestError(source, f"ride table lacks the {col!r} column")
+        time = table.column("time").cast(pa.int64()).to_numpy()
+        distance = table.column("distance").to_numpy(zero_copy_only=False).astype(np.float64)
+        signals: dict[str, np.ndarray] = {}
+        valid: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        for f in table.schema:
+            if f.name in ("time", "distance"):
+                continue
+            col = table.column(f.name)
+            valid[f.name] = ~np.asarray(col.is_null().to_numpy(zero_copy_only=False), bool)
+            values = col.to_numpy(zero_copy_only=False).astype(np.float64)
+            values[~valid[f.name]] = np.nan
+            signals[f.name] = values
+            units[f.name] = (f.metadata or {}).get(b"unit", b"").decode()
+        return cls(
+            time=np.asarray(time, np.int64),
+            distance=distance,
+            signals=MappingProxyType(signals),
+            valid=MappingProxyType(valid),
+            units=MappingProxyType(units),
+            rate_hz=float(meta.get("rate_hz", 0.0)),
+            meta=MappingProxyType(meta),
+        )

@@ -1,0 +1,61 @@
+"""Write and read ride tables as Parquet: zstd, ~1 M rows per row group, atomic writes."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import uuid
+from os import PathLike
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from axlebox.ingest.errors import IngestError
+from axlebox.ingest.table import RideTable
+
+__all__ = ["ROW_GROUP_ROWS", "read_ride_table", "write_ride_table"]
+
+ROW_GROUP_ROWS = 1_000_000
+
+
+def write_ride_table(table: RideTable | pa.Table, path: str | PathLike[str]) -> Path:
+    """Write ``table`` to ``path`` as Parquet, atomically (temporary file + rename).
+
+    A reader sees either the old file or the whole new one, never a partial file; on error the
+    temporary file is removed. Returns the path written.
+    """
+    out = Path(path)
+    arrow = table.to_arrow() if isinstance(table, RideTable) else table
+    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            pq.write_table(
+                arrow, f, compression="zstd", row_group_size=ROW_GROUP_ROWS, use_dictionary=False
+            )
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    return out
+
+
+def read_ride_table(path: str | PathLike[str]) -> RideTable:
+    """Read a ride table written by :func:`write_ride_table`.
+
+    Raises
+    ------
+    IngestError
+        If the file is missing, not Parquet, or not a ride table.
+    """
+    p = Path(path)
+    try:
+        arrow = pq.read_table(p)
+    except FileNotFoundError as err:
+        raise IngestError(p, "file not found") from err
+    except (pa.ArrowInvalid, OSError) as err:
+        raise IngestError(p, f"not a readable Parquet file: {err}") from err
+    return RideTable.from_arrow(arrow, source=str(p))
