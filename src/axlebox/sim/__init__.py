@@ -1,0 +1,33 @@
+"""axlebox.sim: a vehicle-track simulator that writes realistic MCAP ride logs with ground truth.
+
+The model is the paper's 7-body wagon (car body, 2 wheelsets, 4 axle boxes) with nonlinear
+Hertz contact on a moving-mass track, Kalker creep lateral dynamics, standard track PSDs, and a
+sensor chain at 150 Hz (anti-aliased, noisy, with drops and stamp jitter).
+"""
+
+from axlebox.sim.fleet import fleet_specs, simulate_fleet
+from axlebox.sim.mcap_out import ENCODINGS, write_ride
+from axlebox.sim.ride import WHEELS, RideSpec, SimulatedRide, Topic, simulate_ride
+from axlebox.sim.sensors import SensorOptions
+from axlebox.sim.track import TRACK_CLASSES, TrackProfile, band_rms, synthesise_track
+from axlebox.sim.vehicle import Vehicle, default_vehicle_toml, load_vehicle
+
+__all__ = [
+    "ENCODINGS",
+    "TRACK_CLASSES",
+    "WHEELS",
+    "RideSpec",
+    "SensorOptions",
+    "SimulatedRide",
+    "Topic",
+    "TrackProfile",
+    "Vehicle",
+    "band_rms",
+    "default_vehicle_toml",
+    "fleet_specs",
+    "load_vehicle",
+    "simulate_fleet",
+    "simulate_ride",
+    "synthesise_track",
+    "write_ride",
+]

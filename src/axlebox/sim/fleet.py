@@ -1,0 +1,100 @@
+"""A simulated fleet day: several rides of one vehicle over one route, written as MCAP files."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from axlebox.errors import InputError
+from axlebox.sim.mcap_out import ENCODINGS, write_ride
+from axlebox.sim.ride import RideSpec, simulate_ride, track_length_needed
+from axlebox.sim.sensors import SensorOptions
+from axlebox.sim.track import TRACK_CLASSES, synthesise_track
+from axlebox.sim.vehicle import Vehicle, load_vehicle
+
+__all__ = ["fleet_specs", "simulate_fleet"]
+
+DAY0_NS = 1_767_258_000_000_000_000  # 2026-01-01T09:00:00Z
+
+
+def fleet_specs(
+    *,
+    rides: int,
+    seed: int,
+    duration_s: float,
+    speed_kmh: tuple[float, float],
+    speed_variation: float = 0.0,
+    vehicle_id: str = "fals-01",
+    route_id: str = "line-1",
+) -> list[RideSpec]:
+    """Ride specifications: speeds spread evenly over the range, in a seeded random order.
+
+    All rides run over the same route (one track, seeded by ``seed``) from seeded start
+    positions within its first 200 m, so they overlap like repeated passes.
+    """
+    if rides < 1:
+        raise InputError(f"rides must be at least 1, got {rides}")
+    lo, hi = speed_kmh
+    if not 5 <= lo <= hi <= 300:
+        raise InputError(f"speed range must satisfy 5 <= low <= high <= 300 km/h, got {lo}..{hi}")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xF1EE7]))
+    speeds = np.linspace(lo, hi, rides)[rng.permutation(rides)] / 3.6
+    starts = rng.uniform(0.0, 200.0, size=rides)
+    return [
+        RideSpec(
+            ride_id=f"{vehicle_id}-r{k:03d}",
+            vehicle_id=vehicle_id,
+            route_id=route_id,
+            start_time_ns=DAY0_NS + k * 3_600_000_000_000,
+            duration_s=duration_s,
+            speed_mps=float(speeds[k]),
+            speed_variation=speed_variation,
+            track_start_m=float(starts[k]),
+            seed=seed,
+        )
+        for k in range(rides)
+    ]
+
+
+def simulate_fleet(
+    out_dir: Path | str,
+    *,
+    vehicle: Vehicle | None = None,
+    rides: int = 8,
+    seed: int = 0,
+    duration_s: float = 20.0,
+    speed_kmh: tuple[float, float] = (30.0, 100.0),
+    speed_variation: float = 0.0,
+    encoding: str = "ros2",
+    track_class: str = "ore-high",
+    sensors: SensorOptions | None = None,
+    vehicle_id: str = "fals-01",
+) -> Iterator[Path]:
+    """Simulate ``rides`` rides and write ``<out_dir>/<ride_id>.mcap``; yields each path.
+
+    The same arguments give byte-identical files.
+    """
+    if encoding not in ENCODINGS:
+        raise InputError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
+    if track_class not in TRACK_CLASSES and track_class != "smooth":
+        raise InputError(
+            f"unknown track class {track_class!r}; expected one of "
+            f"{', '.join([*TRACK_CLASSES, 'smooth'])}"
+        )
+    vehicle = vehicle or load_vehicle()
+    specs = fleet_specs(
+        rides=rides,
+        seed=seed,
+        duration_s=duration_s,
+        speed_kmh=speed_kmh,
+        speed_variation=speed_variation,
+        vehicle_id=vehicle_id,
+    )
+    length = max(track_length_needed(s, vehicle) for s in specs)
+    track = synthesise_track(length, track_class=track_class, seed=seed)
+    out = Path(out_dir)
+    for spec in specs:
+        ride = simulate_ride(spec, vehicle, track=track, sensors=sensors)
+        yield write_ride(ride, out / f"{spec.ride_id}.mcap", encoding=encoding)

@@ -1,0 +1,191 @@
+"""Write a :class:`~axlebox.sim.ride.SimulatedRide` as an MCAP file (ROS 2, protobuf or JSON).
+
+Files carry the ``ros2`` profile for the ROS 2 encoding, chunked and zstd-compressed, with a
+summary and message indices, so Foxglove and mcap's own readers open them. Messages are written
+in log-time order. The write is atomic: a temporary file in the same directory, then a rename.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+from numpy.typing import NDArray
+
+from axlebox import __version__
+from axlebox.errors import InputError
+from axlebox.sim.messages import KINDS, cdr_payloads, json_message, json_schema, proto_class
+from axlebox.sim.ride import SimulatedRide, Topic
+
+__all__ = ["ENCODINGS", "write_ride"]
+
+ENCODINGS = ("ros2", "protobuf", "json")
+
+
+def _rows(topic: Topic, ride: SimulatedRide) -> NDArray[np.float64]:
+    """The topic's values expanded to every float64 field of its message kind."""
+    n = topic.values.shape[0]
+    kind = "imu" if topic.kind == "accel" else topic.kind
+    rows = np.zeros((n, len(KINDS[kind].fields)))
+    if kind != "imu":
+        rows[:, : topic.values.shape[1]] = topic.values
+        return rows
+    s = ride.vehicle.sensors
+    rows[:, 3] = 1.0  # orientation w (identity quaternion) ...
+    rows[:, 4] = -1.0  # ... flagged "not provided" by covariance[0] = -1 (sensor_msgs/Imu)
+    rows[:, 13:16] = topic.values[:, :3]
+    if topic.kind == "accel":
+        rows[:, 16] = -1.0  # no gyro on axle boxes
+    else:
+        rows[:, [16, 20, 24]] = s.gyro_noise**2
+    rows[:, 25:28] = topic.values[:, 3:6]
+    rows[:, [28, 32, 36]] = s.acc_noise**2
+    return rows
+
+
+def write_ride(ride: SimulatedRide, path: Path | str, *, encoding: str = "ros2") -> Path:
+    """Write one ride to ``path`` (atomically) and return the path.
+
+    Parameters
+    ----------
+    ride
+        From :func:`axlebox.sim.simulate_ride`.
+    encoding
+        ``ros2`` (CDR with ros2msg schemas), ``protobuf`` or ``json`` (with jsonschema).
+    """
+    if encoding not in ENCODINGS:
+        raise InputError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            _write(ride, stream, encoding)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
+    writer = Writer(stream, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
+    writer.start(profile="ros2" if encoding == "ros2" else "", library=f"axlebox {__version__}")
+    schema_ids: dict[str, int] = {}
+    all_log, all_pub, all_seq, all_chan, payloads = [], [], [], [], []
+    for topic in ride.topics:
+        kind = "imu" if topic.kind == "accel" else topic.kind
+
+        if kind not in schema_ids:
+            schema_ids[kind] = _register_schema(writer, kind, encoding)
+        channel = writer.register_channel(
+            topic=topic.name,
+            message_encoding={"ros2": "cdr"}.get(encoding, encoding),
+            schema_id=schema_ids[kind],
+        )
+        sec = (topic.stamp_ns // 1_000_000_000).astype(np.int32)
+        nsec = (topic.stamp_ns % 1_000_000_000).astype(np.uint32)
+        rows = _rows(topic, ride)
+        encode = _ENCODERS[encoding]
+        payloads.extend(encode(kind, sec, nsec, topic.frame_id, rows))
+        n = rows.shape[0]
+        all_log.append(topic.log_ns)
+        all_pub.append(topic.stamp_ns)
+        all_seq.append(np.arange(n))
+        all_chan.append(np.full(n, channel))
+    log = np.concatenate(all_log)
+    pub = np.concatenate(all_pub)
+    seq = np.concatenate(all_seq)
+    chan = np.concatenate(all_chan)
+    order = np.lexsort((seq, chan, log))  # by log time; ties by channel, then sequence
+    for i in order.tolist():
+        writer.add_message(
+            channel_id=int(chan[i]),
+            log_time=int(log[i]),
+            data=payloads[i],
+            publish_time=int(pub[i]),
+            sequence=int(seq[i]),
+        )
+    for name, data in ride.metadata.items():
+        writer.add_metadata(name, data)
+    writer.add_metadata(
+        "axlebox.vehicle", {"json": json.dumps(ride.vehicle.to_dict(), sort_keys=True)}
+    )
+    writer.finish()
+
+
+def _register_schema(writer: Writer, kind: str, encoding: str) -> int:
+    spec = KINDS[kind]
+    if encoding == "ros2":
+        return writer.register_schema(spec.ros_type, "ros2msg", spec.msgdef.encode())
+    if encoding == "json":
+        return writer.register_schema(spec.ros_type, "jsonschema", json_schema(kind))
+    cls = proto_class(kind)
+    return writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", _fds(cls))
+
+
+def _fds(cls: type) -> bytes:
+    """Serialised FileDescriptorSet holding the class's file and its dependencies."""
+    from google.protobuf import descriptor_pb2
+
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: object) -> None:
+        name = fd.name  # type: ignore[attr-defined]
+        if name in seen:
+            return
+        seen.add(name)
+        for dep in fd.dependencies:  # type: ignore[attr-defined]
+            add(dep)
+        fd.CopyToProto(fds.file.add())  # type: ignore[attr-defined]
+
+    add(cls.DESCRIPTOR.file)  # type: ignore[attr-defined]
+    return fds.SerializeToString()
+
+
+def _encode_json(
+    kind: str,
+    sec: NDArray[np.int32],
+    nsec: NDArray[np.uint32],
+    frame_id: str,
+    rows: NDArray[np.float64],
+) -> list[bytes]:
+    dumps = json.JSONEncoder(separators=(",", ":")).encode
+    return [
+        dumps(json_message(kind, int(s), int(ns), frame_id, r)).encode()
+        for s, ns, r in zip(sec.tolist(), nsec.tolist(), rows, strict=True)
+    ]
+
+
+def _encode_proto(
+    kind: str,
+    sec: NDArray[np.int32],
+    nsec: NDArray[np.uint32],
+    frame_id: str,
+    rows: NDArray[np.float64],
+) -> list[bytes]:
+    from google.protobuf import json_format
+
+    cls = proto_class(kind)
+    out = []
+    for s, ns, r in zip(sec.tolist(), nsec.tolist(), rows, strict=True):
+        msg = cls()
+        json_format.ParseDict(json_message(kind, s, ns, frame_id, r), msg)
+        out.append(msg.SerializeToString(deterministic=True))
+    return out
+
+
+_ENCODERS: dict[str, Callable[..., list[bytes]]] = {
+    "ros2": lambda kind, sec, nsec, frame_id, rows: cdr_payloads(sec, nsec, frame_id, rows),
+    "json": _encode_json,
+    "protobuf": _encode_proto,
+}

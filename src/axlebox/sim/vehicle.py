@@ -1,0 +1,250 @@
+"""The vehicle file: parameters of the 7-body wagon model, read from TOML.
+
+The built-in file ``fals.toml`` (an empty Fals wagon) documents every parameter and its source;
+a user file overrides any subset of it. Unknown sections or keys and non-positive physical
+quantities are :class:`~axlebox.errors.ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from axlebox.errors import ConfigError
+
+__all__ = ["Vehicle", "default_vehicle_toml", "load_vehicle"]
+
+G = 9.80665  # m/s^2, standard gravity
+
+
+@dataclass(frozen=True)
+class CarBody:
+    mass: float
+    inertia_pitch: float
+    inertia_roll: float
+    inertia_yaw: float
+
+
+@dataclass(frozen=True)
+class Geometry:
+    wheelbase: float
+    wheel_radius: float
+    gauge: float
+    contact_half_base: float
+    journal_half_spacing: float
+    suspension_half_spacing: float
+    suspension_below_cg: float
+    frame_sensor_x: float
+    frame_sensor_below_cg: float
+
+
+@dataclass(frozen=True)
+class Unsprung:
+    wheelset_mass: float
+    axle_box_mass: float
+    wheelset_yaw_inertia: float
+
+
+@dataclass(frozen=True)
+class Suspension:
+    vertical_stiffness: float
+    vertical_damping: float
+    lateral_stiffness: float
+    lateral_damping: float
+    longitudinal_stiffness: float
+    longitudinal_damping: float
+
+
+@dataclass(frozen=True)
+class Track:
+    mass: float
+    stiffness: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    hertz_coefficient: float
+    creep_longitudinal: float
+    creep_lateral: float
+    conicity: float
+    flange_clearance: float
+    flange_stiffness: float
+
+
+@dataclass(frozen=True)
+class Axle:
+    diameter: float
+    bore: float
+    youngs_modulus: float
+    section_outboard: float
+    section_inboard: float
+
+    @property
+    def section_modulus(self) -> float:
+        """Bending section modulus W = π(d⁴ − dᵢ⁴)/(32 d) (solid axle: πd³/32), m³."""
+        import math
+
+        return math.pi * (self.diameter**4 - self.bore**4) / (32.0 * self.diameter)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    acc_noise: float
+    acc_bias: float
+    gyro_noise: float
+    gyro_bias: float
+    strain_noise: float
+    strain_bias: float
+    speed_noise: float
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """All parameters of the wagon model (SI units). Build with :func:`load_vehicle`."""
+
+    name: str
+    car_body: CarBody
+    geometry: Geometry
+    unsprung: Unsprung
+    suspension: Suspension
+    track: Track
+    contact: Contact
+    axle: Axle
+    sensors: Sensors
+    source: str = "built-in"
+
+    @property
+    def wheel_end_mass(self) -> float:
+        """Unsprung mass per wheel end: half a wheelset plus one axle box, kg."""
+        return 0.5 * self.unsprung.wheelset_mass + self.unsprung.axle_box_mass
+
+    @property
+    def total_mass(self) -> float:
+        """Mass carried by the four wheels (car body + unsprung), kg."""
+        return self.car_body.mass + 4.0 * self.wheel_end_mass
+
+    @property
+    def static_wheel_load(self) -> float:
+        """Static vertical wheel load m·g/4 on level track, N."""
+        return self.total_mass * G / 4.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain nested dict (the TOML layout)."""
+        out = dataclasses.asdict(self)
+        out["vehicle"] = {"name": out.pop("name")}
+        out.pop("source")
+        return out
+
+
+_SECTIONS: dict[str, type] = {
+    "car_body": CarBody,
+    "geometry": Geometry,
+    "unsprung": Unsprung,
+    "suspension": Suspension,
+    "track": Track,
+    "contact": Contact,
+    "axle": Axle,
+    "sensors": Sensors,
+}
+_MAY_BE_ZERO = {
+    "bore",
+    "acc_noise",
+    "acc_bias",
+    "gyro_noise",
+    "gyro_bias",
+    "strain_noise",
+    "strain_bias",
+    "speed_noise",
+    "vertical_damping",
+    "lateral_damping",
+    "longitudinal_damping",
+    "damping",
+    "frame_sensor_x",
+    "frame_sensor_below_cg",
+    "suspension_below_cg",
+}
+
+
+def default_vehicle_toml() -> str:
+    """The text of the built-in vehicle file (a documented starting point for your own)."""
+    return resources.files("axlebox.sim").joinpath("fals.toml").read_text(encoding="utf-8")
+
+
+def load_vehicle(path: Path | str | None = None) -> Vehicle:
+    """Read a vehicle file; keys it does not set keep the built-in Fals values.
+
+    Parameters
+    ----------
+    path
+        A TOML file laid out like ``fals.toml`` (``axlebox.sim.default_vehicle_toml()``), or None
+        for the built-in wagon.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, is not TOML, has unknown sections/keys or invalid values.
+    """
+    base = tomllib.loads(default_vehicle_toml())
+    where = "built-in fals.toml"
+    if path is not None:
+        where = str(path)
+        try:
+            user = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"{where}: vehicle file not found") from None
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"{where}: cannot read vehicle file ({err})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{where}: not valid TOML ({err})") from err
+        for section, values in user.items():
+            if section not in base:
+                raise ConfigError(
+                    f"{where}: unknown section [{section}]; expected one of "
+                    f"{', '.join(sorted(base))}"
+                )
+            if not isinstance(values, dict):
+                raise ConfigError(f"{where}: [{section}] must be a table")
+            for key, value in values.items():
+                if key not in base[section]:
+                    raise ConfigError(f"{where}: unknown key {section}.{key}")
+                base[section][key] = value
+    parts: dict[str, Any] = {}
+    for section, cls in _SECTIONS.items():
+        kwargs = {}
+        for field in dataclasses.fields(cls):
+            value = base[section][field.name]
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(
+                    f"{where}: {section}.{field.name} must be a number, got {value!r}"
+                )
+            value = float(value)
+            if value < 0 or (value == 0 and field.name not in _MAY_BE_ZERO):
+                raise ConfigError(f"{where}: {section}.{field.name} must be positive, got {value}")
+            kwargs[field.name] = value
+        parts[section] = cls(**kwargs)
+    vehicle = Vehicle(name=str(base["vehicle"].get("name", "vehicle")), source=where, **parts)
+    g = vehicle.geometry
+    if g.journal_half_spacing <= g.contact_half_base:
+        raise ConfigError(
+            f"{where}: geometry.journal_half_spacing ({g.journal_half_spacing}) must "
+            f"exceed contact_half_base ({g.contact_half_base}): journals are outboard"
+        )
+    a = vehicle.axle
+    if not 0 < a.section_outboard < g.journal_half_spacing - g.contact_half_base:
+        raise ConfigError(
+            f"{where}: axle.section_outboard must lie between journal and wheel "
+            f"(0..{g.journal_half_spacing - g.contact_half_base} m)"
+        )
+    if a.section_inboard <= g.journal_half_spacing - g.contact_half_base:
+        raise ConfigError(
+            f"{where}: axle.section_inboard must lie inboard of the wheel "
+            f"(> {g.journal_half_spacing - g.contact_half_base} m from the journal)"
+        )
+    if a.bore >= a.diameter:
+        raise ConfigError(f"{where}: axle.bore must be smaller than axle.diameter")
+    return vehicle

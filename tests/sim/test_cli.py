@@ -1,0 +1,53 @@
+from click.testing import CliRunner
+from mcap.reader import make_reader
+
+from axlebox.cli import cli
+
+
+def test_simulate_writes_the_rides(tmp_path):
+    result = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--out",
+            str(tmp_path / "rides"),
+            "--rides",
+            "2",
+            "--duration",
+            "2",
+            "--seed",
+            "4",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    files = sorted((tmp_path / "rides").glob("*.mcap"))
+    assert [f.name for f in files] == ["fals-01-r000.mcap", "fals-01-r001.mcap"]
+    with open(files[0], "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    assert stats.channel_count == 17
+    assert 4700 < stats.message_count <= 16 * 300 + 20
+
+
+def test_simulate_bad_track_class_is_one_line(tmp_path):
+    result = CliRunner().invoke(cli, ["simulate", "--out", str(tmp_path), "--track-class", "fra9"])
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines() == [
+        "axlebox: error: unknown track class 'fra9'; expected one of fra1, fra2, fra3, fra4, "
+        "fra5, fra6, ore-low, ore-high, smooth"
+    ]
+    assert not list(tmp_path.iterdir())
+
+
+def test_simulate_missing_vehicle_file(tmp_path):
+    missing = tmp_path / "nope.toml"
+    result = CliRunner().invoke(
+        cli, ["simulate", "--out", str(tmp_path / "o"), "--vehicle", str(missing)]
+    )
+    assert result.exit_code == 1
+    assert result.output.strip() == f"axlebox: error: {missing}: vehicle file not found"
+
+
+def test_bad_speed_range_is_a_usage_error(tmp_path):
+    result = CliRunner().invoke(cli, ["simulate", "--out", str(tmp_path), "--speed-kmh", "100..30"])
+    assert result.exit_code == 2
+    assert "LOW must not exceed HIGH" in result.output
