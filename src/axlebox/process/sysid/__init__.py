@@ -12,25 +12,55 @@ from axlebox.process.sysid.iv import iv4
 from axlebox.process.sysid.pem import ESTIMATORS, ararx, armax, bj, oe, pem
 from axlebox.process.sysid.polymodel import FreqResponse, PoleInfo, PolyModel, damp
 from axlebox.process.sysid.report import FitReport
+from axlebox.process.sysid.search import (
+    ORDER_NAMES,
+    Candidate,
+    SearchResult,
+    arx_search,
+    pem_search,
+)
+from axlebox.process.sysid.validation import (
+    Comparison,
+    ResidualAnalysis,
+    Spectrum,
+    StabilityDiagram,
+    compare,
+    resid,
+    residual_spectrum,
+    stability_diagram,
+)
 
 __all__ = [
     "CRITERIA",
     "ESTIMATORS",
+    "ORDER_NAMES",
+    "Candidate",
+    "Comparison",
     "FitReport",
     "FreqResponse",
     "PoleInfo",
     "PolyModel",
+    "ResidualAnalysis",
+    "SearchResult",
+    "Spectrum",
+    "StabilityDiagram",
     "aic",
     "aicc",
     "ararx",
     "armax",
     "arx",
+    "arx_search",
     "bic",
     "bj",
+    "compare",
     "damp",
     "fit_percent",
     "fpe",
     "iv4",
     "oe",
     "pem",
+    "pem_search",
+    "resid",
+    "residual_spectrum",
+    "stability_diagram",
 ]

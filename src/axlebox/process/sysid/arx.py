@@ -26,7 +26,7 @@ from axlebox.process.sysid._signals import (
 )
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.polymodel import PolyModel
-from axlebox.process.sysid.report import make_report
+from axlebox.process.sysid.report import make_report, safe_fit
 
 __all__ = ["RANK_RTOL", "arx"]
 
@@ -163,13 +163,12 @@ def arx(
     e = reg.target - reg.phi @ theta
     loss = float(e @ e) / n_used
     model = model_from_theta(theta, na_, nb_, nk_, Ts=Ts, structure="arx")
-    yhat = model.simulate(uu)
     rep = make_report(
         method="arx",
         loss=loss,
         n_samples=n_used,
         n_params=d,
-        fit=fit_percent(yy, yhat),
+        fit=safe_fit(yy, lambda: model.simulate(uu)),
         fit_prediction=fit_percent(reg.target, reg.target - e),
         initial="drop",
     )

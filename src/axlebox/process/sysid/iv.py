@@ -31,7 +31,7 @@ from axlebox.process.sysid._signals import (
 from axlebox.process.sysid.arx import model_from_theta, regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.polymodel import PolyModel, bfilter
-from axlebox.process.sysid.report import make_report
+from axlebox.process.sysid.report import make_report, safe_fit
 from axlebox.process.sysid.stability import stabilize
 
 __all__ = ["iv4"]
@@ -153,7 +153,7 @@ def iv4(
         loss=loss,
         n_samples=n_used,
         n_params=d,
-        fit=fit_percent(yy, model.simulate(uu)),
+        fit=safe_fit(yy, lambda: model.simulate(uu)),
         fit_prediction=fit_percent(reg.target, reg.target - e),
         initial="drop",
     )

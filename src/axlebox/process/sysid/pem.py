@@ -44,7 +44,7 @@ from axlebox.process.sysid.arx import regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.iv import iv4
 from axlebox.process.sysid.polymodel import PolyModel, bfilter
-from axlebox.process.sysid.report import make_report
+from axlebox.process.sysid.report import make_report, safe_fit
 from axlebox.process.sysid.stability import stabilize
 
 __all__ = ["ESTIMATORS", "ararx", "armax", "bj", "oe", "pem"]
@@ -257,8 +257,9 @@ def _lm(
             cand = theta.copy()
             cand[idx] += step
             cand = _project(cand, s)
-            e_c, _ = fn(cand, y, u, s, False)
-            loss_c = float(e_c @ e_c) / n
+            with np.errstate(over="ignore", invalid="ignore"):
+                e_c, _ = fn(cand, y, u, s, False)
+                loss_c = float(e_c @ e_c) / n
             if np.isfinite(loss_c) and loss_c < loss:
                 accepted = True
                 break
@@ -552,7 +553,7 @@ def _fit(
         loss=loss,
         n_samples=n,
         n_params=d,
-        fit=fit_percent(yy, model.simulate(uu)),
+        fit=safe_fit(yy, lambda: model.simulate(uu)),
         fit_prediction=fit_percent(yy, yy - e),
         iterations=res.iterations,
         termination=res.termination,

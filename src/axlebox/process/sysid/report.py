@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from axlebox.process.sysid.criteria import aic, aicc, bic, fpe
+from axlebox.process.sysid.criteria import aic, aicc, bic, fit_percent, fpe
 
-__all__ = ["FitReport", "make_report"]
+__all__ = ["FitReport", "make_report", "safe_fit"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,15 @@ class FitReport:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-serialisable dict."""
         return {k: (float(v) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+def safe_fit(y: NDArray[np.float64], yhat_fn: Callable[[], NDArray[np.float64]]) -> float:
+    """Fit % of ``yhat_fn()``; ``-inf`` when an unstable model's simulation overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        yhat = yhat_fn()
+        if not np.all(np.isfinite(yhat)) or np.max(np.abs(yhat)) > 1e150:
+            return float("-inf")
+        return fit_percent(y, yhat)
 
 
 def make_report(

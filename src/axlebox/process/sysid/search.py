@@ -1,0 +1,368 @@
+"""Order search: all candidates on one common sample count, pluggable criterion.
+
+* :func:`arx_search` — every ARX structure of a grid ``na × nb × nk`` from **one** QR
+  factorisation of the widest regressor ``Z = [−y(t−1..na_max), u(t−nk_min .. t−nk_max−nb_max+1),
+  y(t)]``. For each ``(nk, na)`` the needed columns of ``R`` are re-triangularised (a small
+  ``m × m`` QR) and the last column gives the loss of **every** ``nb`` at once:
+  ``RSS(na, nb) = Σ_{j ≥ na+nb} r_j²``. All candidates share ``t = n₀ .. N−1`` with
+  ``n₀ = max(na_max, nk_max + nb_max − 1)``.
+* :func:`pem_search` — a grid over any PEM-family structure, optionally coarse-to-fine; every
+  candidate uses all ``N`` samples (zero initial conditions), so ``N`` is common too.
+
+A criterion is a name from :data:`~axlebox.process.sysid.criteria.CRITERIA` (``"fpe"``,
+``"aic"``, ``"aicc"``, ``"bic"``), ``"fit"`` (simulation fit % on validation data, higher is
+better, stored negated), or any callable ``f(model) -> float`` where lower is better — e.g. the
+fit of the input reconstructed by inverting the model (the paper's main criterion).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from axlebox.errors import InputError, OrderError
+from axlebox.process.sysid._signals import as_inputs, as_output, check_excitation, lagged
+from axlebox.process.sysid.arx import arx, model_from_theta
+from axlebox.process.sysid.criteria import CRITERIA, fit_percent
+from axlebox.process.sysid.pem import ESTIMATORS
+from axlebox.process.sysid.polymodel import PolyModel
+
+__all__ = ["ORDER_NAMES", "Candidate", "SearchResult", "arx_search", "pem_search"]
+
+FloatArray = NDArray[np.float64]
+Criterion = str | Callable[[PolyModel], float]
+
+_LOG2PI_1 = float(np.log(2.0 * np.pi) + 1.0)
+
+#: Order names of each structure, in the positional order of its estimator.
+ORDER_NAMES: dict[str, tuple[str, ...]] = {
+    "arx": ("na", "nb", "nk"),
+    "armax": ("na", "nb", "nc", "nk"),
+    "oe": ("nb", "nf", "nk"),
+    "bj": ("nb", "nc", "nd", "nf", "nk"),
+    "ararx": ("na", "nb", "nd", "nk"),
+    "pem": ("na", "nb", "nc", "nd", "nf", "nk"),
+}
+
+# vectorised twins of criteria.CRITERIA (tested equal), over arrays of V and d
+_VECTOR: dict[str, Callable[[FloatArray, FloatArray, int], FloatArray]] = {
+    "fpe": lambda v, d, n: np.where(d < n, v * (1 + d / n) / np.maximum(1 - d / n, 1e-300), np.inf),
+    "aic": lambda v, d, n: n * np.log(v) + 2 * d + n * _LOG2PI_1,
+    "aicc": lambda v, d, n: np.where(
+        n - d - 1 > 0,
+        n * np.log(v) + 2 * d + n * _LOG2PI_1 + 2 * d * (d + 1) / np.maximum(n - d - 1, 1),
+        np.inf,
+    ),
+    "bic": lambda v, d, n: n * np.log(v) + d * np.log(n) + n * _LOG2PI_1,
+}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated structure."""
+
+    orders: dict[str, int]
+    loss: float
+    n_params: int
+    value: float
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """All candidates (best first), the best one refitted, and the common sample count."""
+
+    structure: str
+    criterion: str
+    n_samples: int
+    candidates: tuple[Candidate, ...]
+    model: PolyModel
+
+    @property
+    def best(self) -> Candidate:
+        """The candidate with the lowest criterion value."""
+        return self.candidates[0]
+
+    def table(self) -> dict[str, NDArray[Any]]:
+        """Columns (orders, loss, n_params, value) as arrays, best first."""
+        names = list(self.candidates[0].orders)
+        out: dict[str, NDArray[Any]] = {
+            k: np.array([c.orders[k] for c in self.candidates]) for k in names
+        }
+        out["loss"] = np.array([c.loss for c in self.candidates])
+        out["n_params"] = np.array([c.n_params for c in self.candidates])
+        out["value"] = np.array([c.value for c in self.candidates])
+        return out
+
+
+def _ints(values: Iterable[int] | int, name: str) -> list[int]:
+    vals = [values] if isinstance(values, int | np.integer) else list(values)
+    if not vals or any(
+        isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0 for v in vals
+    ):
+        raise OrderError(f"{name} must be a non-empty range of integers >= 0, got {vals!r}")
+    return sorted({int(v) for v in vals})
+
+
+def _criterion_name(criterion: Criterion) -> str:
+    if callable(criterion):
+        return getattr(criterion, "__name__", "custom")
+    if criterion == "fit" or criterion in CRITERIA:
+        return criterion
+    raise InputError(
+        f"criterion must be one of {[*CRITERIA, 'fit']} or a callable f(model) -> float, "
+        f"got {criterion!r}"
+    )
+
+
+def _validation_fit(
+    validation: tuple[ArrayLike, ArrayLike] | None,
+) -> Callable[[PolyModel], float]:
+    if validation is None:
+        raise InputError("criterion='fit' needs validation=(y_val, u_val)")
+    yv = as_output(validation[0], "y_val")
+    uv = as_inputs(validation[1], yv.size, "u_val")
+
+    def negative_fit(model: PolyModel) -> float:
+        return -fit_percent(yv, model.simulate(uv))
+
+    return negative_fit
+
+
+def arx_search(
+    y: ArrayLike,
+    u: ArrayLike,
+    *,
+    na: Iterable[int] | int = range(0, 11),
+    nb: Iterable[int] | int = range(1, 11),
+    nk: Iterable[int] | int = range(0, 4),
+    criterion: Criterion = "aic",
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+    Ts: float = 1.0,
+) -> SearchResult:
+    """Search ARX orders ``na × nb × nk`` with one QR factorisation (MATLAB ``arxstruc``).
+
+    Parameters
+    ----------
+    y : array_like, shape (n_samples,)
+    u : array_like, shape (n_samples,)
+        One input (the fast path is single-input).
+    na, nb, nk : iterable of int or int, keyword-only
+        Candidate orders (``nk`` from a priori delay bounds).
+    criterion : str or callable
+        ``"fpe"``, ``"aic"``, ``"aicc"``, ``"bic"``, ``"fit"`` (needs ``validation``) or
+        ``f(model) -> float`` (lower is better; called once per candidate).
+    validation : (y_val, u_val), optional
+        Validation record for ``criterion="fit"``.
+    Ts : float
+        Sample time of the returned model.
+
+    Returns
+    -------
+    SearchResult
+        Candidates sorted by criterion on the common ``N``; ``model`` is the best structure
+        refitted by :func:`~axlebox.process.sysid.arx.arx` on the same data.
+    """
+    yy = as_output(y)
+    uu = as_inputs(u, yy.size)
+    if uu.shape[1] != 1:
+        raise InputError(
+            f"arx_search takes one input, got u with shape {uu.shape}; use pem_search "
+            "with structure='arx' for several"
+        )
+    name = _criterion_name(criterion)
+    na_l, nb_l, nk_l = _ints(na, "na"), _ints(nb, "nb"), _ints(nk, "nk")
+    if max(nb_l) > 0:
+        check_excitation(uu, (max(nb_l),))
+    na_max, nb_max, nk_min, nk_max = max(na_l), max(nb_l), min(nk_l), max(nk_l)
+    start = max(na_max, nk_max + nb_max - 1, 0)
+    n = yy.size - start
+    if n <= na_max + nb_max + 1:
+        raise OrderError(
+            f"arx_search up to na={na_max}, nb={nb_max}, nk={nk_max} needs more than "
+            f"{start + na_max + nb_max + 1} samples, got {yy.size}"
+        )
+    n_u = nk_max + nb_max - nk_min
+    z = np.hstack(
+        [
+            -lagged(yy, range(1, na_max + 1), start),
+            lagged(uu[:, 0], range(nk_min, nk_min + n_u), start),
+            yy[start:, None],
+        ]
+    )
+    scale = np.linalg.norm(z, axis=0)
+    scale[scale == 0.0] = 1.0
+    r_full = scipy.linalg.qr(z / scale, mode="r", check_finite=False)[0]
+    r_full = r_full * scale  # undo the column scaling: R of z itself
+    ycol = z.shape[1] - 1
+
+    score: Callable[[PolyModel], float] | None = None
+    if name == "fit":
+        score = _validation_fit(validation)
+    elif callable(criterion):
+        score = criterion
+
+    rows: list[tuple[int, int, int, float, float]] = []  # na, nb, nk, loss, value
+    for k in nk_l:
+        for a in na_l:
+            cols = list(range(a)) + [na_max + (k - nk_min) + j for j in range(nb_max)] + [ycol]
+            rs = scipy.linalg.qr(r_full[:, cols], mode="r", check_finite=False)[0]
+            r_y = rs[: len(cols), -1]
+            rss_tail = np.cumsum((r_y**2)[::-1])[::-1]  # rss_tail[m] = Σ_{j>=m} r_j²
+            diag = np.abs(np.diag(rs)[: len(cols) - 1])
+            for b in nb_l:
+                if b == 0 and k != nk_l[0]:
+                    continue  # nb = 0 does not depend on nk
+                if a + b == 0:
+                    continue
+                m = a + b
+                if diag[:m].size and diag[:m].min() < 1e-9 * max(diag[:m].max(), 1e-300):
+                    continue  # rank deficient: not a candidate
+                loss = max(float(rss_tail[m]) / n, np.finfo(float).tiny)
+                value = float("nan")
+                if score is not None:
+                    rsub = rs[:m, :m]
+                    theta = scipy.linalg.solve_triangular(rsub, r_y[:m], check_finite=False)
+                    # columns were [y-lags(a), u-lags(nb_max)]: keep the first b u-lags
+                    model = model_from_theta(theta, a, (b,), (k,), Ts=Ts, structure="arx")
+                    value = float(score(model))
+                rows.append((a, b, k, loss, value))
+    if not rows:
+        raise OrderError("arx_search: no candidate could be estimated (all rank deficient)")
+    arr = np.array(rows)
+    if score is None:
+        d = arr[:, 0] + arr[:, 1]
+        arr[:, 4] = _VECTOR[name](arr[:, 3], d, n)
+    order = np.lexsort((arr[:, 0] + arr[:, 1], arr[:, 4]))
+    cands = tuple(
+        Candidate(
+            orders={"na": int(arr[i, 0]), "nb": int(arr[i, 1]), "nk": int(arr[i, 2])},
+            loss=float(arr[i, 3]),
+            n_params=int(arr[i, 0] + arr[i, 1]),
+            value=float(arr[i, 4]),
+        )
+        for i in order
+    )
+    best = cands[0].orders
+    model = arx(yy, uu, best["na"], best["nb"], best["nk"], Ts=Ts)
+    return SearchResult("arx", name, n, cands, model)
+
+
+def _grid(
+    names: Sequence[str], grid: Mapping[str, Iterable[int] | int], step: int
+) -> tuple[dict[str, list[int]], list[dict[str, int]]]:
+    unknown = set(grid) - set(names)
+    if unknown:
+        raise OrderError(f"unknown order name(s) {sorted(unknown)}; this structure has {names}")
+    missing = [k for k in names if k not in grid]
+    if missing:
+        raise OrderError(f"grid must give every order of the structure; missing {missing}")
+    full = {k: _ints(grid[k], k) for k in names}
+    coarse = {k: v[::step] if k != "nk" else v for k, v in full.items()}
+    combos = [dict(zip(names, c, strict=True)) for c in itertools.product(*coarse.values())]
+    return full, combos
+
+
+def pem_search(
+    y: ArrayLike,
+    u: ArrayLike,
+    structure: str,
+    grid: Mapping[str, Iterable[int] | int],
+    *,
+    criterion: Criterion = "aic",
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+    step: int = 1,
+    Ts: float = 1.0,
+    **options: Any,
+) -> SearchResult:
+    """Grid (or coarse-to-fine) search over a PEM-family structure.
+
+    Parameters
+    ----------
+    y, u : array_like
+        Estimation data (as for the estimators).
+    structure : {"armax", "oe", "bj", "ararx", "pem", "arx"}
+        Which estimator (dispatched through :data:`~axlebox.process.sysid.pem.ESTIMATORS`).
+    grid : mapping
+        A range per order name of the structure (see :data:`ORDER_NAMES`), e.g.
+        ``{"nb": range(1, 6), "nf": range(1, 6), "nk": [1, 2]}``.
+    criterion : str or callable
+        As in :func:`arx_search`.
+    validation : (y_val, u_val), optional
+        For ``criterion="fit"``.
+    step : int
+        Coarse-to-fine: first every ``step``-th value of each order (all ``nk``), then every
+        order within ``± step − 1`` of the coarse best.
+    Ts : float
+        Sample time.
+    **options
+        Passed to the estimator (``focus``, ``maxiter``, ``tol``).
+
+    Returns
+    -------
+    SearchResult
+        Every evaluated candidate, best first; ``model`` is the best estimated model.
+    """
+    table: dict[str, Callable[..., PolyModel]] = {"arx": arx, **ESTIMATORS}
+    if structure not in table:
+        raise InputError(f"structure must be one of {sorted(table)}, got {structure!r}")
+    if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+        raise InputError(f"step must be an integer >= 1, got {step!r}")
+    name = _criterion_name(criterion)
+    yy = as_output(y)
+    uu = as_inputs(u, yy.size)
+    names = ORDER_NAMES[structure]
+    full, combos = _grid(names, grid, step)
+    fn = table[structure]
+    score: Callable[[PolyModel], float] | None = None
+    if name == "fit":
+        score = _validation_fit(validation)
+    elif callable(criterion):
+        score = criterion
+    info_crit = CRITERIA.get(name)
+    n_common = yy.size
+
+    seen: dict[tuple[int, ...], tuple[Candidate, PolyModel]] = {}
+
+    def run(orders: dict[str, int]) -> None:
+        key = tuple(orders[k] for k in names)
+        if key in seen:
+            return
+        try:
+            model = fn(yy, uu, *key, Ts=Ts, **options)
+        except OrderError:
+            return
+        rep = model.report
+        assert rep is not None
+        if structure == "arx":
+            # ARX drops start-up samples; compare on the common N with its loss on all samples
+            e = model.residuals(yy, uu)
+            loss = float(e @ e) / n_common
+        else:
+            loss = rep.loss
+        loss = max(loss, np.finfo(float).tiny)
+        value = (
+            float(score(model))
+            if score is not None
+            else info_crit(  # type: ignore[misc]
+                loss, model.n_params, n_common
+            )
+        )
+        seen[key] = (Candidate(dict(orders), loss, model.n_params, value), model)
+
+    for combo in combos:
+        run(combo)
+    if step > 1 and seen:
+        best_key = min(seen, key=lambda k: seen[k][0].value)
+        near = {k: [v for v in full[k] if abs(v - best_key[i]) < step] for i, k in enumerate(names)}
+        for c in itertools.product(*near.values()):
+            run(dict(zip(names, c, strict=True)))
+    if not seen:
+        raise OrderError(f"pem_search: no {structure} candidate could be estimated")
+    ranked = sorted(seen.values(), key=lambda cm: (cm[0].value, cm[0].n_params))
+    return SearchResult(structure, name, n_common, tuple(c for c, _ in ranked), ranked[0][1])
