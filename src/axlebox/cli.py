@@ -1,0 +1,218 @@
+"""The ``axlebox`` command line: parse, call the library, print. Nothing else lives here.
+
+Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr and exit code 1
+(2 for usage errors, from click); ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from axlebox import __version__
+from axlebox.errors import AxleboxError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _library_errors(func: F) -> F:
+    """Turn library errors into one line on stderr and a non-zero exit."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except AxleboxError as err:
+            if click.get_current_context().find_root().params.get("debug"):
+                raise
+            click.echo(f"axlebox: error: {err}", err=True)
+            sys.exit(1)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _parse_range(text: str, *, name: str) -> tuple[float, float]:
+    """Parse ``"30..100"`` (or a single number) into a (low, high) pair."""
+    lo, sep, hi = text.partition("..")
+    try:
+        low = float(lo)
+        high = float(hi) if sep else low
+    except ValueError:
+        raise click.BadParameter(f"expected a number or LOW..HIGH, got {text!r}", param_hint=name)
+    if high < low:
+        raise click.BadParameter(f"LOW must not exceed HIGH, got {text!r}", param_hint=name)
+    return low, high
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="axlebox")
+@click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
+def cli(debug: bool) -> None:
+    """Wheel-rail contact forces and rail irregularities from axle-box accelerations."""
+
+
+@cli.command()
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Directory for the MCAP ride logs (created if missing).")
+@click.option("--rides", type=click.IntRange(min=1), default=8, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True, help="Same seed, same bytes.")
+@click.option("--duration", type=click.FloatRange(min=1.0), default=20.0, show_default=True,
+              help="Seconds per ride.")
+@click.option("--speed-kmh", default="30..100", show_default=True,
+              help="Speed, or LOW..HIGH spread over the rides.")
+@click.option("--speed-variation", type=click.FloatRange(0.0, 0.5), default=0.0,
+              show_default=True, help="Relative speed variation within a ride (0 = constant).")
+@click.option("--encoding", type=click.Choice(["ros2", "protobuf", "json"]), default="ros2",
+              show_default=True)
+@click.option("--vehicle", "vehicle_file", type=click.Path(dir_okay=False, path_type=Path),
+              help="Vehicle TOML (default: the built-in empty Fals wagon).")
+@click.option("--track-class", default="ore-high", show_default=True,
+              help="Track quality: fra1..fra6, ore-low, ore-high.")
+@click.option("--drop-rate", type=click.FloatRange(0.0, 0.5), default=0.001, show_default=True,
+              help="Fraction of sensor messages lost.")
+@click.option("--jitter-ms", type=click.FloatRange(min=0.0), default=0.2, show_default=True,
+              help="Standard deviation of the header-stamp jitter.")
+@click.option("--vehicle-id", default="fals-01", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_library_errors
+def simulate(out_dir: Path, rides: int, seed: int, duration: float, speed_kmh: str,
+             speed_variation: float, encoding: str, vehicle_file: Path | None, track_class: str,
+             drop_rate: float, jitter_ms: float, vehicle_id: str, as_json: bool) -> None:
+    """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth."""
+    from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
+
+    vehicle = load_vehicle(vehicle_file)
+    low, high = _parse_range(speed_kmh, name="--speed-kmh")
+    sensors = SensorOptions(drop_rate=drop_rate, jitter_s=jitter_ms * 1e-3)
+    written = []
+    with _progress(rides, "simulating") as advance:
+        for path in simulate_fleet(
+            out_dir, vehicle=vehicle, rides=rides, seed=seed, duration_s=duration,
+            speed_kmh=(low, high), speed_variation=speed_variation, encoding=encoding,
+            track_class=track_class, sensors=sensors, vehicle_id=vehicle_id,
+        ):
+            written.append(path)
+            advance(path.name)
+    if as_json:
+        click.echo(json.dumps({"rides": [str(p) for p in written]}, indent=2))
+    else:
+        click.echo(f"wrote {len(written)} rides to {out_dir}")
+
+
+@cli.command()
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("demo-output"), show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@_library_errors
+def demo(out_dir: Path, seed: int) -> None:
+    """Run the pipeline on a built-in simulated fleet (8 rides like the paper's experiment)."""
+    ctx = click.get_current_context()
+    ctx.invoke(simulate, out_dir=out_dir / "rides", rides=8, seed=seed, duration=20.0,
+               speed_kmh="30..100", speed_variation=0.0, encoding="ros2", vehicle_file=None,
+               track_class="ore-high", drop_rate=0.001, jitter_ms=0.2, vehicle_id="fals-01",
+               as_json=False)
+
+
+@cli.command()
+@click.argument("rides", nargs=-1, required=True,
+                type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Directory for the Parquet ride tables (created if missing).")
+@click.option("--map", "mapping_file", type=click.Path(dir_okay=False, path_type=Path),
+              help="TOML mapping of topics/fields to signals (default: the built-in rules).")
+@click.option("--rate", type=click.FloatRange(min=0.0, min_open=True), default=150.0,
+              show_default=True, help="Grid rate in Hz.")
+@click.option("--time-source", type=click.Choice(["header", "publish_time", "log_time"]),
+              default="header", show_default=True, help="Which time stamps the samples.")
+@click.option("--max-gap", type=click.FloatRange(min=0.0), default=0.05, show_default=True,
+              help="Gaps longer than this many seconds (or 2.5 periods) stay NaN.")
+@click.option("--require", multiple=True, metavar="TOPIC",
+              help="Refuse a ride without this topic (repeatable).")
+@click.option("--strict", is_flag=True, help="Refuse any imperfect file, truncated ones too.")
+@click.option("--lenient", is_flag=True,
+              help="Record recoverable problems in the report instead of failing.")
+@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_library_errors
+def ingest(rides: tuple[Path, ...], out_dir: Path, mapping_file: Path | None, rate: float,
+           time_source: str, max_gap: float, require: tuple[str, ...], strict: bool,
+           lenient: bool, as_json: bool) -> None:
+    """Turn MCAP ride logs into Parquet ride tables on one uniform time grid."""
+    import warnings
+
+    from axlebox.ingest import IngestWarning, load_mapping, read_ride, write_ride_table
+
+    if strict and lenient:
+        raise click.UsageError("--strict and --lenient exclude each other")
+    mapping = load_mapping(mapping_file) if mapping_file is not None else None
+    summary = []
+    with _progress(len(rides), "ingesting") as advance:
+        for src in rides:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", IngestWarning)
+                table = read_ride(src, mapping=mapping, rate_hz=rate, time_source=time_source,
+                                  max_gap_s=max_gap, strict=strict, lenient=lenient,
+                                  require=require)
+            for w in caught:
+                click.echo(f"axlebox: warning: {w.message}", err=True)
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as err:
+                raise click.ClickException(f"cannot create {out_dir}: {err}") from err
+            out = write_ride_table(table, out_dir / f"{src.stem}.parquet")
+            report = table.report
+            summary.append({"source": str(src), "output": str(out), "rows": len(table),
+                            "signals": len(table.signals), "problems": report["problems"],
+                            "unmapped_topics": [u["topic"] for u in report["unmapped_topics"]]})
+            advance(src.name)
+    if as_json:
+        click.echo(json.dumps({"rides": summary}, indent=2))
+    else:
+        for s in summary:
+            click.echo(f"{s['source']} -> {s['output']}: {s['rows']} rows, {s['signals']} "
+                       f"signals, {len(s['problems'])} problems, "
+                       f"{len(s['unmapped_topics'])} unmapped topics")
+
+
+class _progress:
+    """A rich progress bar on a terminal, plain lines otherwise."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.total = total
+        self.label = label
+        self.done = 0
+        self._bar: Any = None
+
+    def __enter__(self) -> Callable[[str], None]:
+        if sys.stderr.isatty():
+            from rich.progress import Progress
+
+            self._bar = Progress(transient=True)
+            self._bar.start()
+            self._task = self._bar.add_task(self.label, total=self.total)
+        return self.advance
+
+    def advance(self, item: str) -> None:
+        self.done += 1
+        if self._bar is not None:
+            self._bar.update(self._task, advance=1, description=f"{self.label} {item}")
+        else:
+            click.echo(f"{self.label} {self.done}/{self.total} {item}", err=True)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+
+def main() -> None:
+    """Console-script entry point."""
+    cli(prog_name="axlebox")
+
+
+if __name__ == "__main__":
+    main()
