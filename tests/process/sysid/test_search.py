@@ -25,10 +25,10 @@ def _direct_loss(y: np.ndarray, u: np.ndarray, na: int, nb: int, nk: int, start:
 
 
 def test_arx_search_losses_match_direct_least_squares(arx_data: Record) -> None:
-    y, u = arx_data.y[:800], arx_data.u[:800]
+    y, u = arx_data.y[:2000], arx_data.u[:2000]
     res = arx_search(y, u, na=range(0, 5), nb=range(0, 4), nk=range(0, 3), criterion="bic")
     start = max(4, 2 + 3 - 1)
-    assert res.n_samples == 800 - start
+    assert res.n_samples == 2000 - start
     for c in res.candidates:
         o = c.orders
         want = _direct_loss(y, u, o["na"], o["nb"], o["nk"], start)
