@@ -1,0 +1,169 @@
+"""The vectorised CDR path returns exactly what mcap-ros2-support's decoder returns."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import NonSeekingReader
+from mcap.writer import Writer
+from mcap_ros2.decoder import DecoderFactory
+
+from axlebox.ingest import decode_file
+from axlebox.ingest.cdr_fast import compile_program, decode_batch
+from axlebox.ingest.decoders import field_getter
+from axlebox.ingest.mapping import Mapping, SignalSpec
+from axlebox.ingest.ros2msg import leaf_fields, parse_ros2msg
+
+from .conftest import KINDS, cdr_be_imu, imu_floats, make_messages, write_ros2
+
+ROSBAGS_RS = Path("/work/shared/data/mcap-rosbags-rs/test_bag_mcap.mcap")
+
+
+def reference(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """topic -> [(log_time, decoded message)] in file order, by mcap + mcap-ros2-support."""
+    out: dict[str, list[tuple[int, Any]]] = defaultdict(list)
+    with open(path, "rb") as f:
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, decoded in reader.iter_decoded_messages():
+            out[channel.topic].append((message.log_time, decoded))
+    return out
+
+
+def assert_equal_to_reference(path: Path, mapping: Mapping | None = None) -> int:
+    """Every decoded field and stamp equals the reference decoder's; returns fields checked."""
+    decoded = decode_file(path, mapping=mapping)
+    ref = reference(path)
+    checked = 0
+    for topic, ch in decoded.channels.items():
+        msgs = ref[topic]
+        assert len(ch) == len(msgs), topic
+        assert ch.slow_messages == 0 and ch.fast_messages == len(msgs), topic
+        np.testing.assert_array_equal(ch.log_time, [t for t, _ in msgs])
+        if ch.header_time is not None:
+            want = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _, m in msgs]
+            np.testing.assert_array_equal(ch.header_time, want)
+        for path_, values in ch.fields.items():
+            get = field_getter(path_)
+            np.testing.assert_array_equal(values, [get(m) for _, m in msgs], err_msg=path_)
+            checked += len(msgs)
+    return checked
+
+
+@pytest.mark.parametrize(
+    ("compression", "chunked", "indexed"),
+    [
+        ("zstd", True, True),
+        ("lz4", True, False),
+        ("none", True, True),
+        ("none", False, False),
+        ("zstd", False, True),
+        ("lz4", True, True),
+    ],
+)
+def test_fast_path_equals_reference(tmp_path: Path, compression: str, chunked: bool,
+                                    indexed: bool) -> None:
+    msgs = make_messages(0.6, seed=hash((compression, chunked, indexed)) % 1000)
+    path = write_ros2(tmp_path / "r.mcap", msgs, compression=compression, chunked=chunked,
+                      indexed=indexed, chunk_size=16 * 1024)
+    assert assert_equal_to_reference(path) > 5000
+
+
+def test_every_imu_field_equals_reference(tmp_path: Path) -> None:
+    """All 40 float64 of Imu (not only the mapped ones), across frame_id lengths 0..22."""
+    msgs = make_messages(0.5, seed=7, topics={"/axlebox_fl/imu": ("imu", 150.0)})
+    path = write_ros2(tmp_path / "imu.mcap", msgs, compression="none")
+    name, text, _ = KINDS["imu"]
+    every = [f for f, _ in leaf_fields(parse_ros2msg(name, text), name)]
+    specs = tuple(SignalSpec(f"x.f{i}", f) for i, f in enumerate(every))
+    mapping = Mapping({"/axlebox_fl/imu": specs}, use_defaults=False)  # type: ignore[arg-type]
+    # the two stamp fields become header_time, checked separately
+    assert assert_equal_to_reference(path, mapping) == len(msgs) * (len(every) - 2)
+
+
+def test_rosbags_rs_bag_every_fixed_layout_type() -> None:
+    """94 types written by another program: every numeric leaf of each fixed-layout type."""
+    ref = reference(ROSBAGS_RS)
+    with open(ROSBAGS_RS, "rb") as f:
+        summary = NonSeekingReader(f)
+        schemas = {}
+        for _s, ch, _m in summary.iter_messages():
+            schemas[ch.topic] = _s
+    topics: dict[str, tuple[SignalSpec, ...]] = {}
+    for topic, schema in schemas.items():
+        defs = parse_ros2msg(schema.name, schema.data.decode())
+        leaves = [f for f, _ in leaf_fields(defs, schema.name)]
+        if leaves and compile_program(defs, schema.name, leaves) is not None:
+            topics[topic] = tuple(SignalSpec(f"t.f{i}", f) for i, f in enumerate(leaves))
+    assert len(topics) >= 50
+    mapping = Mapping(topics, use_defaults=False)  # type: ignore[arg-type]
+    assert assert_equal_to_reference(ROSBAGS_RS, mapping) > 500
+    assert set(ref) >= set(topics)
+
+
+def _write_payloads(path: Path, payloads: list[tuple[int, bytes]]) -> Path:
+    name, text, _ = KINDS["imu"]
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start("ros2", "test")
+        sid = w.register_schema(name, "ros2msg", text.encode())
+        cid = w.register_channel("/frame/imu", "cdr", sid)
+        for t, data in payloads:
+            w.add_message(cid, t, data, t)
+        w.finish()
+    return path
+
+
+def test_big_endian_and_mixed_endianness(tmp_path: Path) -> None:
+    msgs = make_messages(0.3, seed=5, topics={"/frame/imu": ("imu", 150.0)})
+    from .conftest import _encoder
+
+    payloads = []
+    for i, m in enumerate(msgs):
+        fid = m.body["header"]["frame_id"]
+        if i % 3:
+            payloads.append((m.log_time, cdr_be_imu(m.stamp, fid, imu_floats(m.body))))
+        else:
+            payloads.append((m.log_time, _encoder("imu")(m.body)))
+    path = _write_payloads(tmp_path / "be.mcap", payloads)
+    assert assert_equal_to_reference(path) > 0
+    ch = decode_file(path).channels["/frame/imu"]
+    want = [m.body["linear_acceleration"]["z"] for m in msgs]
+    np.testing.assert_array_equal(ch.fields["linear_acceleration.z"], want)
+
+
+def test_messages_the_fast_path_cannot_read_fall_back(tmp_path: Path) -> None:
+    """A parameter-list encapsulation or a short message goes to the per-message decoder."""
+    msgs = make_messages(0.1, seed=2, topics={"/frame/imu": ("imu", 150.0)})
+    from .conftest import _encoder
+
+    good = [(m.log_time, _encoder("imu")(m.body)) for m in msgs]
+    good[3] = (good[3][0], good[3][1][:40])  # cut: neither decoder can read it
+    path = _write_payloads(tmp_path / "short.mcap", good)
+    with pytest.warns(Warning, match="does not decode"):
+        d = decode_file(path, lenient=True)
+    ch = d.channels["/frame/imu"]
+    assert len(ch) == len(msgs) - 1 and ch.failed_messages == 1
+
+
+def test_program_refuses_sequences() -> None:
+    text = "float64[] data\nfloat64 x\n"
+    defs = parse_ros2msg("pkg/msg/Seq", text)
+    assert compile_program(defs, "pkg/msg/Seq", ["x"]) is None
+    assert compile_program(defs, "pkg/msg/Seq", []) is None
+
+
+def test_decode_batch_bounds_checks_every_message() -> None:
+    name, text, _ = KINDS["imu"]
+    defs = parse_ros2msg(name, text)
+    prog = compile_program(defs, name, ["linear_acceleration.z"])
+    assert prog is not None
+    buf = np.zeros(64, np.uint8)
+    buf[1] = 1
+    buf[12] = 0xFF  # frame_id length 255 > message
+    vals, status = decode_batch(prog, buf, np.array([0, 0, 60]), np.array([64, 3, 4]))
+    assert status.tolist() == [3, 1, 3]
+    assert np.isnan(vals).all()
