@@ -16,6 +16,16 @@ def test_chunked_equals_whole():
     np.testing.assert_allclose(np.concatenate(parts), whole, rtol=0, atol=1e-14)
 
 
+def test_polyphase_equals_plain_filter_then_pick():
+    from scipy import signal
+
+    from axlebox.sim.sensors import _STAGE1, _STAGE2
+
+    x = np.random.default_rng(1).normal(size=(OVERSAMPLE * 400, 2))
+    ref = signal.lfilter(_STAGE2, 1.0, signal.lfilter(_STAGE1, 1.0, x, axis=0)[::8], axis=0)[::5]
+    np.testing.assert_allclose(Decimator(2)(x), ref, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("freq", [1.0, 10.0, 40.0, 60.0])
 def test_passband_gain_and_exact_delay(freq):
     t = np.arange(OVERSAMPLE * 3000) / (FS * OVERSAMPLE)

@@ -69,20 +69,29 @@ class SensorOptions:
 class Decimator:
     """Streaming anti-alias filter and ÷40 decimator over the rows of (n, channels) blocks.
 
-    Feeding blocks whose lengths are multiples of 40 gives exactly the same output as one
-    block with everything.
+    Each stage is a polyphase FIR (``scipy.signal.upfirdn``) that computes only the samples it
+    keeps; the last input samples of a block are carried to the next, so feeding blocks whose
+    lengths are multiples of 40 gives exactly the output of ``lfilter`` over everything, taken
+    every 8th then every 5th sample.
     """
 
+    _STAGES = ((_STAGE1, 8), (_STAGE2, 5))
+
     def __init__(self, n_channels: int) -> None:
-        self._z1 = np.zeros((_STAGE1.size - 1, n_channels))
-        self._z2 = np.zeros((_STAGE2.size - 1, n_channels))
+        self._history = [
+            np.zeros((-(-(h.size - 1) // down) * down, n_channels)) for h, down in self._STAGES
+        ]
 
     def __call__(self, block: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
         if block.shape[0] % OVERSAMPLE:
             raise InputError(
                 f"block length must be a multiple of {OVERSAMPLE}, got {block.shape[0]}"
             )
-        y1, self._z1 = signal.lfilter(_STAGE1, 1.0, block, axis=0, zi=self._z1)
-        mid = y1[::8]
-        y2, self._z2 = signal.lfilter(_STAGE2, 1.0, mid, axis=0, zi=self._z2)
-        return np.asarray(y2[::5])
+        x = np.asarray(block, dtype=np.float64)
+        for k, (h, down) in enumerate(self._STAGES):
+            hist = self._history[k]
+            ext = np.concatenate([hist, x])
+            first = hist.shape[0] // down
+            x = signal.upfirdn(h, ext, down=down, axis=0)[first : first + x.shape[0] // down]
+            self._history[k] = ext[ext.shape[0] - hist.shape[0] :]
+        return x
