@@ -44,26 +44,43 @@ KINDS: dict[str, tuple[str, str, str]] = {
             "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
             "geometry_msgs/Vector3 linear_acceleration\n"
             "float64[9] linear_acceleration_covariance\n",
-            HEADER, TIME, QUAT, VEC3,
+            HEADER,
+            TIME,
+            QUAT,
+            VEC3,
         ),
         "Imu",
     ),
-    "twist": ("geometry_msgs/msg/TwistStamped",
-              _def("std_msgs/Header header\ngeometry_msgs/Twist twist\n", HEADER, TIME, TWIST,
-                   VEC3), "TwistStamped"),
-    "wrench": ("geometry_msgs/msg/WrenchStamped",
-               _def("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n", HEADER, TIME,
-                    WRENCH, VEC3), "WrenchStamped"),
-    "vector3": ("geometry_msgs/msg/Vector3Stamped",
-                _def("std_msgs/Header header\ngeometry_msgs/Vector3 vector\n", HEADER, TIME,
-                     VEC3), "Vector3Stamped"),
-    "point": ("geometry_msgs/msg/PointStamped",
-              _def("std_msgs/Header header\ngeometry_msgs/Point point\n", HEADER, TIME, POINT),
-              "PointStamped"),
-    "strain": ("axlebox_msgs/msg/AxleStrain",
-               _def("# axle strain, dimensionless\nstd_msgs/Header header\nfloat64 a1\n"
-                    "float64 b1\nfloat64 a2\nfloat64 b2\nint32 SOME_CONSTANT=3\n", HEADER, TIME),
-               "AxleStrain"),
+    "twist": (
+        "geometry_msgs/msg/TwistStamped",
+        _def("std_msgs/Header header\ngeometry_msgs/Twist twist\n", HEADER, TIME, TWIST, VEC3),
+        "TwistStamped",
+    ),
+    "wrench": (
+        "geometry_msgs/msg/WrenchStamped",
+        _def("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n", HEADER, TIME, WRENCH, VEC3),
+        "WrenchStamped",
+    ),
+    "vector3": (
+        "geometry_msgs/msg/Vector3Stamped",
+        _def("std_msgs/Header header\ngeometry_msgs/Vector3 vector\n", HEADER, TIME, VEC3),
+        "Vector3Stamped",
+    ),
+    "point": (
+        "geometry_msgs/msg/PointStamped",
+        _def("std_msgs/Header header\ngeometry_msgs/Point point\n", HEADER, TIME, POINT),
+        "PointStamped",
+    ),
+    "strain": (
+        "axlebox_msgs/msg/AxleStrain",
+        _def(
+            "# axle strain, dimensionless\nstd_msgs/Header header\nfloat64 a1\n"
+            "float64 b1\nfloat64 a2\nfloat64 b2\nint32 SOME_CONSTANT=3\n",
+            HEADER,
+            TIME,
+        ),
+        "AxleStrain",
+    ),
     "float64": ("std_msgs/msg/Float64", "float64 data\n", "Float64"),
 }
 
@@ -99,26 +116,44 @@ def _vec(v: np.ndarray) -> dict[str, float]:
     return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
 
 
-def _body(kind: str, stamp: int, frame_id: str, rng: np.random.Generator, t: float,
-          gyro: bool, speed: float) -> dict[str, Any]:
-    head = {"stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
-            "frame_id": frame_id}
+def _body(
+    kind: str,
+    stamp: int,
+    frame_id: str,
+    rng: np.random.Generator,
+    t: float,
+    gyro: bool,
+    speed: float,
+) -> dict[str, Any]:
+    head = {
+        "stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
+        "frame_id": frame_id,
+    }
     if kind == "imu":
         acc = rng.normal(0, 1, 3) + np.array([0.0, 0.0, 9.81])
         gcov = [1e-4] * 9 if gyro else [-1.0] + [0.0] * 8
-        return {"header": head,
-                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-                "orientation_covariance": [-1.0] + [0.0] * 8,
-                "angular_velocity": _vec(rng.normal(0, 0.1, 3) if gyro else np.zeros(3)),
-                "angular_velocity_covariance": gcov,
-                "linear_acceleration": _vec(acc),
-                "linear_acceleration_covariance": [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]}
+        return {
+            "header": head,
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+            "orientation_covariance": [-1.0] + [0.0] * 8,
+            "angular_velocity": _vec(rng.normal(0, 0.1, 3) if gyro else np.zeros(3)),
+            "angular_velocity_covariance": gcov,
+            "linear_acceleration": _vec(acc),
+            "linear_acceleration_covariance": [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01],
+        }
     if kind == "twist":
-        return {"header": head, "twist": {"linear": _vec(np.array([speed, 0.0, 0.0])),
-                                          "angular": _vec(np.zeros(3))}}
+        return {
+            "header": head,
+            "twist": {"linear": _vec(np.array([speed, 0.0, 0.0])), "angular": _vec(np.zeros(3))},
+        }
     if kind == "wrench":
-        return {"header": head, "wrench": {"force": _vec(rng.normal([0, 1e3, 5e4], 100.0)),
-                                           "torque": _vec(np.zeros(3))}}
+        return {
+            "header": head,
+            "wrench": {
+                "force": _vec(rng.normal([0, 1e3, 5e4], 100.0)),
+                "torque": _vec(np.zeros(3)),
+            },
+        }
     if kind == "vector3":
         return {"header": head, "vector": _vec(rng.normal(0, 1e-3, 3))}
     if kind == "point":
@@ -131,9 +166,15 @@ def _body(kind: str, stamp: int, frame_id: str, rng: np.random.Generator, t: flo
     raise KeyError(kind)
 
 
-def make_messages(duration_s: float = 2.0, *, seed: int = 0, drop: float = 0.01,
-                  jitter_s: float = 2e-4, speed: float = 20.0,
-                  topics: dict[str, tuple[str, float]] | None = None) -> list[Msg]:
+def make_messages(
+    duration_s: float = 2.0,
+    *,
+    seed: int = 0,
+    drop: float = 0.01,
+    jitter_s: float = 2e-4,
+    speed: float = 20.0,
+    topics: dict[str, tuple[str, float]] | None = None,
+) -> list[Msg]:
     """Messages of a short ride, sorted by log time, with drops, jitter, varied frame ids."""
     rng = np.random.default_rng(seed)
     out: list[Msg] = []
@@ -143,30 +184,45 @@ def make_messages(duration_s: float = 2.0, *, seed: int = 0, drop: float = 0.01,
             if kind != "twist" and rng.random() < drop:
                 continue
             t = i / rate
-            stamp = T0 + int(round(t * 1e9 + rng.normal(0, jitter_s * 1e9)))
+            stamp = T0 + round(t * 1e9 + rng.normal(0, jitter_s * 1e9))
             log_time = stamp + 1_000_000 + int(rng.integers(0, 500_000))
             frame_id = FRAME_IDS[(i + ti) % len(FRAME_IDS)]
             gyro = topic == "/frame/imu"
-            out.append(Msg(topic, kind, log_time, stamp,
-                           _body(kind, stamp, frame_id, rng, t, gyro, speed)))
+            out.append(
+                Msg(topic, kind, log_time, stamp, _body(kind, stamp, frame_id, rng, t, gyro, speed))
+            )
     out.sort(key=lambda m: m.log_time)
     return out
 
 
-def _writer(path: Path, *, compression: str, chunked: bool, indexed: bool,
-            chunk_size: int) -> tuple[Writer, Any]:
+def _writer(
+    path: Path, *, compression: str, chunked: bool, indexed: bool, chunk_size: int
+) -> tuple[Writer, Any]:
     f = open(path, "wb")  # noqa: SIM115 - closed by the caller
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-            "none": CompressionType.NONE}[compression]
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
+        compression
+    ]
     kw: dict[str, Any] = {}
     if not indexed:
-        kw = {"index_types": IndexType.NONE, "repeat_channels": False, "repeat_schemas": False,
-              "use_statistics": False, "use_summary_offsets": False}
+        kw = {
+            "index_types": IndexType.NONE,
+            "repeat_channels": False,
+            "repeat_schemas": False,
+            "use_statistics": False,
+            "use_summary_offsets": False,
+        }
     return Writer(f, chunk_size=chunk_size, compression=comp, use_chunking=chunked, **kw), f
 
 
-RIDE_METADATA = {"vehicle": "fals-01", "ride_id": "r0001", "route_id": "route-a", "seed": "0",
-                 "track_class": "fra4", "encoding": "ros2", "software_version": "test"}
+RIDE_METADATA = {
+    "vehicle": "fals-01",
+    "ride_id": "r0001",
+    "route_id": "route-a",
+    "seed": "0",
+    "track_class": "fra4",
+    "encoding": "ros2",
+    "software_version": "test",
+}
 
 
 @cache
@@ -176,12 +232,20 @@ def _encoder(kind: str) -> Callable[[Any], bytes]:
     return enc
 
 
-def write_ros2(path: Path, msgs: list[Msg], *, compression: str = "zstd", chunked: bool = True,
-               indexed: bool = True, chunk_size: int = 64 * 1024,
-               metadata: bool = True) -> Path:
+def write_ros2(
+    path: Path,
+    msgs: list[Msg],
+    *,
+    compression: str = "zstd",
+    chunked: bool = True,
+    indexed: bool = True,
+    chunk_size: int = 64 * 1024,
+    metadata: bool = True,
+) -> Path:
     """Write ``msgs`` as ROS 2 CDR with mcap's Writer and mcap-ros2-support's encoder."""
-    w, f = _writer(path, compression=compression, chunked=chunked, indexed=indexed,
-                   chunk_size=chunk_size)
+    w, f = _writer(
+        path, compression=compression, chunked=chunked, indexed=indexed, chunk_size=chunk_size
+    )
     w.start(profile="ros2", library="axlebox-tests")
     schemas: dict[str, int] = {}
     chans: dict[str, int] = {}
@@ -229,15 +293,20 @@ def proto_classes() -> dict[str, Any]:
     """Message classes of package ``axlebox.msgs`` built from a FileDescriptorProto."""
     from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-    fdp = descriptor_pb2.FileDescriptorProto(name="axlebox_test/msgs.proto",
-                                             package="axlebox.msgs", syntax="proto3")
+    fdp = descriptor_pb2.FileDescriptorProto(
+        name="axlebox_test/msgs.proto", package="axlebox.msgs", syntax="proto3"
+    )
     t = descriptor_pb2.FieldDescriptorProto
 
     def msg(name: str, fields: list[tuple[str, int, str | None, bool]]) -> None:
         m = fdp.message_type.add(name=name)
         for number, (fname, ftype, tname, repeated) in enumerate(fields, start=1):
-            fd = m.field.add(name=fname, number=number, type=ftype,  # type: ignore[arg-type]
-                             label=t.LABEL_REPEATED if repeated else t.LABEL_OPTIONAL)
+            fd = m.field.add(
+                name=fname,
+                number=number,
+                type=ftype,  # type: ignore[arg-type]
+                label=t.LABEL_REPEATED if repeated else t.LABEL_OPTIONAL,
+            )
             if tname:
                 fd.type_name = f".axlebox.msgs.{tname}"
 
@@ -246,25 +315,35 @@ def proto_classes() -> dict[str, Any]:
     msg("Header", [("stamp", M, "Time", False), ("frame_id", t.TYPE_STRING, None, False)])
     for name, comps in (("Vector3", "xyz"), ("Point", "xyz"), ("Quaternion", "xyzw")):
         msg(name, [(c, D, None, False) for c in comps])
-    msg("Imu", [("header", M, "Header", False), ("orientation", M, "Quaternion", False),
-                ("orientation_covariance", D, None, True),
-                ("angular_velocity", M, "Vector3", False),
-                ("angular_velocity_covariance", D, None, True),
-                ("linear_acceleration", M, "Vector3", False),
-                ("linear_acceleration_covariance", D, None, True)])
+    msg(
+        "Imu",
+        [
+            ("header", M, "Header", False),
+            ("orientation", M, "Quaternion", False),
+            ("orientation_covariance", D, None, True),
+            ("angular_velocity", M, "Vector3", False),
+            ("angular_velocity_covariance", D, None, True),
+            ("linear_acceleration", M, "Vector3", False),
+            ("linear_acceleration_covariance", D, None, True),
+        ],
+    )
     msg("Twist", [("linear", M, "Vector3", False), ("angular", M, "Vector3", False)])
     msg("TwistStamped", [("header", M, "Header", False), ("twist", M, "Twist", False)])
     msg("Wrench", [("force", M, "Vector3", False), ("torque", M, "Vector3", False)])
     msg("WrenchStamped", [("header", M, "Header", False), ("wrench", M, "Wrench", False)])
     msg("Vector3Stamped", [("header", M, "Header", False), ("vector", M, "Vector3", False)])
     msg("PointStamped", [("header", M, "Header", False), ("point", M, "Point", False)])
-    msg("AxleStrain", [("header", M, "Header", False),
-                       *((c, D, None, False) for c in ("a1", "b1", "a2", "b2"))])
+    msg(
+        "AxleStrain",
+        [("header", M, "Header", False), *((c, D, None, False) for c in ("a1", "b1", "a2", "b2"))],
+    )
     msg("Float64", [("data", D, None, False)])
     pool = descriptor_pool.DescriptorPool()
     pool.Add(fdp)
-    return {k: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"axlebox.msgs.{p}"))
-            for k, (_, _, p) in KINDS.items()}
+    return {
+        k: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"axlebox.msgs.{p}"))
+        for k, (_, _, p) in KINDS.items()
+    }
 
 
 def _fill(pb: Any, body: dict[str, Any]) -> Any:
@@ -282,14 +361,19 @@ def write_protobuf(path: Path, msgs: list[Msg], *, compression: str = "zstd") ->
     """Write ``msgs`` as protobuf with mcap-protobuf-support's Writer."""
     from mcap_protobuf.writer import Writer as PbWriter
 
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-            "none": CompressionType.NONE}[compression]
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
+        compression
+    ]
     classes = proto_classes()
     with open(path, "wb") as f:
         w = PbWriter(f, compression=comp, chunk_size=64 * 1024)
         for m in msgs:
-            w.write_message(m.topic, _fill(classes[m.kind](), m.body), log_time=m.log_time,
-                            publish_time=m.log_time)
+            w.write_message(
+                m.topic,
+                _fill(classes[m.kind](), m.body),
+                log_time=m.log_time,
+                publish_time=m.log_time,
+            )
         w._writer.add_metadata("axlebox.ride", {**RIDE_METADATA, "encoding": "protobuf"})
         w.finish()
     return path
@@ -313,15 +397,15 @@ def _json_schema(kind: str, example: dict[str, Any]) -> bytes:
 
 def write_json(path: Path, msgs: list[Msg], *, compression: str = "lz4") -> Path:
     """Write ``msgs`` as JSON messages with jsonschema schemas, via mcap's Writer."""
-    w, f = _writer(path, compression=compression, chunked=True, indexed=True,
-                   chunk_size=64 * 1024)
+    w, f = _writer(path, compression=compression, chunked=True, indexed=True, chunk_size=64 * 1024)
     w.start(profile="", library="axlebox-tests")
     schemas: dict[str, int] = {}
     chans: dict[str, int] = {}
     for m in msgs:
         if m.kind not in schemas:
-            schemas[m.kind] = w.register_schema(KINDS[m.kind][0], "jsonschema",
-                                                _json_schema(m.kind, m.body))
+            schemas[m.kind] = w.register_schema(
+                KINDS[m.kind][0], "jsonschema", _json_schema(m.kind, m.body)
+            )
         if m.topic not in chans:
             chans[m.topic] = w.register_channel(m.topic, "json", schemas[m.kind])
         w.add_message(chans[m.topic], m.log_time, json.dumps(m.body).encode(), m.log_time)

@@ -64,11 +64,18 @@ def assert_equal_to_reference(path: Path, mapping: Mapping | None = None) -> int
         ("lz4", True, True),
     ],
 )
-def test_fast_path_equals_reference(tmp_path: Path, compression: str, chunked: bool,
-                                    indexed: bool) -> None:
-    msgs = make_messages(0.6, seed=hash((compression, chunked, indexed)) % 1000)
-    path = write_ros2(tmp_path / "r.mcap", msgs, compression=compression, chunked=chunked,
-                      indexed=indexed, chunk_size=16 * 1024)
+def test_fast_path_equals_reference(
+    tmp_path: Path, compression: str, chunked: bool, indexed: bool
+) -> None:
+    msgs = make_messages(0.6, seed=len(compression) + 10 * chunked + 100 * indexed)
+    path = write_ros2(
+        tmp_path / "r.mcap",
+        msgs,
+        compression=compression,
+        chunked=chunked,
+        indexed=indexed,
+        chunk_size=16 * 1024,
+    )
     assert assert_equal_to_reference(path) > 5000
 
 

@@ -94,7 +94,7 @@ class _Channel:
         self.tmap = tmap
         self.messages = 0
         self.checked = False
-        self.skip = tmap is None
+        self.skip = True
         self.program: CdrProgram | None = None
         self.decoder: Callable[[bytes], Any] | None = None
         self.getters: list[Callable[[Any], float]] = []
@@ -130,14 +130,16 @@ class _Decoder:
     def add_channel(self, rec: ChannelRecord) -> None:
         if rec.id in self.channels:
             return
-        schema = self.schemas.get(rec.schema_id) if rec.schema_id else None
-        tmap = self.mapping.resolve(rec.topic, schema.name if schema else "")
-        self.channels[rec.id] = _Channel(rec, schema, tmap)
+        self.channels[rec.id] = _Channel(rec, None, None)
 
     def _setup(self, ch: _Channel) -> None:
         """Check schema and encoding and prepare decoding (at the channel's first message)."""
         ch.checked = True
         rec = ch.rec
+        # resolved at the first message: definitions may come in any order before it
+        ch.schema = self.schemas.get(rec.schema_id) if rec.schema_id else None
+        ch.tmap = self.mapping.resolve(rec.topic, ch.schema.name if ch.schema else "")
+        ch.skip = ch.tmap is None
         where = f"topic {rec.topic!r} (channel {rec.id})"
         if rec.schema_id and ch.schema is None:
             ch.skip = True
@@ -240,32 +242,25 @@ class _Decoder:
         )
         ds, dl = take(batch.data_start), take(batch.data_length)
         log, pub = take(batch.log_time), take(batch.publish_time)
+        ok = np.ones(ds.shape[0], bool)
         if ch.program is not None:
             vals, status = decode_batch(ch.program, batch.buf, ds, dl)
-            bad = np.flatnonzero(status)
-            ch.fast += int(vals.shape[0] - bad.shape[0])
-            for i in bad:
-                row = self._slow_one(ch, batch, int(ds[i]), int(dl[i]))
-                if row is None:
-                    vals[i] = np.nan
-                    log[i] = -1
-                else:
-                    vals[i] = row
+            redo = np.flatnonzero(status)
+            ch.fast += int(vals.shape[0] - redo.shape[0])
         else:
-            n = ds.shape[0]
-            vals = np.full((n, len(ch.wanted)), np.nan)
-            for i in range(n):
-                row = self._slow_one(ch, batch, int(ds[i]), int(dl[i]))
-                if row is None:
-                    log[i] = -1
-                else:
-                    vals[i] = row
-        keep = log != -1
-        if not keep.all():
-            vals, log, pub = vals[keep], log[keep], pub[keep]
+            vals = np.full((ds.shape[0], len(ch.wanted)), np.nan)
+            redo = np.arange(ds.shape[0])
+        for k in redo.tolist():
+            row = self._slow_one(ch, batch, int(ds[k]), int(dl[k]))
+            if row is None:
+                ok[k] = False
+            else:
+                vals[k] = row
+        if not ok.all():
+            vals, log, pub = vals[ok], log[ok], pub[ok]
         ch.vals.append(vals)
-        ch.log.append(np.array(log, copy=True) if idx is None else log)
-        ch.pub.append(np.array(pub, copy=True) if idx is None else pub)
+        ch.log.append(log)
+        ch.pub.append(pub)
 
     def _slow_one(self, ch: _Channel, batch: MessageBatch, start: int, length: int) -> Any:
         """Decode one message with the per-message decoder; None when it fails."""

@@ -269,8 +269,38 @@ class McapScanner:
             if size >= 2 * len(MAGIC):
                 f.seek(size - len(MAGIC))
                 self.complete = f.read(len(MAGIC)) == MAGIC
-                f.seek(len(MAGIC))
+            if self.complete:
+                yield from self._summary_definitions(f, size)
+            f.seek(len(MAGIC))
             yield from self._records(f, size)
+
+    def _summary_definitions(self, f: Any, size: int) -> Iterator[SchemaRecord | ChannelRecord]:
+        """Schema and Channel records repeated in the summary section, read first.
+
+        With them a chunk skipped in lenient mode does not take the definitions of the later
+        chunks' channels with it. The summary is only a help: anything odd in it is ignored
+        (the data section is read in full anyway).
+        """
+        footer_at = size - len(MAGIC) - RECORD_HEADER - 20
+        if footer_at <= len(MAGIC):
+            return
+        f.seek(footer_at)
+        raw = f.read(RECORD_HEADER + 20)
+        op, length, start = struct.unpack_from("<BQQ", raw)
+        if op != OP_FOOTER or length != 20 or not (len(MAGIC) < start < footer_at):
+            return
+        if footer_at - start > MAX_CHUNK_BYTES:
+            return
+        f.seek(start)
+        buf = np.frombuffer(f.read(footer_at - start), np.uint8)
+        _msg, other, _stop, _status = walk_records(buf, 0, buf.shape[0])
+        for op_k, s, n in zip(*other, strict=True):
+            if int(op_k) in (OP_SCHEMA, OP_CHANNEL):
+                body = buf[int(s) : int(s) + int(n)].tobytes()
+                try:
+                    yield parse_schema(body) if int(op_k) == OP_SCHEMA else parse_channel(body)
+                except _Malformed:
+                    continue
 
     def _records(
         self, f: Any, size: int

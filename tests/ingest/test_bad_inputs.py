@@ -1,0 +1,334 @@
+"""Every kind of bad input gives one clear error (or, lenient, a recorded problem)."""
+
+from __future__ import annotations
+
+import struct
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from mcap.writer import CompressionType, Writer
+
+from axlebox.errors import AxleboxError, ConfigError, DataError
+from axlebox.ingest import (
+    CorruptRecordError,
+    CrcMismatchError,
+    EmptyFileError,
+    IngestWarning,
+    MissingTopicError,
+    NotMcapError,
+    SchemaError,
+    TruncatedFileError,
+    UnknownEncodingError,
+    read_ride,
+)
+from axlebox.ingest.records import MAGIC, OP_CHUNK, OP_MESSAGE, parse_chunk_header
+
+from .conftest import KINDS, _encoder, make_messages, write_ros2
+
+
+def records(data: bytes) -> list[tuple[int, int, int]]:
+    """(opcode, offset, body length) of the top-level records."""
+    out = []
+    pos = len(MAGIC)
+    while pos + 9 <= len(data) - len(MAGIC):
+        op, n = struct.unpack_from("<BQ", data, pos)
+        out.append((op, pos, n))
+        pos += 9 + n
+    return out
+
+
+def first_chunk(data: bytes) -> tuple[int, int]:
+    return next((off, n) for op, off, n in records(data) if op == OP_CHUNK)
+
+
+# -- mutations of a good file -------------------------------------------------------------------
+def truncate(data: bytes) -> bytes:
+    return data[: int(len(data) * 0.6)]
+
+
+def flip_in_chunk(data: bytes) -> bytes:
+    off, n = first_chunk(data)
+    ch = parse_chunk_header(data[off + 9 : off + 9 + n])
+    at = off + 9 + ch.data_start + ch.data_length // 2
+    return data[:at] + bytes([data[at] ^ 0x01]) + data[at + 1 :]
+
+
+def absurd_record_length(data: bytes) -> bytes:
+    off, _ = first_chunk(data)
+    return data[: off + 1] + struct.pack("<Q", 2**62) + data[off + 9 :]
+
+
+def absurd_chunk_size(data: bytes) -> bytes:
+    off, _ = first_chunk(data)
+    at = off + 9 + 16  # start time, end time, then uncompressed size
+    return data[:at] + struct.pack("<Q", 2**40) + data[at + 8 :]
+
+
+def absurd_inner_length(data: bytes) -> bytes:
+    """The first Message record inside an uncompressed chunk claims 2^40 bytes (CRC zeroed)."""
+    off, n = first_chunk(data)
+    ch = parse_chunk_header(data[off + 9 : off + 9 + n])
+    start = off + 9 + ch.data_start
+    pos = start
+    while data[pos] != OP_MESSAGE:
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    out = bytearray(data)
+    out[pos + 1 : pos + 9] = struct.pack("<Q", 2**40)
+    out[off + 9 + 24 : off + 9 + 28] = b"\0\0\0\0"  # no CRC: reach the walker
+    return bytes(out)
+
+
+def _write_channel(
+    path: Path,
+    *,
+    schema_id: int | None,
+    encoding: str = "cdr",
+    schema_text: str | None = None,
+    compression: str = "none",
+) -> Path:
+    msgs = make_messages(0.2, seed=4, topics={"/frame/imu": ("imu", 150.0)})
+    name, text, _ = KINDS["imu"]
+    comp = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}[compression]
+    with open(path, "wb") as f:
+        w = Writer(f, compression=comp)
+        w.start("ros2", "test")
+        sid = w.register_schema(name, "ros2msg", (schema_text or text).encode())
+        cid = w.register_channel("/frame/imu", encoding, sid if schema_id is None else schema_id)
+        for m in msgs:
+            w.add_message(cid, m.log_time, _encoder("imu")(m.body), m.log_time)
+        w.finish()
+    return path
+
+
+@pytest.fixture(scope="module")
+def small_bytes(small_ride: Path) -> bytes:
+    return small_ride.read_bytes()
+
+
+Maker = Callable[[Path, bytes], Path]
+
+
+def _from(mutate: Callable[[bytes], bytes]) -> Maker:
+    def make(tmp: Path, good: bytes) -> Path:
+        p = tmp / "bad.mcap"
+        p.write_bytes(mutate(good))
+        return p
+
+    return make
+
+
+def _raw(content: bytes) -> Maker:
+    def make(tmp: Path, good: bytes) -> Path:
+        p = tmp / "bad.mcap"
+        p.write_bytes(content)
+        return p
+
+    return make
+
+
+def _zstd_unknown_compression(tmp: Path, good: bytes) -> Path:
+    p = _write_channel(tmp / "z.mcap", schema_id=None, compression="zstd")
+    data = p.read_bytes().replace(b"\x04\x00\x00\x00zstd", b"\x04\x00\x00\x00zzzz")
+    p.write_bytes(data)
+    return p
+
+
+BAD_INPUTS: list[tuple[str, Maker, dict[str, object], type[AxleboxError], str]] = [
+    ("zero-length", _raw(b""), {}, EmptyFileError, r"file is empty \(0 bytes\)"),
+    ("non-MCAP", _raw(b"PAR1" + bytes(100)), {}, NotMcapError, "not an MCAP file"),
+    ("magic only, short", _raw(MAGIC[:5]), {}, TruncatedFileError, "only 5 bytes"),
+    (
+        "truncated, strict",
+        _from(truncate),
+        {"strict": True},
+        TruncatedFileError,
+        r"truncated at byte \d+ of \d+",
+    ),
+    (
+        "CRC mismatch",
+        _from(flip_in_chunk),
+        {},
+        CrcMismatchError,
+        r"CRC mismatch in chunk at byte \d+: stored 0x[0-9a-f]{8}, computed",
+    ),
+    (
+        "missing schema",
+        lambda t, g: _write_channel(t / "m.mcap", schema_id=7),
+        {},
+        SchemaError,
+        "refers to schema id 7, which no Schema record",
+    ),
+    (
+        "schemaless cdr",
+        lambda t, g: _write_channel(t / "m.mcap", schema_id=0),
+        {},
+        SchemaError,
+        "has no schema, but 'cdr' needs one",
+    ),
+    (
+        "unparsable schema",
+        lambda t, g: _write_channel(t / "m.mcap", schema_id=None, schema_text="float64[ x\n"),
+        {},
+        SchemaError,
+        "cannot parse schema 'sensor_msgs/msg/Imu'",
+    ),
+    (
+        "unknown encoding",
+        lambda t, g: _write_channel(t / "m.mcap", schema_id=None, encoding="cbor"),
+        {},
+        UnknownEncodingError,
+        "no decoder for message encoding 'cbor'",
+    ),
+    (
+        "unknown compression",
+        _zstd_unknown_compression,
+        {},
+        UnknownEncodingError,
+        "unknown compression 'zzzz'",
+    ),
+    (
+        "required topic missing",
+        _from(lambda d: d),
+        {"require": ["/vehicle/odometer"]},
+        MissingTopicError,
+        "required topic '/vehicle/odometer' has no decodable messages",
+    ),
+    (
+        "absurd record length",
+        _from(absurd_record_length),
+        {},
+        CorruptRecordError,
+        r"claims 4611686018427387904 bytes, \d+ remain",
+    ),
+    (
+        "absurd chunk size",
+        _from(absurd_chunk_size),
+        {},
+        CorruptRecordError,
+        "declares 1099511627776 uncompressed bytes",
+    ),
+    (
+        "absurd length inside a chunk",
+        _from(absurd_inner_length),
+        {},
+        CorruptRecordError,
+        r"inside chunk, at byte \d+ of the chunk: a record length points past",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("case", "make", "options", "error", "match"), BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS]
+)
+def test_bad_input_raises_one_clear_error(
+    tmp_path: Path,
+    small_bytes: bytes,
+    case: str,
+    make: Maker,
+    options: dict[str, object],
+    error: type[AxleboxError],
+    match: str,
+) -> None:
+    path = make(tmp_path, small_bytes)
+    tracemalloc.start()
+    try:
+        with pytest.raises(error, match=match) as info:
+            read_ride(path, **options)  # type: ignore[arg-type]
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: ") and "\n" not in msg
+    assert isinstance(info.value, DataError | ConfigError)
+    assert peak < 64 * 2**20, f"{case}: peak {peak / 2**20:.0f} MiB"
+
+
+def test_truncated_file_is_salvaged_and_reported(
+    tmp_path: Path, small_bytes: bytes, small_ride: Path
+) -> None:
+    whole = read_ride(small_ride)
+    path = _from(truncate)(tmp_path, small_bytes)
+    with pytest.warns(IngestWarning, match="truncated at byte"):
+        ride = read_ride(path)
+    rep = ride.report
+    assert rep["truncated"] and rep["bytes_lost"] > 0
+    assert rep["problems"][0]["kind"] == "TruncatedFileError"
+    assert 0 < len(ride) < len(whole)
+    n = len(ride)
+    for name in ("axlebox_fl.acc.z", "frame.gyro.x"):
+        same = ride.valid[name] & whole.valid[name][:n]
+        assert same.sum() > 0.5 * n
+        assert (ride.signals[name][same] == whole.signals[name][:n][same]).all()
+
+
+@pytest.mark.parametrize("cut", [9, 30, 100, 1000, 5000, -40, -9, -1])
+def test_truncation_anywhere_salvages_or_refuses(
+    tmp_path: Path, small_bytes: bytes, cut: int
+) -> None:
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(small_bytes[:cut])
+    with pytest.raises(TruncatedFileError):
+        read_ride(path, strict=True)
+    with pytest.warns(IngestWarning, match="truncated"):
+        ride = read_ride(path)
+    assert ride.report["truncated"]
+
+
+def test_lenient_skips_a_bad_chunk_and_records_it(
+    tmp_path: Path, small_bytes: bytes, small_ride: Path
+) -> None:
+    path = _from(flip_in_chunk)(tmp_path, small_bytes)
+    with pytest.warns(IngestWarning, match="CRC mismatch"):
+        ride = read_ride(path, lenient=True)
+    rep = ride.report
+    assert rep["chunks_skipped"] == 1
+    assert [p["kind"] for p in rep["problems"]] == ["CrcMismatchError"]
+    assert len(ride.signals) == len(read_ride(small_ride).signals)
+
+
+def test_lenient_skips_a_channel_without_schema(tmp_path: Path) -> None:
+    path = _write_channel(tmp_path / "m.mcap", schema_id=7)
+    with pytest.warns(IngestWarning, match="schema id 7"):
+        ride = read_ride(path, lenient=True)
+    assert len(ride) == 0 and ride.report["problems"][0]["kind"] == "SchemaError"
+
+
+def test_strict_and_lenient_exclude_each_other(small_ride: Path) -> None:
+    with pytest.raises(ValueError, match="strict and lenient exclude each other"):
+        read_ride(small_ride, strict=True, lenient=True)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"time_source": "gps"}, "time_source must be one of"),
+        ({"rate_hz": 0.0}, "rate_hz must be a positive number"),
+        ({"max_gap_s": -1.0}, "max_gap_s must be a non-negative number"),
+    ],
+)
+def test_bad_options(small_ride: Path, options: dict[str, object], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        read_ride(small_ride, **options)  # type: ignore[arg-type]
+
+
+def test_missing_file_and_directory(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="file not found"):
+        read_ride(tmp_path / "nope.mcap")
+    with pytest.raises(DataError, match="is a directory"):
+        read_ride(tmp_path)
+
+
+def test_clock_far_off_is_refused(tmp_path: Path) -> None:
+    """One channel stamped in 1970 and one now: a wrong clock, not a 54-year ride."""
+    msgs = make_messages(
+        0.2, seed=1, topics={"/frame/imu": ("imu", 150.0), "/axlebox_fl/imu": ("imu", 150.0)}
+    )
+    for m in msgs:
+        if m.topic == "/frame/imu":
+            m.body["header"]["stamp"]["sec"] = 5
+    path = write_ros2(tmp_path / "clock.mcap", msgs)
+    with pytest.raises(DataError, match="a clock is wrong; try time_source='log_time'"):
+        read_ride(path)
+    assert len(read_ride(path, time_source="log_time")) > 0
