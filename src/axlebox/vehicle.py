@@ -16,7 +16,7 @@ from typing import Any
 
 from axlebox.errors import ConfigError
 
-__all__ = ["Vehicle", "default_vehicle_toml", "load_vehicle"]
+__all__ = ["G", "Vehicle", "default_vehicle_toml", "load_vehicle", "vehicle_from_dict"]
 
 G = 9.80665  # m/s^2, standard gravity
 
@@ -172,7 +172,7 @@ _MAY_BE_ZERO = {
 
 def default_vehicle_toml() -> str:
     """The text of the built-in vehicle file (a documented starting point for your own)."""
-    return resources.files("axlebox.sim").joinpath("fals.toml").read_text(encoding="utf-8")
+    return resources.files("axlebox").joinpath("fals.toml").read_text(encoding="utf-8")
 
 
 def load_vehicle(path: Path | str | None = None) -> Vehicle:
@@ -181,38 +181,45 @@ def load_vehicle(path: Path | str | None = None) -> Vehicle:
     Parameters
     ----------
     path
-        A TOML file laid out like ``fals.toml`` (``axlebox.sim.default_vehicle_toml()``), or None
-        for the built-in wagon.
+        A TOML file laid out like ``fals.toml`` (``axlebox.vehicle.default_vehicle_toml()``),
+        or None for the built-in wagon.
 
     Raises
     ------
     ConfigError
         The file is missing, is not TOML, has unknown sections/keys or invalid values.
     """
+    if path is None:
+        return vehicle_from_dict({}, source="built-in fals.toml")
+    where = str(path)
+    try:
+        user = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{where}: vehicle file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{where}: cannot read vehicle file ({err})") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{where}: not valid TOML ({err})") from err
+    return vehicle_from_dict(user, source=where)
+
+
+def vehicle_from_dict(values: dict[str, Any], *, source: str) -> Vehicle:
+    """Build a :class:`Vehicle` from a nested dict (the TOML layout, e.g. ``Vehicle.to_dict()``
+    as stored in a ride's ``axlebox.vehicle`` metadata); unset keys keep the built-in values.
+    """
     base = tomllib.loads(default_vehicle_toml())
-    where = "built-in fals.toml"
-    if path is not None:
-        where = str(path)
-        try:
-            user = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"{where}: vehicle file not found") from None
-        except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError(f"{where}: cannot read vehicle file ({err})") from err
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"{where}: not valid TOML ({err})") from err
-        for section, values in user.items():
-            if section not in base:
-                raise ConfigError(
-                    f"{where}: unknown section [{section}]; expected one of "
-                    f"{', '.join(sorted(base))}"
-                )
-            if not isinstance(values, dict):
-                raise ConfigError(f"{where}: [{section}] must be a table")
-            for key, value in values.items():
-                if key not in base[section]:
-                    raise ConfigError(f"{where}: unknown key {section}.{key}")
-                base[section][key] = value
+    where = source
+    for section, entries in values.items():
+        if section not in base:
+            raise ConfigError(
+                f"{where}: unknown section [{section}]; expected one of {', '.join(sorted(base))}"
+            )
+        if not isinstance(entries, dict):
+            raise ConfigError(f"{where}: [{section}] must be a table")
+        for key, value in entries.items():
+            if key not in base[section]:
+                raise ConfigError(f"{where}: unknown key {section}.{key}")
+            base[section][key] = value
     parts: dict[str, Any] = {}
     for section, cls in _SECTIONS.items():
         kwargs = {}

@@ -8,7 +8,7 @@ import pytest
 from axlebox.sim import RideSpec, SensorOptions, simulate_ride, synthesise_track
 from axlebox.sim.dynamics import N_DOF, integrate, pack_params, rhs, static_state
 from axlebox.sim.ride import track_length_needed
-from axlebox.sim.vehicle import G
+from axlebox.vehicle import G
 
 VERTICAL = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # z_c θ φ, 4 wheel ends, 4 rail masses
 

@@ -10,7 +10,7 @@ from axlebox.sim.mcap_out import ENCODINGS, write_ride
 from axlebox.sim.ride import WHEELS, RideSpec, SimulatedRide, Topic, simulate_ride
 from axlebox.sim.sensors import SensorOptions
 from axlebox.sim.track import TRACK_CLASSES, TrackProfile, band_rms, synthesise_track
-from axlebox.sim.vehicle import Vehicle, default_vehicle_toml, load_vehicle
+from axlebox.vehicle import Vehicle, default_vehicle_toml, load_vehicle
 
 __all__ = [
     "ENCODINGS",

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.sim.vehicle import G, Vehicle
+from axlebox.vehicle import G, Vehicle
 
 __all__ = ["N_DOF", "N_REC", "REC", "integrate", "pack_params", "rhs", "static_state"]
 

@@ -12,7 +12,7 @@ from axlebox.sim.mcap_out import ENCODINGS, write_ride
 from axlebox.sim.ride import RideSpec, simulate_ride, track_length_needed
 from axlebox.sim.sensors import SensorOptions
 from axlebox.sim.track import TRACK_CLASSES, synthesise_track
-from axlebox.sim.vehicle import Vehicle, load_vehicle
+from axlebox.vehicle import Vehicle, load_vehicle
 
 __all__ = ["fleet_specs", "simulate_fleet"]
 

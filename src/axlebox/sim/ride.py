@@ -18,7 +18,7 @@ from axlebox.errors import InputError
 from axlebox.sim.dynamics import REC, integrate, pack_params, static_state
 from axlebox.sim.sensors import DELAY_OUT, OVERSAMPLE, Decimator, SensorOptions
 from axlebox.sim.track import TrackProfile, synthesise_track
-from axlebox.sim.vehicle import G, Vehicle
+from axlebox.vehicle import G, Vehicle
 
 __all__ = ["LEAD_IN_S", "WHEELS", "RideSpec", "SimulatedRide", "Topic", "simulate_ride"]
 

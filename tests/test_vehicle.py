@@ -3,8 +3,7 @@ import math
 import pytest
 
 from axlebox.errors import ConfigError
-from axlebox.sim import default_vehicle_toml, load_vehicle
-from axlebox.sim.vehicle import G
+from axlebox.vehicle import G, default_vehicle_toml, load_vehicle, vehicle_from_dict
 
 
 def test_builtin_wagon_is_an_empty_fals_axle_load():
@@ -59,3 +58,10 @@ def test_bad_vehicle_files(tmp_path, text, match):
 def test_missing_vehicle_file(tmp_path):
     with pytest.raises(ConfigError, match="vehicle file not found"):
         load_vehicle(tmp_path / "nope.toml")
+
+
+def test_dict_round_trip_as_stored_in_ride_metadata():
+    v = load_vehicle()
+    again = vehicle_from_dict(v.to_dict(), source="ride metadata")
+    assert again.to_dict() == v.to_dict()
+    assert again.source == "ride metadata"
