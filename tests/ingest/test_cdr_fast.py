@@ -172,5 +172,6 @@ def test_decode_batch_bounds_checks_every_message() -> None:
     buf[1] = 1
     buf[12] = 0xFF  # frame_id length 255 > message
     vals, status = decode_batch(prog, buf, np.array([0, 0, 60]), np.array([64, 3, 4]))
+    assert vals.shape == (1, 3)
     assert status.tolist() == [3, 1, 3]
     assert np.isnan(vals).all()

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from axlebox.errors import InputError
@@ -55,6 +56,7 @@ __all__ = [
     "choose_times",
     "integrate_distance",
     "interpolate",
+    "interpolate_many",
     "make_grid",
     "timing",
 ]
@@ -155,6 +157,76 @@ def make_grid(start: int, stop: int, rate_hz: float, *, max_samples: int) -> Gri
         )
     k = np.arange(n, dtype=np.float64)
     return Grid(start + np.rint(k * step).astype(np.int64), float(rate_hz))
+
+
+#: Interpolation kind → code of the compiled kernel.
+KIND_CODES = {"linear": 0, "previous": 1, "nearest": 2}
+
+
+@numba.njit(cache=True, nogil=True)
+def _interp_rows(ts, values, grid, kinds, max_gap):  # type: ignore[no-untyped-def]
+    """All rows of ``values`` (finite, sampled at sorted ``ts``) at sorted ``grid`` in one merge."""
+    k, n = values.shape
+    m = grid.shape[0]
+    out = np.full((k, m), np.nan)
+    valid = np.zeros(m, np.bool_)
+    j = 0
+    for g in range(m):
+        t = grid[g]
+        if n == 0 or t < ts[0]:
+            continue
+        while j + 1 < n and ts[j + 1] <= t:
+            j += 1
+        if j == n - 1:
+            if t == ts[j]:
+                valid[g] = True
+                for r in range(k):
+                    out[r, g] = values[r, j]
+            continue
+        span = ts[j + 1] - ts[j]
+        if span > max_gap:
+            continue
+        frac = (t - ts[j]) / span
+        valid[g] = True
+        for r in range(k):
+            a = values[r, j]
+            b = values[r, j + 1]
+            c = kinds[r]
+            if c == 0:
+                out[r, g] = a + (b - a) * frac
+            elif c == 1:
+                out[r, g] = b if frac >= 1.0 else a
+            else:
+                out[r, g] = b if frac >= 0.5 else a
+    return out, valid
+
+
+def interpolate_many(
+    ts: np.ndarray,
+    values: list[np.ndarray],
+    kinds: list[str],
+    grid: np.ndarray,
+    max_gap_ns: float,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`interpolate` for several signals of one channel (one compiled merge for all
+    signals without NaN; the others one by one)."""
+    for kind in kinds:
+        if kind not in KIND_CODES:
+            raise InputError(f"interpolation must be linear, previous or nearest, got {kind!r}")
+    results: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(values)
+    finite = [i for i, v in enumerate(values) if np.isfinite(v).all()]
+    if finite:
+        rows = np.stack([values[i] for i in finite]) if len(finite) > 1 else values[finite[0]][None]
+        codes = np.array([KIND_CODES[kinds[i]] for i in finite], np.int64)
+        out, valid = _interp_rows(
+            ts, np.ascontiguousarray(rows, np.float64), grid, codes, float(max_gap_ns)
+        )
+        for r, i in enumerate(finite):
+            results[i] = (out[r], valid)
+    for i, v in enumerate(values):
+        if results[i] is None:
+            results[i] = interpolate(ts, v, grid, kinds[i], max_gap_ns)
+    return [r for r in results if r is not None]
 
 
 def interpolate(

@@ -4,7 +4,7 @@ A message type is *fixed-layout* when it has no sequences (``T[]``, ``T[<=N]``):
 field sits at an offset that depends only on the lengths of the strings before it (the
 ``header.frame_id``). :func:`compile_program` turns the schema into a short list of steps
 (align, size, type, output column); :func:`decode_batch` runs it over every message of a chunk
-in compiled code and returns an ``(n_messages, n_fields)`` float64 array.
+in compiled code and returns an ``(n_fields, n_messages)`` float64 array.
 
 CDR rules followed (as ROS 2 / Fast-CDR and mcap-ros2-support): a 4-byte encapsulation header
 whose second byte is the kind (0 big endian, 1 little endian; parameter-list kinds are not
@@ -28,11 +28,6 @@ from axlebox.ingest.ros2msg import PRIMITIVE_SIZES, MsgDefs, normalize_type
 
 __all__ = ["CdrProgram", "compile_program", "decode_batch"]
 
-# step kinds
-_K_READ = 0
-_K_SKIP = 1
-_K_STRING = 2
-
 _DTYPE_CODES = {
     "bool": 0,
     "byte": 0,
@@ -48,50 +43,58 @@ _DTYPE_CODES = {
     "float32": 8,
     "float64": 9,
 }
-_SIGNED = {1: 8, 3: 16, 5: 32, 7: 64}
+#: Types with more leaves than this are left to the per-message decoder.
+MAX_LEAVES = 100_000
 
 
 @dataclass(frozen=True)
 class CdrProgram:
-    """Compiled layout of one message type; ``fields[j]`` is output column ``j``."""
+    """Compiled layout of one message type; ``fields[j]`` is output row ``j``.
+
+    The type's leaves are cut into *segments* at its strings. Inside a segment every offset is
+    fixed once the segment's start is known modulo 8 (the largest alignment), so for each
+    segment ``s`` and residue ``r`` the tables hold the segment length ``seg_len[s, r]`` and the
+    offsets ``rel[s, r, j]`` of its wanted fields; a string follows every segment but the last.
+    """
 
     type_name: str
     fields: tuple[str, ...]
-    kind: np.ndarray
-    align: np.ndarray
-    size: np.ndarray
-    dtype: np.ndarray
-    out: np.ndarray
-
-    @property
-    def n_steps(self) -> int:
-        return int(self.kind.shape[0])
+    seg_len: np.ndarray  # (n_seg, 8)
+    rel: np.ndarray  # (n_seg, 8, max_reads)
+    n_reads: np.ndarray  # (n_seg,)
+    read_out: np.ndarray  # (n_seg, max_reads)
+    read_dtype: np.ndarray  # (n_seg, max_reads)
+    read_size: np.ndarray  # (n_seg, max_reads)
 
 
-def _steps(defs: MsgDefs, tname: str, prefix: str, depth: int) -> list[tuple[str, str, int]]:
-    """Flatten to (path, primitive-or-'string', count) in wire order; raise on sequences."""
+def _steps(defs: MsgDefs, tname: str, prefix: str, depth: int) -> list[tuple[str, str]]:
+    """Flatten to (path, primitive type or 'string') in wire order; raise on sequences."""
     if depth > 16:
         raise ValueError("message nesting deeper than 16")
-    out: list[tuple[str, str, int]] = []
+    out: list[tuple[str, str]] = []
     for f in defs[tname]:
         if f.array == -1:
             raise ValueError(f"{prefix}{f.name} is a sequence")
+        if f.array is not None and f.array > MAX_LEAVES:
+            raise ValueError(f"{prefix}{f.name} is too long an array")
         names = [f.name] if f.array is None else [f"{f.name}[{i}]" for i in range(f.array)]
         for n in names:
             if f.is_string:
-                out.append((prefix + n, "string", 1))
+                out.append((prefix + n, "string"))
             elif f.is_primitive:
-                out.append((prefix + n, f.type, 1))
+                out.append((prefix + n, f.type))
             else:
                 out.extend(_steps(defs, f.type, prefix + n + ".", depth + 1))
+        if len(out) > MAX_LEAVES:
+            raise ValueError("too many fields")
     return out
 
 
 def compile_program(defs: MsgDefs, root: str, wanted: Sequence[str]) -> CdrProgram | None:
     """Build the decoding program of ``root`` for the numeric fields ``wanted``.
 
-    Returns None when the type is not fixed-layout or a wanted field is not a numeric leaf,
-    i.e. when the per-message decoder must be used.
+    Returns None when the type is not fixed-layout (has sequences) or a wanted field is not a
+    numeric leaf, i.e. when the per-message decoder must be used.
     """
     root = normalize_type(root)
     try:
@@ -99,132 +102,157 @@ def compile_program(defs: MsgDefs, root: str, wanted: Sequence[str]) -> CdrProgr
     except (ValueError, KeyError):
         return None
     col = {name: j for j, name in enumerate(wanted)}
-    found: set[str] = set()
-    kind: list[int] = []
-    align: list[int] = []
-    size: list[int] = []
-    dtype: list[int] = []
-    out: list[int] = []
-    for path, ptype, _ in flat:
+    segments: list[list[tuple[str, str]]] = [[]]
+    for path, ptype in flat:
         if ptype == "string":
-            kind.append(_K_STRING)
-            align.append(4)
-            size.append(4)
-            dtype.append(-1)
-            out.append(-1)
-            continue
-        s = PRIMITIVE_SIZES[ptype]
-        if path in col:
-            found.add(path)
-            kind.append(_K_READ)
-            align.append(s)
-            size.append(s)
-            dtype.append(_DTYPE_CODES[ptype])
-            out.append(col[path])
-        elif kind and kind[-1] == _K_SKIP and align[-1] == s:
-            size[-1] += s  # same alignment, contiguous: no padding in between
+            segments.append([])
         else:
-            kind.append(_K_SKIP)
-            align.append(s)
-            size.append(s)
-            dtype.append(-1)
-            out.append(-1)
+            segments[-1].append((path, ptype))
+    found = {path for path, _ in flat if path in col}
     if found != set(col):
         return None
-    a = np.asarray
-    return CdrProgram(
-        root,
-        tuple(wanted),
-        a(kind, np.int64),
-        a(align, np.int64),
-        a(size, np.int64),
-        a(dtype, np.int64),
-        a(out, np.int64),
-    )
+    n_seg = len(segments)
+    width = max(1, max(sum(p in col for p, _ in seg) for seg in segments))
+    seg_len = np.zeros((n_seg, 8), np.int64)
+    rel = np.zeros((n_seg, 8, width), np.int64)
+    n_reads = np.zeros(n_seg, np.int64)
+    read_out = np.full((n_seg, width), -1, np.int64)
+    read_dtype = np.full((n_seg, width), -1, np.int64)
+    read_size = np.zeros((n_seg, width), np.int64)
+    for s, seg in enumerate(segments):
+        reads = [(p, t) for p, t in seg if p in col]
+        n_reads[s] = len(reads)
+        for j, (p, t) in enumerate(reads):
+            read_out[s, j] = col[p]
+            read_dtype[s, j] = _DTYPE_CODES[t]
+            read_size[s, j] = PRIMITIVE_SIZES[t]
+        for r in range(8):
+            pos = r
+            j = 0
+            for p, t in seg:
+                size = PRIMITIVE_SIZES[t]
+                pos += -pos % size
+                if p in col:
+                    rel[s, r, j] = pos - r
+                    j += 1
+                pos += size
+            seg_len[s, r] = pos - r
+    return CdrProgram(root, tuple(wanted), seg_len, rel, n_reads, read_out, read_dtype, read_size)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _load(buf, p, size, le):  # type: ignore[no-untyped-def]
+    """Unsigned integer of ``size`` bytes at ``buf[p]`` (written out so LLVM merges the loads)."""
+    if size == 8:
+        if le:
+            return (
+                np.uint64(buf[p])
+                | (np.uint64(buf[p + 1]) << np.uint64(8))
+                | (np.uint64(buf[p + 2]) << np.uint64(16))
+                | (np.uint64(buf[p + 3]) << np.uint64(24))
+                | (np.uint64(buf[p + 4]) << np.uint64(32))
+                | (np.uint64(buf[p + 5]) << np.uint64(40))
+                | (np.uint64(buf[p + 6]) << np.uint64(48))
+                | (np.uint64(buf[p + 7]) << np.uint64(56))
+            )
+        return (
+            np.uint64(buf[p + 7])
+            | (np.uint64(buf[p + 6]) << np.uint64(8))
+            | (np.uint64(buf[p + 5]) << np.uint64(16))
+            | (np.uint64(buf[p + 4]) << np.uint64(24))
+            | (np.uint64(buf[p + 3]) << np.uint64(32))
+            | (np.uint64(buf[p + 2]) << np.uint64(40))
+            | (np.uint64(buf[p + 1]) << np.uint64(48))
+            | (np.uint64(buf[p]) << np.uint64(56))
+        )
+    if size == 4:
+        if le:
+            return (
+                np.uint64(buf[p])
+                | (np.uint64(buf[p + 1]) << np.uint64(8))
+                | (np.uint64(buf[p + 2]) << np.uint64(16))
+                | (np.uint64(buf[p + 3]) << np.uint64(24))
+            )
+        return (
+            np.uint64(buf[p + 3])
+            | (np.uint64(buf[p + 2]) << np.uint64(8))
+            | (np.uint64(buf[p + 1]) << np.uint64(16))
+            | (np.uint64(buf[p]) << np.uint64(24))
+        )
+    if size == 2:
+        if le:
+            return np.uint64(buf[p]) | (np.uint64(buf[p + 1]) << np.uint64(8))
+        return np.uint64(buf[p + 1]) | (np.uint64(buf[p]) << np.uint64(8))
+    return np.uint64(buf[p])
 
 
 @numba.njit(cache=True, nogil=True)
-def _decode(buf, d_start, d_len, kind, align, size, dtype, out, n_out):  # type: ignore[no-untyped-def]
+def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, n_out):  # type: ignore[no-untyped-def]
     n = d_start.shape[0]
-    res = np.full((n, n_out), np.nan)
+    res = np.empty((n_out, n))  # every row of a decoded message is written; NaN otherwise
     status = np.zeros(n, np.int8)
-    s8 = np.empty(8, np.uint8)
-    s4 = np.empty(4, np.uint8)
-    f8 = s8.view(np.float64)
-    f4 = s4.view(np.float32)
+    u8 = np.zeros(1, np.uint64)
+    f8 = u8.view(np.float64)
+    u4 = np.zeros(1, np.uint32)
+    f4 = u4.view(np.float32)
+    n_seg = seg_len.shape[0]
     for i in range(n):
         base = d_start[i]
         length = d_len[i]
         if length < 4:
             status[i] = 1
+            res[:, i] = np.nan
             continue
         enc = buf[base + 1]
         if enc > 1 or buf[base] != 0:
             status[i] = 2
+            res[:, i] = np.nan
             continue
         le = enc == 1
-        pos = 4
+        pos = 4  # offsets count from the end of the encapsulation header
         ok = True
-        for k in range(kind.shape[0]):
-            a = align[k]
-            pad = (pos - 4) % a
-            if pad:
-                pos += a - pad
-            if pos + size[k] > length:
+        for s in range(n_seg):
+            r = (pos - 4) & 7
+            seg = seg_len[s, r]
+            if pos + seg > length:
                 ok = False
                 break
-            p = base + pos
-            if kind[k] == 2:  # string: uint32 length incl. NUL, then bytes
-                if le:
-                    slen = (
-                        np.int64(buf[p])
-                        | (np.int64(buf[p + 1]) << 8)
-                        | (np.int64(buf[p + 2]) << 16)
-                        | (np.int64(buf[p + 3]) << 24)
-                    )
+            for j in range(n_reads[s]):
+                p = base + pos + rel[s, r, j]
+                d = read_dtype[s, j]
+                sz = read_size[s, j]
+                u = _load(buf, p, sz, le)
+                if d == 9:
+                    u8[0] = u
+                    v = f8[0]
+                elif d == 8:
+                    u4[0] = np.uint32(u)
+                    v = np.float64(f4[0])
+                elif d == 1 or d == 3 or d == 5 or d == 7:
+                    bits = 8 * sz
+                    iv = np.int64(u)
+                    if bits < 64 and (iv >> (bits - 1)) & 1:
+                        iv -= np.int64(1) << bits
+                    v = np.float64(iv)
                 else:
-                    slen = (
-                        np.int64(buf[p + 3])
-                        | (np.int64(buf[p + 2]) << 8)
-                        | (np.int64(buf[p + 1]) << 16)
-                        | (np.int64(buf[p]) << 24)
-                    )
+                    v = np.float64(u)
+                res[read_out[s, j], i] = v
+            pos += seg
+            if s < n_seg - 1:  # a string: uint32 length (incl. NUL) aligned to 4, then bytes
+                pos += -(pos - 4) % 4
+                if pos + 4 > length:
+                    ok = False
+                    break
+                slen = np.int64(_load(buf, base + pos, 4, le))
                 pos += 4
                 if slen > length - pos:
                     ok = False
                     break
                 pos += slen
-                continue
-            if kind[k] == 0:
-                d = dtype[k]
-                s = size[k]
-                if d == 9:
-                    for b in range(8):
-                        s8[b] = buf[p + b] if le else buf[p + 7 - b]
-                    v = f8[0]
-                elif d == 8:
-                    for b in range(4):
-                        s4[b] = buf[p + b] if le else buf[p + 3 - b]
-                    v = np.float64(f4[0])
-                else:
-                    u = np.uint64(0)
-                    for b in range(s):
-                        byte = np.uint64(buf[p + b] if le else buf[p + s - 1 - b])
-                        u |= byte << np.uint64(8 * b)
-                    if d == 1 or d == 3 or d == 5 or d == 7:
-                        bits = 8 * s
-                        iv = np.int64(u)
-                        if bits < 64 and (iv >> (bits - 1)) & 1:
-                            iv -= np.int64(1) << bits
-                        v = np.float64(iv)
-                    else:
-                        v = np.float64(u)
-                res[i, out[k]] = v
-            pos += size[k]
         if not ok:
             status[i] = 3
             for j in range(n_out):
-                res[i, j] = np.nan
+                res[j, i] = np.nan
     return res, status
 
 
@@ -235,8 +263,8 @@ def decode_batch(
 
     Returns
     -------
-    values : ndarray, shape (n_messages, len(program.fields)), float64
-        NaN rows where ``status != 0``.
+    values : ndarray, shape (len(program.fields), n_messages), float64
+        One row per field (so each field is contiguous); NaN columns where ``status != 0``.
     status : ndarray, shape (n_messages,), int8
         0 decoded; 1 shorter than the encapsulation header; 2 encapsulation kind not plain
         CDR; 3 the message ends before its fields do.
@@ -245,10 +273,11 @@ def decode_batch(
         buf,
         data_start,
         data_length,
-        program.kind,
-        program.align,
-        program.size,
-        program.dtype,
-        program.out,
+        program.seg_len,
+        program.rel,
+        program.n_reads,
+        program.read_out,
+        program.read_dtype,
+        program.read_size,
         len(program.fields),
     )

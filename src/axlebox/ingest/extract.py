@@ -24,7 +24,7 @@ from axlebox.ingest.mapping import Mapping, TopicMap, default_mapping
 from axlebox.ingest.policy import Policy, Problem
 from axlebox.ingest.records import ChannelRecord, MetadataRecord, SchemaRecord
 from axlebox.ingest.ros2msg import parse_ros2msg
-from axlebox.ingest.scan import McapScanner, MessageBatch
+from axlebox.ingest.scan import McapScanner, MessageBatch, group_channels
 
 __all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
 
@@ -38,7 +38,8 @@ class ChannelData:
     """Decoded samples of one topic, in file order (not yet sorted or aligned).
 
     ``fields`` maps field paths (e.g. ``linear_acceleration.x``) to raw float64 values;
-    ``header_time`` is None when the message type has no ``header.stamp``.
+    ``flags`` tells for each ``omit_if`` field whether it held its "absent" value in every
+    message; ``header_time`` is None when the message type has no ``header.stamp``.
     """
 
     topic: str
@@ -49,6 +50,7 @@ class ChannelData:
     publish_time: np.ndarray
     header_time: np.ndarray | None
     fields: MappingProxyType[str, np.ndarray]
+    flags: MappingProxyType[str, bool]
     fast_messages: int
     slow_messages: int
     failed_messages: int
@@ -102,6 +104,10 @@ class _Channel:
         self.optional = 0  # leading wanted fields that may be missing (header stamp)
         self.has_header: bool | None = None
         self.vals: list[np.ndarray] = []
+        self.hdr: list[np.ndarray] = []
+        self.flag_rows: dict[int, float] = {}  # wanted row -> "absent" value (omit_if)
+        self.flag_ok: dict[int, bool] = {}
+        self.keep_rows: list[int] = []
         self.log: list[np.ndarray] = []
         self.pub: list[np.ndarray] = []
         self.fast = 0
@@ -210,14 +216,22 @@ class _Decoder:
             )
             return
         ch.getters = [field_getter(w) for w in ch.wanted]
+        signal_fields = {spec.field for spec in ch.tmap.signals}
+        for spec in ch.tmap.signals:
+            if spec.omit_if is not None:
+                row = ch.wanted.index(spec.omit_if[0])
+                ch.flag_rows[row] = spec.omit_if[1]
+                ch.flag_ok[row] = True
+        ch.keep_rows = [
+            j for j, w in enumerate(ch.wanted) if j >= ch.optional and w in signal_fields
+        ]
 
     # -- messages ---------------------------------------------------------------------------
     def add_batch(self, batch: MessageBatch) -> None:
-        cids = batch.channel_id
-        first = int(cids[0])
-        ids = [first] if (cids == first).all() else [int(c) for c in np.unique(cids)]
-        for cid in ids:
-            idx = None if len(ids) == 1 else np.flatnonzero(cids == cid)
+        ids, starts, order = group_channels(batch.channel_id)
+        for k, cid_ in enumerate(ids.tolist()):
+            cid = int(cid_)
+            idx = None if len(ids) == 1 else order[starts[k] : starts[k + 1]]
             ch = self.channels.get(cid)
             if ch is None:
                 n = len(batch) if idx is None else idx.shape[0]
@@ -246,18 +260,29 @@ class _Decoder:
         if ch.program is not None:
             vals, status = decode_batch(ch.program, batch.buf, ds, dl)
             redo = np.flatnonzero(status)
-            ch.fast += int(vals.shape[0] - redo.shape[0])
+            ch.fast += int(ds.shape[0] - redo.shape[0])
         else:
-            vals = np.full((ds.shape[0], len(ch.wanted)), np.nan)
+            vals = np.full((len(ch.wanted), ds.shape[0]), np.nan)
             redo = np.arange(ds.shape[0])
         for k in redo.tolist():
             row = self._slow_one(ch, batch, int(ds[k]), int(dl[k]))
             if row is None:
                 ok[k] = False
             else:
-                vals[k] = row
+                vals[:, k] = row
         if not ok.all():
-            vals, log, pub = vals[ok], log[ok], pub[ok]
+            vals, log, pub = vals[:, ok], log[ok], pub[ok]
+        if ch.optional:  # header stamp rows -> int64 ns now, while the batch is in cache
+            sec, nsec = vals[0], vals[1]
+            good = np.isfinite(sec) & np.isfinite(nsec)
+            if good.all():
+                ch.hdr.append(sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64))
+            else:
+                t = np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
+                ch.hdr.append(np.where(good, t + np.nan_to_num(nsec).astype(np.int64), -1))
+        for row, absent in ch.flag_rows.items():
+            if ch.flag_ok[row]:
+                ch.flag_ok[row] = bool((vals[row] == absent).all())
         ch.vals.append(vals)
         ch.log.append(log)
         ch.pub.append(pub)
@@ -326,22 +351,16 @@ class _Decoder:
                 continue
             wanted = live[0].wanted
             live = [c for c in live if c.wanted == wanted]
-            vals = np.concatenate([v for c in live for v in c.vals])
-            log = np.concatenate([v for c in live for v in c.log]).astype(np.int64)
-            pub = np.concatenate([v for c in live for v in c.pub]).astype(np.int64)
-            fields = {w: np.ascontiguousarray(vals[:, j]) for j, w in enumerate(wanted)}
+            parts = [v for c in live for v in c.vals]
+            log = np.concatenate([v for c in live for v in c.log])
+            pub = np.concatenate([v for c in live for v in c.pub])
+            fields = {wanted[j]: np.concatenate([v[j] for v in parts]) for j in live[0].keep_rows}
+            flags = {wanted[row]: all(c.flag_ok[row] for c in live) for row in live[0].flag_rows}
             header: np.ndarray | None = None
-            if STAMP_FIELDS[0] in fields:
-                sec = fields.pop(STAMP_FIELDS[0])
-                nsec = fields.pop(STAMP_FIELDS[1])
-                if not np.isnan(sec).all():
-                    ok = np.isfinite(sec) & np.isfinite(nsec)
-                    header = np.where(
-                        ok,
-                        np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
-                        + np.nan_to_num(nsec).astype(np.int64),
-                        np.int64(-1),
-                    )
+            if live[0].optional:
+                header = np.concatenate([v for c in live for v in c.hdr])
+                if not (header >= 0).any():
+                    header = None
             out[topic] = ChannelData(
                 topic=topic,
                 schema_name=_sname(first.schema),
@@ -351,6 +370,7 @@ class _Decoder:
                 publish_time=pub,
                 header_time=header,
                 fields=MappingProxyType(fields),
+                flags=MappingProxyType(flags),
                 fast_messages=sum(c.fast for c in live),
                 slow_messages=sum(c.slow for c in live),
                 failed_messages=sum(c.failed for c in chans),

@@ -19,7 +19,7 @@ from axlebox.ingest.align import (
     TIME_SOURCES,
     choose_times,
     integrate_distance,
-    interpolate,
+    interpolate_many,
     make_grid,
     timing,
 )
@@ -153,14 +153,13 @@ def _assemble(
         t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
         reference = ch.log_time if used != "log_time" else ch.publish_time
         order, tim = timing(t, reference, used)
-        ts = t[order]
+        in_order = order.shape[0] == t.shape[0] and bool((order[1:] > order[:-1]).all())
+        ts = t if in_order else t[order]
         specs = []
         for spec in ch.topic_map.signals:
-            if spec.omit_if is not None:
-                flag = ch.fields[spec.omit_if[0]]
-                if flag.size and (flag == spec.omit_if[1]).all():
-                    continue
-            raw = ch.fields[spec.field][order]
+            if spec.omit_if is not None and ch.flags.get(spec.omit_if[0], False):
+                continue
+            raw = ch.fields[spec.field] if in_order else ch.fields[spec.field][order]
             values = raw * spec.scale + spec.offset if (spec.scale, spec.offset) != (1, 0) else raw
             specs.append((spec, values))
         gap_ns = max(max_gap_s * 1e9, GAP_PERIODS * tim.median_period_s * 1e9)
@@ -196,15 +195,21 @@ def _assemble(
     units: dict[str, str] = {}
     sig_meta: dict[str, dict[str, Any]] = {}
     for topic, _tim, ts, gap_ns, specs in prepared:
+        fresh = []
         for spec, values in specs:
-            if spec.name in signals:
+            if spec.name in signals or any(spec.name == f.name for f, _ in fresh):
+                first = sig_meta[spec.name]["topic"] if spec.name in sig_meta else topic
                 policy.note(
                     "DuplicateSignal",
                     f"signal {spec.name!r} from topic {topic!r} is also made by topic "
-                    f"{sig_meta[spec.name]['topic']!r}; the first is kept",
+                    f"{first!r}; the first is kept",
                 )
                 continue
-            v, ok = interpolate(ts, values, grid, spec.interp, gap_ns)
+            fresh.append((spec, values))
+        aligned = interpolate_many(
+            ts, [v for _, v in fresh], [s.interp for s, _ in fresh], grid, gap_ns
+        )
+        for (spec, _), (v, ok) in zip(fresh, aligned, strict=True):
             signals[spec.name], valid[spec.name], units[spec.name] = v, ok, spec.unit
             sig_meta[spec.name] = {
                 "unit": spec.unit,

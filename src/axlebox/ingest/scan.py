@@ -56,7 +56,7 @@ from axlebox.ingest.records import (
     parse_schema,
 )
 
-__all__ = ["MAX_CHUNK_BYTES", "McapScanner", "MessageBatch", "walk_records"]
+__all__ = ["MAX_CHUNK_BYTES", "McapScanner", "MessageBatch", "group_channels", "walk_records"]
 
 #: Largest decompressed chunk accepted (writers use ~1 MiB; 1 GiB means a corrupt field).
 MAX_CHUNK_BYTES = 1 << 30
@@ -169,6 +169,42 @@ def walk_records(buf: np.ndarray, start: int, end: int) -> tuple[Any, ...]:
             j += 1
         pos = body + length_i  # type: ignore[assignment]
     return (chan, log_t, pub_t, d_start, d_len), (op, b_start, b_len), stop, status
+
+
+@numba.njit(cache=True, nogil=True)
+def group_channels(chan: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Counting sort of message channel ids: ``(ids, starts, order)`` so that the messages of
+    ``ids[k]`` are ``order[starts[k]:starts[k + 1]]``, each group in file order."""
+    n = chan.shape[0]
+    top = 0
+    for i in range(n):
+        top = max(top, chan[i])
+    counts = np.zeros(top + 1, np.int64)
+    for i in range(n):
+        counts[chan[i]] += 1
+    n_ids = 0
+    for c in range(top + 1):
+        if counts[c]:
+            n_ids += 1
+    ids = np.empty(n_ids, np.int64)
+    starts = np.empty(n_ids + 1, np.int64)
+    at = np.zeros(top + 1, np.int64)
+    k = 0
+    total = 0
+    for c in range(top + 1):
+        if counts[c]:
+            ids[k] = c
+            starts[k] = total
+            at[c] = total
+            total += counts[c]
+            k += 1
+    starts[n_ids] = total
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = chan[i]
+        order[at[c]] = i
+        at[c] += 1
+    return ids, starts, order
 
 
 def _decompress(compression: str, data: Any, size: int) -> bytes:
