@@ -1,0 +1,115 @@
+r"""Running an :class:`~axlebox.process.invert.inverse.Inverse`: streaming and batch.
+
+:func:`apply_inverse` is the streaming causal filter (second-order sections, state in and
+out, so feeding a record in chunks gives the same output as one call). Its output lags the
+input by ``inv.preview`` samples: ``u_c(t) = û(t − preview)``.
+
+:func:`reconstruct` is the batch reconstruction of a whole record: the causal part forwards,
+the anti-causal part (``method="noncausal"``) backwards in time, then the preview shifted
+out so that ``û(t)`` lines up with ``y(t)``. The record is padded with ``preview`` zeros at
+its end (the unknown future is taken as rest); the last ``preview`` samples depend on that
+future and are held at the last sample that does not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.signal import lfilter, sosfilt
+
+from axlebox.errors import InputError
+from axlebox.process.invert._checks import FloatArray, as_signal
+from axlebox.process.invert.inverse import Inverse
+
+__all__ = ["apply_inverse", "initial_state", "reconstruct"]
+
+
+def initial_state(inv: Inverse) -> FloatArray:
+    """Zero filter state for :func:`apply_inverse`, shape ``(n_sections, 2)``."""
+    return np.zeros((inv.sos.shape[0], 2))
+
+
+def apply_inverse(
+    inv: Inverse, y: ArrayLike, *, zi: ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray]:
+    r"""Filter ``y`` through the causal inverse, carrying the state (streaming).
+
+    Each section ``k`` runs the transposed direct form II of scipy's ``sosfilt``,
+
+    .. math::
+
+        a_{0}\,v(t) = b_{0}\,x(t) + b_{1}\,x(t-1) + b_{2}\,x(t-2)
+                      - a_{1}\,v(t-1) - a_{2}\,v(t-2),
+
+    the sections in cascade. The output is the reconstructed input delayed by
+    ``inv.preview`` samples.
+
+    Parameters
+    ----------
+    inv : Inverse
+        A causal inverse (any method but ``"noncausal"``).
+    y : array_like, shape (n_samples,)
+        A chunk of the measured response.
+    zi : array_like, shape (n_sections, 2), optional
+        State returned by the previous call; ``None`` starts at rest.
+
+    Returns
+    -------
+    u : ndarray, shape (n_samples,)
+        ``û(t − preview)`` for the samples of this chunk.
+    zf : ndarray, shape (n_sections, 2)
+        State to pass as ``zi`` with the next chunk.
+    """
+    if not inv.causal:
+        raise InputError(
+            f"method {inv.method!r} has an anti-causal part and cannot stream; "
+            f"use reconstruct() on the whole record"
+        )
+    x = as_signal(y, "y", min_len=0)
+    shape = (inv.sos.shape[0], 2)
+    if zi is None:
+        state = np.zeros(shape)
+    else:
+        state = np.array(zi, dtype=np.float64, copy=True)
+        if state.shape != shape:
+            raise InputError(f"zi must have shape {shape}, got {state.shape}")
+    if x.size == 0:
+        return x, state
+    u, zf = sosfilt(np.array(inv.sos), x, zi=state)
+    return u, zf
+
+
+def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
+    r"""Reconstruct the input from a whole record ``y`` (batch, delay compensated).
+
+    .. math::
+
+        \hat u(t) = \Big[ H_c(q^{-1})\,A_{anti}(q)^{-1}\,y \Big](t + n_{pre}),
+
+    ``H_c`` run forwards (sections), ``1/A_anti(q)`` run on the time-reversed signal, and
+    the ``preview`` advance taken out.
+
+    Parameters
+    ----------
+    inv : Inverse
+        Any inverse.
+    y : array_like, shape (n_samples,)
+        The measured response, starting at rest.
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+        ``û`` aligned with ``y``; its last ``preview`` samples are held (they would need
+        ``y`` after the end of the record).
+    """
+    x = as_signal(y, "y")
+    n = x.size
+    ext = np.concatenate([x, np.zeros(inv.preview)])
+    if not inv.causal:
+        ext = lfilter([1.0], inv.anti, ext[::-1])[::-1]
+    u = sosfilt(np.array(inv.sos), ext)
+    out: FloatArray = np.ascontiguousarray(u[inv.preview : inv.preview + n])
+    if 0 < inv.preview < n:
+        # û(t) for t > n − 1 − preview needs y after the record: hold the last one known
+        out[n - inv.preview :] = out[n - inv.preview - 1]
+    return out
