@@ -195,7 +195,7 @@ def _assemble(
     units: dict[str, str] = {}
     sig_meta: dict[str, dict[str, Any]] = {}
     for topic, _tim, ts, gap_ns, specs in prepared:
-        fresh = []
+        fresh: list[tuple[Any, np.ndarray]] = []
         for spec, values in specs:
             if spec.name in signals or any(spec.name == f.name for f, _ in fresh):
                 first = sig_meta[spec.name]["topic"] if spec.name in sig_meta else topic
@@ -262,6 +262,7 @@ def _assemble(
         "route_id": ride_md.get("route_id"),
         "ride": ride_md,
         "vehicle_toml": vehicle_md.get("toml"),
+        "vehicle_config": dict(vehicle_md),
         "source": {
             "name": p.name,
             "sha256": file_sha256(p),

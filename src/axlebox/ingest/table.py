@@ -12,7 +12,8 @@ Arrow / Parquet layout (the contract with the process stage)
   ``schema`` ("axlebox.ride_table"), ``schema_version``, ``software_version``, ``rate_hz``,
   ``time_source``, ``units`` (every column), ``vehicle``, ``ride_id``, ``route_id``, ``ride``
   (all keys of the MCAP ``axlebox.ride`` metadata record), ``vehicle_toml`` (the
-  ``axlebox.vehicle`` record's ``toml``, or null), ``source`` (``name``, ``sha256``, ``size``,
+  ``axlebox.vehicle`` record's ``toml``, or null), ``vehicle_config`` (all keys of the
+  ``axlebox.vehicle`` record, e.g. ``json`` as the simulator writes it), ``source`` (``name``, ``sha256``, ``size``,
   ``profile``, ``library``), ``signals`` (per signal: ``unit``, ``topic``, ``field``, ``scale``,
   ``offset``, ``interp``, ``valid_fraction``) and ``ingest_report`` (see
   :class:`axlebox.ingest.report.IngestReport`).
