@@ -8,15 +8,24 @@ Arrow / Parquet layout (the contract with the process stage)
   name. Invalid samples (gaps, before the first / after the last sample of the channel) are
   *null* in Arrow (the validity bitmap is the validity mask) and NaN underneath.
 - each signal field's metadata holds ``unit``.
-- schema metadata key ``axlebox`` holds JSON (see :data:`METADATA_KEY`, :func:`ride_metadata`):
+- schema metadata key ``axlebox`` holds JSON (:data:`METADATA_KEY`) with the keys
   ``schema`` ("axlebox.ride_table"), ``schema_version``, ``software_version``, ``rate_hz``,
-  ``time_source``, ``units`` (every column), ``vehicle``, ``ride_id``, ``route_id``, ``ride``
-  (all keys of the MCAP ``axlebox.ride`` metadata record), ``vehicle_toml`` (the
-  ``axlebox.vehicle`` record's ``toml``, or null), ``vehicle_config`` (all keys of the
-  ``axlebox.vehicle`` record, e.g. ``json`` as the simulator writes it), ``source`` (``name``, ``sha256``, ``size``,
-  ``profile``, ``library``), ``signals`` (per signal: ``unit``, ``topic``, ``field``, ``scale``,
-  ``offset``, ``interp``, ``valid_fraction``) and ``ingest_report`` (see
-  :class:`axlebox.ingest.report.IngestReport`).
+  ``time_source``, ``units`` (every column), ``vehicle``, ``ride_id``, ``route_id``,
+  ``ride`` (all keys of the MCAP ``axlebox.ride`` metadata record), ``vehicle_toml`` (that
+  record's ``toml`` key of ``axlebox.vehicle``, or null), ``vehicle_config`` (all keys of the
+  ``axlebox.vehicle`` record, e.g. ``json`` as the simulator writes it), ``source`` (``name``,
+  ``sha256``, ``size``, ``profile``, ``library``), ``signals`` (per signal: ``unit``,
+  ``topic``, ``field``, ``scale``, ``offset``, ``interp``, ``valid_fraction``) and
+  ``ingest_report``.
+- ``ingest_report``: ``file``, ``file_size``, ``profile``, ``library``, ``chunks``,
+  ``chunks_skipped``, ``truncated``, ``bytes_lost``, ``time_source``, ``rate_hz``,
+  ``max_gap_s``, ``samples``, ``start_time``; ``channels`` (per topic: ``schema``,
+  ``encoding``, ``rule``, ``time_source``, ``samples``, ``dropped``, ``duplicates``,
+  ``out_of_order``, ``clock_jumps``, ``max_jitter_s``, ``median_period_s``, ``first_time``,
+  ``last_time``, ``fast_messages``, ``slow_messages``, ``failed_messages``, ``signals``);
+  ``unmapped_topics`` (``topic``, ``schema_name``, ``message_encoding``, ``messages``);
+  ``problems`` (``kind``, ``message``: what lenient/default mode worked around, and notes such
+  as ``NoSpeed``, ``DuplicateSignal``, ``NoSignals``).
 """
 
 from __future__ import annotations
