@@ -19,10 +19,10 @@ Interpolation (per signal, ``SignalSpec.interp``)
 speed, profiles are continuous physical quantities sampled at or near the grid rate, where linear
 interpolation moves a value by at most one sampling interval of jitter and adds no overshoot);
 ``previous`` (sample-and-hold, for states and counters); ``nearest``.
-A grid point is *valid* only if it lies between two samples of the channel that are at most
-``max_gap`` apart, with ``max_gap = max(max_gap_s, 2.5 × the channel's median period)``; otherwise
-it is NaN and its validity-mask entry is False (nothing is interpolated across a gap, nor
-extrapolated before the first or after the last sample).
+A grid point is *valid* only if it is a sample time or lies between two samples of the channel
+that are at most ``max_gap`` apart, with ``max_gap = max(max_gap_s, 2.5 × the channel's median
+period)``; otherwise it is NaN and its validity-mask entry is False (nothing is interpolated
+across a gap, nor extrapolated before the first or after the last sample).
 
 Timing report (per channel)
 ---------------------------
@@ -177,11 +177,12 @@ def _interp_rows(ts, values, grid, kinds, max_gap):  # type: ignore[no-untyped-d
             continue
         while j + 1 < n and ts[j + 1] <= t:
             j += 1
+        if t == ts[j]:  # on a sample: valid whatever the gaps around it
+            valid[g] = True
+            for r in range(k):
+                out[r, g] = values[r, j]
+            continue
         if j == n - 1:
-            if t == ts[j]:
-                valid[g] = True
-                for r in range(k):
-                    out[r, g] = values[r, j]
             continue
         span = ts[j + 1] - ts[j]
         if span > max_gap:
@@ -254,8 +255,8 @@ def interpolate(
     lo = np.clip(lo, 0, n - 2)
     hi = lo + 1
     span = (ts[hi] - ts[lo]).astype(np.float64)
-    ok = inside & (span <= max_gap_ns)
     frac = (grid - ts[lo]).astype(np.float64) / span
+    ok = inside & ((span <= max_gap_ns) | (frac == 0.0))
     if kind == "linear":
         v = values[lo] + (values[hi] - values[lo]) * frac
     elif kind == "previous":
