@@ -5,6 +5,8 @@
   handling of zeros at DC;
 * :mod:`~axlebox.process.invert.apply` — streaming causal filter and batch reconstruction;
 * :mod:`~axlebox.process.invert.band` — the wavelength band a ride makes observable;
+* :mod:`~axlebox.process.invert.estimators` — Tikhonov/GCV deconvolution (SISO and SIMO),
+  Gillijns–De Moor, augmented Kalman filter + RTS, two-sided FIR MISO inverse;
 * :mod:`~axlebox.process.invert.metrics` — Pearson, fit, spectra, coherence, band-passed scores.
 """
 
@@ -14,6 +16,18 @@ from axlebox.process.invert.band import (
     ObservableBand,
     highpass_cutoff,
     observable_band,
+)
+from axlebox.process.invert.estimators import (
+    FirInverse,
+    StateSpace,
+    StateSpaceEstimate,
+    TikhonovResult,
+    akf_estimate,
+    fir_miso_apply,
+    fir_miso_fit,
+    gdm_estimate,
+    realise,
+    tikhonov_deconvolve,
 )
 from axlebox.process.invert.inverse import (
     DEFAULT_TD,
@@ -39,23 +53,33 @@ __all__ = [
     "DEFAULT_TD",
     "EN13848_BANDS",
     "METHODS",
+    "FirInverse",
     "Inverse",
     "ObservableBand",
     "Score",
     "Spectra",
+    "StateSpace",
+    "StateSpaceEstimate",
+    "TikhonovResult",
     "ZeroSplit",
+    "akf_estimate",
     "apply_inverse",
     "bandpass",
+    "fir_miso_apply",
+    "fir_miso_fit",
     "fit_percent",
+    "gdm_estimate",
     "highpass_cutoff",
     "initial_state",
     "invert",
     "observable_band",
     "pearson",
+    "realise",
     "reconstruct",
     "score",
     "spectra",
     "split_zeros",
     "standardize",
+    "tikhonov_deconvolve",
     "wavelength_band",
 ]

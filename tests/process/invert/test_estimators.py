@@ -1,0 +1,177 @@
+"""Tikhonov/GCV, Gillijns–De Moor, augmented Kalman filter, FIR MISO inverse."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from axlebox.errors import ConfigError, InputError
+from axlebox.process.invert import (
+    FirInverse,
+    akf_estimate,
+    fir_miso_apply,
+    fir_miso_fit,
+    gdm_estimate,
+    invert,
+    realise,
+    reconstruct,
+    tikhonov_deconvolve,
+)
+
+from ._systems import B_MIN, B_NMP, A, smooth, white
+
+# a low-pass plant: its exact inverse amplifies high-frequency noise ~10⁴ times
+B_LP = np.array([0.0, 1.0, 0.9])
+A_LP = np.convolve([1.0, -0.95], [1.0, -0.95])
+#: three response channels of one input (different delays, one non-minimum phase)
+CHANNELS = [
+    (B_MIN, A),
+    (np.array([0.0, 0.0, 1.0, -1.8, 0.6]), np.array([1.0, -0.8])),
+    (np.array([1.0, -0.3]), np.array([1.0, -1.2, 0.5])),
+]
+
+
+def _rho(u: np.ndarray, v: np.ndarray, edge: int = 50) -> float:
+    return float(np.corrcoef(u[edge:-edge], v[edge:-edge])[0, 1])
+
+
+def _responses(u: np.ndarray, seed: int, noise: float) -> np.ndarray:
+    y = np.column_stack([lfilter(b, a, u) for b, a in CHANNELS])
+    rng = np.random.default_rng(seed)
+    return y + noise * y.std(axis=0) * rng.standard_normal(y.shape)
+
+
+def test_tikhonov_is_exact_without_noise_and_small_lambda() -> None:
+    u = smooth(12000, 20)
+    y = lfilter(B_LP, A_LP, u)
+    res = tikhonov_deconvolve(B_LP, A_LP, y, lam=1e-10, block=2048)
+    assert np.max(np.abs(res.u - u)[300:-300]) < 1e-8 * np.std(u)
+
+
+@pytest.mark.parametrize("order", [0, 1, 2])
+def test_tikhonov_gcv_beats_the_naive_inverse_under_noise(order: int) -> None:
+    u = smooth(20000, 21)
+    y0 = lfilter(B_LP, A_LP, u)
+    y = y0 + 0.02 * np.std(y0) * np.random.default_rng(22).standard_normal(y0.size)
+    naive = reconstruct(invert(B_LP, A_LP, method="direct"), y)
+    res = tikhonov_deconvolve(B_LP, A_LP, y, order=order)
+    assert res.grid.size and res.lam == res.grid[np.argmin(res.gcv)]
+    assert _rho(u, naive) < 0.2
+    assert _rho(u, res.u) > 0.98
+    # GCV lands near the λ that is best in hindsight (within a factor 30)
+    errs = {
+        lam: np.linalg.norm(tikhonov_deconvolve(B_LP, A_LP, y, lam=lam, order=order).u - u)
+        for lam in res.lam * np.logspace(-3, 3, 13)
+    }
+    best = min(errs, key=errs.__getitem__)
+    assert 1 / 30 <= res.lam / best <= 30
+
+
+def test_tikhonov_simo_uses_every_channel() -> None:
+    u = smooth(16000, 23, f_hz=15.0)
+    y = _responses(u, 24, 0.1)
+    one = tikhonov_deconvolve(*CHANNELS[0], y[:, 0], order=1).u
+    three = tikhonov_deconvolve(CHANNELS, None, y, order=1).u
+    assert _rho(u, three) > _rho(u, one) and _rho(u, three) > 0.97
+
+
+def test_tikhonov_is_linear_in_n() -> None:
+    u = smooth(4096 * 8, 25)
+    y = lfilter(B_LP, A_LP, u)
+    full = tikhonov_deconvolve(B_LP, A_LP, y, lam=1e-3, block=1024).u
+    half = tikhonov_deconvolve(B_LP, A_LP, y[: y.size // 2], lam=1e-3, block=1024).u
+    # block-local: the first half of the record does not depend on the second (beyond a block)
+    np.testing.assert_allclose(half[: half.size - 2048], full[: half.size - 2048], atol=1e-9)
+
+
+def test_gdm_recovers_the_input_of_a_small_system() -> None:
+    u = white(3000, 26)
+    y = lfilter(B_MIN, A, u)
+    est = gdm_estimate([(B_MIN, A)], y)
+    assert est.method == "gdm"
+    np.testing.assert_allclose(est.u[:-1], u[:-1], atol=1e-10)  # one channel: the exact inverse
+    # two minimum-phase channels with noise: the minimum-variance weighting of both
+    ch = [(B_MIN, A), (np.array([0.0, 0.0, 0.5, 0.3]), np.array([1.0, -0.9]))]
+    us = smooth(6000, 27, f_hz=10.0)
+    ys = np.column_stack([lfilter(b, a, us) for b, a in ch])
+    clean = gdm_estimate(ch, ys)
+    np.testing.assert_allclose(clean.u[:-2], us[:-2], atol=1e-10)
+    # x is the realisation's state: it reproduces the advanced first channel
+    ss = realise(ch)
+    assert ss.nk == (1, 2) and ss.A.shape == (3, 3)
+    y1 = (clean.x @ ss.C.T + clean.u[:, None] @ ss.D.T)[:-2, 0]
+    np.testing.assert_allclose(y1, ys[1:-1, 0], atol=1e-10)
+
+
+def test_gdm_refuses_non_minimum_phase() -> None:
+    with pytest.raises(InputError, match="Gillijns–De Moor estimator is unstable"):
+        gdm_estimate([(B_NMP, A)], lfilter(B_NMP, A, white(200, 28)))
+
+
+def test_akf_filter_and_smoother() -> None:
+    u = smooth(8000, 29)
+    y0 = lfilter(B_NMP, A, u)
+    sd = 0.02 * np.std(y0)
+    y = y0 + sd * np.random.default_rng(30).standard_normal(y0.size)
+    filt = akf_estimate([(B_NMP, A)], y, q_input=1e-3, r=sd**2, smooth=False)
+    smoothed = akf_estimate([(B_NMP, A)], y, q_input=1e-3, r=sd**2)
+    assert filt.method == "akf" and smoothed.method == "akf-rts"
+    assert _rho(u, smoothed.u) > 0.995 > _rho(u, filt.u)
+
+
+def test_fir_miso_recovers_an_input_from_three_channels() -> None:
+    u_id, u_val = smooth(20000, 31, f_hz=15.0), smooth(10000, 32, f_hz=15.0)
+    fit = fir_miso_fit(_responses(u_id, 33, 0.05), u_id, lags=30)
+    u_hat = fir_miso_apply(fit, _responses(u_val, 34, 0.05))
+    assert fit.weights.shape == (61, 3) and fit.lags == (-30, 30)
+    assert _rho(u_val, u_hat) > 0.99
+    back = FirInverse.from_dict(json.loads(json.dumps(fit.to_dict())))
+    np.testing.assert_array_equal(fir_miso_apply(back, _responses(u_val, 34, 0.05)), u_hat)
+
+
+def test_fir_apply_is_the_lagged_regression() -> None:
+    rng = np.random.default_rng(35)
+    y, u = rng.standard_normal((400, 2)), rng.standard_normal(400)
+    fit = fir_miso_fit(y, u, lags=(-2, 1), ridge=0.1)
+    x = (y - fit.y_mean) / fit.y_scale
+    expect = np.full(400, fit.u_mean)
+    for j, lag in enumerate(range(-2, 2)):
+        shifted = np.zeros_like(x)
+        if lag >= 0:
+            shifted[lag:] = x[: 400 - lag]
+        else:
+            shifted[:lag] = x[-lag:]
+        expect += shifted @ fit.weights[j]
+    np.testing.assert_allclose(fir_miso_apply(fit, y), expect, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("call", "exc", "match"),
+    [
+        (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros((10, 2))), InputError, "2 channel"),
+        (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), order=3), InputError, "order"),
+        (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), block=65), InputError, "even"),
+        (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), lam="lc"), InputError, "'gcv'"),
+        (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), lam=-1.0), InputError, "> 0"),
+        (lambda: tikhonov_deconvolve([], None, np.zeros(10)), InputError, "at least one"),
+        (lambda: gdm_estimate([(B_MIN, A)], np.zeros((10, 2))), InputError, "2 channel"),
+        (lambda: gdm_estimate([(B_MIN, A)], np.zeros(10), r=-1.0), InputError, "r must be > 0"),
+        (
+            lambda: akf_estimate([(B_MIN, A)], np.zeros(10), q_input=0.0, r=1.0),
+            InputError,
+            "q_input",
+        ),
+        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(9)), InputError, "10 samples"),
+        (lambda: fir_miso_fit(np.ones((100, 1)), np.zeros(100), lags=3), InputError, "constant"),
+        (lambda: fir_miso_fit(np.eye(20), np.zeros(20), lags=3), InputError, "more than"),
+        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(10), lags=(1, 2)), InputError, "l0 ≤ 0"),
+        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(10), lags=-1), InputError, "≥ 0"),
+        (lambda: FirInverse.from_dict({"schema": "x"}), ConfigError, "schema"),
+    ],
+)
+def test_bad_estimator_inputs(call, exc, match: str) -> None:
+    with pytest.raises(exc, match=match):
+        call()
