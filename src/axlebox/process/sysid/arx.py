@@ -21,7 +21,6 @@ from axlebox.process.sysid._signals import (
     as_output,
     check_excitation,
     check_order,
-    lagged,
     per_input,
 )
 from axlebox.process.sysid.criteria import fit_percent
@@ -47,10 +46,17 @@ def regressors(
     y: FloatArray, u: FloatArray, na: int, nb: Sequence[int], nk: Sequence[int], start: int
 ) -> _Regression:
     """ARX regressor ``[−y(t−1..na), uᵢ(t−nkᵢ .. t−nkᵢ−nbᵢ+1)…]`` for ``t >= start``."""
-    cols = [-lagged(y, range(1, na + 1), start)]
+    n = y.shape[0]
+    phi = np.empty((n - start, na + sum(nb)))
+    for j in range(na):
+        np.negative(y[start - 1 - j : n - 1 - j], out=phi[:, j])
+    col = na
     for i, (b, k) in enumerate(zip(nb, nk, strict=True)):
-        cols.append(lagged(u[:, i], range(k, k + b), start))
-    return _Regression(phi=np.hstack(cols), target=y[start:], start=start)
+        ui = u[:, i]
+        for j in range(k, k + b):
+            phi[:, col] = ui[start - j : n - j]
+            col += 1
+    return _Regression(phi=phi, target=y[start:], start=start)
 
 
 def start_index(na: int, nb: Sequence[int], nk: Sequence[int]) -> int:
@@ -62,7 +68,8 @@ def start_index(na: int, nb: Sequence[int], nk: Sequence[int]) -> int:
 def solve_qr(phi: FloatArray, target: FloatArray, what: str) -> tuple[FloatArray, FloatArray]:
     """Least squares by equilibrated QR; returns ``(theta, inv(phi'phi))``.
 
-    Raises OrderError when the regressor is numerically rank deficient.
+    One triangular factor of ``[phi/scale, target]`` (no Q is formed): ``θ`` from its leading
+    block and ``Qᵀy`` column. Raises OrderError when the regressor is numerically rank deficient.
     """
     scale = np.linalg.norm(phi, axis=0)
     zero = np.flatnonzero(scale == 0.0)
@@ -71,7 +78,12 @@ def solve_qr(phi: FloatArray, target: FloatArray, what: str) -> tuple[FloatArray
             f"{what}: regressor column(s) {zero.tolist()} are identically zero; "
             "the data cannot support these orders"
         )
-    q, r = scipy.linalg.qr(phi / scale, mode="economic", check_finite=False)
+    d = phi.shape[1]
+    z = np.empty((phi.shape[0], d + 1))
+    np.divide(phi, scale, out=z[:, :d])
+    z[:, d] = target
+    r_aug = scipy.linalg.qr(z, mode="r", overwrite_a=True, check_finite=False)[0]
+    r = r_aug[:d, :d]
     diag = np.abs(np.diag(r))
     if diag.min() < RANK_RTOL * diag.max():
         raise OrderError(
@@ -79,8 +91,8 @@ def solve_qr(phi: FloatArray, target: FloatArray, what: str) -> tuple[FloatArray
             f"{diag.min() / diag.max():.1e}); the input is not persistently exciting of this "
             "order, or inputs are collinear; lower nb/na or use a richer input"
         )
-    theta_s = scipy.linalg.solve_triangular(r, q.T @ target, check_finite=False)
-    rinv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]), check_finite=False)
+    theta_s = scipy.linalg.solve_triangular(r, r_aug[:d, d], check_finite=False)
+    rinv = scipy.linalg.solve_triangular(r, np.eye(d), check_finite=False)
     inv_gram = (rinv @ rinv.T) / np.outer(scale, scale)
     return theta_s / scale, inv_gram
 

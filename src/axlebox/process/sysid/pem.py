@@ -427,7 +427,12 @@ def _init_shared_a(y: FloatArray, u: FloatArray, s: Structure) -> _Polys | None:
     return _Polys(a, [b], c, stabilize(d), [stabilize(f)])
 
 
+#: Samples used to compute the starting point (the iteration itself uses all of them).
+INIT_MAX_SAMPLES = 20_000
+
+
 def _initial(y: FloatArray, u: FloatArray, s: Structure) -> FloatArray:
+    y, u = y[:INIT_MAX_SAMPLES], u[:INIT_MAX_SAMPLES]
     if s.na and any(s.nf):
         shared = _init_shared_a(y, u, s)
         if shared is not None:
