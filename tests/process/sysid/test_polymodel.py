@@ -178,3 +178,15 @@ def test_simulate_rejects_wrong_input_count() -> None:
         m.simulate(np.zeros((10, 2)))
     with pytest.raises(InputError, match="horizon"):
         m.predict(np.zeros(10), np.zeros(10), 0)
+
+
+def test_dynamics_for_inversion() -> None:
+    m = PolyModel(A=A, B=[0.0, 0.0, 2.0, 1.0], F=[1.0, -0.2], Ts=0.1)
+    dyn = m.dynamics()
+    assert dyn.nk == 2 and dyn.Ts == 0.1
+    np.testing.assert_array_equal(dyn.numerator_no_delay, [2.0, 1.0])
+    np.testing.assert_allclose(dyn.denominator, np.convolve(A, [1.0, -0.2]))
+    u = np.random.default_rng(6).standard_normal(50)
+    np.testing.assert_allclose(lfilter(dyn.numerator, dyn.denominator, u), m.simulate(u))
+    with pytest.raises(InputError, match="input must be"):
+        m.dynamics(1)

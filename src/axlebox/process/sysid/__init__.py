@@ -10,7 +10,7 @@ from axlebox.process.sysid.arx import arx
 from axlebox.process.sysid.criteria import CRITERIA, aic, aicc, bic, fit_percent, fpe
 from axlebox.process.sysid.iv import iv4
 from axlebox.process.sysid.pem import ESTIMATORS, ararx, armax, bj, oe, pem
-from axlebox.process.sysid.polymodel import FreqResponse, PoleInfo, PolyModel, damp
+from axlebox.process.sysid.polymodel import Dynamics, FreqResponse, PoleInfo, PolyModel, damp
 from axlebox.process.sysid.report import FitReport
 from axlebox.process.sysid.search import (
     ORDER_NAMES,
@@ -36,6 +36,7 @@ __all__ = [
     "ORDER_NAMES",
     "Candidate",
     "Comparison",
+    "Dynamics",
     "FitReport",
     "FreqResponse",
     "PoleInfo",

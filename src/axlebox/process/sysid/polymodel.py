@@ -29,7 +29,7 @@ from axlebox.errors import ConfigError, InputError, OrderError
 from axlebox.process.sysid._signals import as_inputs, as_output
 from axlebox.process.sysid.report import FitReport
 
-__all__ = ["SCHEMA", "FreqResponse", "PoleInfo", "PolyModel", "damp"]
+__all__ = ["SCHEMA", "Dynamics", "FreqResponse", "PoleInfo", "PolyModel", "damp"]
 
 FloatArray = NDArray[np.float64]
 
@@ -163,6 +163,25 @@ class FreqResponse:
     def frequency_hz(self) -> FloatArray:
         """Frequencies in Hz."""
         return self.omega / (2.0 * np.pi)
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """The input-output part ``G = B/(A·F)`` of one input, unpadded, for inversion.
+
+    ``y_G = lfilter(numerator, denominator, u)``; ``numerator`` carries the ``nk`` leading zeros
+    (use :attr:`numerator_no_delay` and shift by ``nk`` for a delay-free inverse).
+    """
+
+    numerator: FloatArray
+    denominator: FloatArray
+    nk: int
+    Ts: float
+
+    @property
+    def numerator_no_delay(self) -> FloatArray:
+        """``B`` without its ``nk`` leading zeros."""
+        return self.numerator[self.nk :]
 
 
 def _polyval_zinv(p: FloatArray, zinv: NDArray[np.complex128]) -> NDArray[np.complex128]:
@@ -496,6 +515,17 @@ class PolyModel:
         return bool(np.all(np.abs(p) < 1.0))
 
     # ------------------------------------------------------------------ interop
+    def dynamics(self, input: int = 0) -> Dynamics:
+        """``Bᵢ`` (with its delay zeros), ``A·Fᵢ`` and ``nkᵢ`` of one input, for inversion."""
+        if not 0 <= input < self.n_inputs:
+            raise InputError(f"input must be in 0..{self.n_inputs - 1}, got {input}")
+        return Dynamics(
+            numerator=self._b_rows[input].copy(),
+            denominator=np.convolve(self.A, self._f_rows[input]),
+            nk=self._nk[input],
+            Ts=self.Ts,
+        )
+
     def to_ba(self, input: int = 0, *, noise: bool = False) -> tuple[FloatArray, FloatArray]:
         """``(b, a)`` for :func:`scipy.signal.lfilter` / ``dlti``.
 
