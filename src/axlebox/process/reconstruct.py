@@ -1,0 +1,179 @@
+"""Reconstruct forces and irregularities of rides from their accelerations, and score them.
+
+A reconstruction table is the ride table plus one ``recon.<target>`` column per target of the
+model file (same unit as the target), valid where every channel the target needs was valid,
+and metadata ``reconstruction`` (model file hash, methods, the wavelength band the ride's speed
+makes observable).
+
+Scores follow the paper (Tables 2 and 3): Pearson correlation between the reference — the
+simulator's ``truth.<signal>`` when the ride has it, else the measured signal — and the
+reconstruction, both scaled to zero mean and unit variance. Forces are compared over the whole
+band; irregularities are resampled to distance and compared inside EN 13848 D1 (3–25 m), since
+long waves carry most of a profile's variance and almost no acceleration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from axlebox.errors import InputError
+from axlebox.ingest import RideTable
+from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
+from axlebox.process.modelfile import ModelFile
+from axlebox.process.rides import filled, ride_speed, with_signals
+from axlebox.process.targets import is_irregularity
+
+__all__ = ["RECON_PREFIX", "TargetScore", "reconstruct_ride", "results_table", "score_ride"]
+
+RECON_PREFIX = "recon."
+FloatArray = NDArray[np.float64]
+
+
+def _needs(target: object) -> tuple[str, ...]:
+    spec = getattr(getattr(target, "inverse", None), "spec", None)
+    if spec is not None:
+        return tuple(spec.channels)
+    return (str(getattr(target, "output", "")),)
+
+
+def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
+    """The ride table with the model's reconstructions added (``recon.<target>``)."""
+    if abs(table.rate_hz - model.rate_hz) > 1e-9:
+        raise InputError(f"ride is sampled at {table.rate_hz} Hz, the model at {model.rate_hz} Hz")
+    extra = {}
+    for target in model.targets:
+        needs = _needs(target)
+        missing = [n for n in needs if n not in table.signals]
+        if missing:
+            raise InputError(
+                f"ride {table.meta.get('ride_id', '')} lacks {', '.join(missing)} "
+                f"needed to reconstruct {target.name}"
+            )
+        ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
+        unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
+        extra[RECON_PREFIX + target.name] = (target.reconstruct(table), ok, unit)
+    speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
+    hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
+    band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
+    meta = {
+        "reconstruction": {
+            "model_sha256": model.sha256,
+            "targets": {t.name: t.method for t in model.targets},
+            "observable": None
+            if band is None
+            else {
+                "lambda_min_m": band.lambda_min,
+                "lambda_max_m": band.lambda_max,
+                "coverage": band.coverage,
+                "text": band.describe(),
+            },
+        }
+    }
+    return with_signals(table, extra, meta=meta)
+
+
+@dataclass(frozen=True)
+class TargetScore:
+    """One target on one ride."""
+
+    ride: str
+    target: str
+    reference: str
+    pearson: float
+    fit: float
+    band: str
+    n: int
+
+
+def _to_distance(x: FloatArray, distance: FloatArray, dx: float) -> FloatArray:
+    grid = np.arange(distance[0], distance[-1], dx)
+    return np.interp(grid, distance, x)
+
+
+def score_ride(
+    table: RideTable, *, irregularity_band_m: tuple[float, float] = EN13848_BANDS["D1"]
+) -> list[TargetScore]:
+    """Scores of every ``recon.*`` column of a reconstruction table against its reference."""
+    out = []
+    ride = str(table.meta.get("ride_id", ""))
+    for name in table.names:
+        if not name.startswith(RECON_PREFIX):
+            continue
+        target = name[len(RECON_PREFIX) :]
+        truth = target if target.startswith("truth.") else "truth." + target
+        reference = truth if truth in table.signals else target
+        if reference not in table.signals:
+            continue
+        u, ok_u = filled(table, reference)
+        r, ok_r = filled(table, name)
+        ok = ok_u & ok_r
+        if is_irregularity(target):
+            dist = table.distance
+            if not np.isfinite(dist).all():
+                continue
+            lo, hi = irregularity_band_m
+            dx = lo / 8
+            ud = _to_distance(u, dist, dx)
+            rd = _to_distance(r, dist, dx)
+            band = (1.0 / hi, 1.0 / lo)
+            ud, rd = bandpass(ud, fs=1 / dx, band=band), bandpass(rd, fs=1 / dx, band=band)
+            trim = int(hi / dx)
+            ud, rd = ud[trim:-trim], rd[trim:-trim]
+            out.append(
+                TargetScore(
+                    ride,
+                    target,
+                    reference,
+                    pearson(ud, rd),
+                    fit_percent(ud, rd),
+                    f"{lo:g}-{hi:g} m",
+                    ud.size,
+                )
+            )
+            continue
+        out.append(
+            TargetScore(
+                ride,
+                target,
+                reference,
+                pearson(u[ok], r[ok]),
+                fit_percent(u[ok] - u[ok].mean(), r[ok] - r[ok].mean()),
+                "full",
+                int(ok.sum()),
+            )
+        )
+    return out
+
+
+def _row_col(target: str) -> tuple[str, str] | None:
+    parts = target.removeprefix("truth.").split(".")
+    side = "left" if parts[0].endswith("left") else "right" if parts[0].endswith("right") else None
+    axis = {"z": "Vertical", "y": "Lateral"}.get(parts[-1])
+    if side is None or axis is None:
+        return None
+    kind = "irregularity" if is_irregularity(target) else "force"
+    return f"{axis} {kind}", side
+
+
+def results_table(scores: list[TargetScore], *, title: str) -> str:
+    """Mean Pearson per target over rides, shaped like the paper's Tables 2 and 3."""
+    cells: dict[tuple[str, str], list[float]] = {}
+    bands: dict[str, str] = {}
+    for s in scores:
+        rc = _row_col(s.target)
+        if rc is None:
+            continue
+        cells.setdefault(rc, []).append(s.pearson)
+        bands[rc[0]] = s.band
+    rows = sorted({r for r, _ in cells}, key=lambda r: (not r.startswith("Lateral"), r))
+    lines = [title, f"{'':26s} {'right side':>11s} {'left side':>11s}  band"]
+    for r in rows:
+        vals = []
+        for side in ("right", "left"):
+            v = cells.get((r, side))
+            vals.append(f"{100 * np.mean(v):10.1f}%" if v else f"{'-':>11s}")
+        lines.append(f"{r:26s} {vals[0]} {vals[1]}  {bands[r]}")
+    return "\n".join(lines)

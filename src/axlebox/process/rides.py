@@ -1,0 +1,129 @@
+"""The process stage's view of ride tables: loading, gap filling, derived measured forces."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from os import PathLike
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from axlebox.errors import DataError, InputError
+from axlebox.ingest import RideTable, read_ride, read_ride_table
+from axlebox.process.forces import bending_moment, wheel_forces
+from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
+
+__all__ = [
+    "SPEED",
+    "filled",
+    "load_ride",
+    "ride_speed",
+    "vehicle_of",
+    "with_measured_forces",
+    "with_signals",
+]
+
+FloatArray = NDArray[np.float64]
+SPEED = "vehicle.speed"
+_BOX = {"left": "axlebox_fl", "right": "axlebox_fr"}
+
+
+def load_ride(path: str | PathLike[str], **ingest_options: Any) -> RideTable:
+    """A ride table from Parquet (``axlebox ingest`` output) or straight from an MCAP log."""
+    p = Path(path)
+    if p.suffix.lower() == ".mcap":
+        return read_ride(p, **ingest_options)
+    if p.suffix.lower() == ".parquet":
+        return read_ride_table(p)
+    raise DataError(f"{p}: expected a ride table (.parquet) or an MCAP log (.mcap)")
+
+
+def _ride_name(table: RideTable) -> str:
+    return str(table.meta.get("ride_id") or table.meta.get("source", {}).get("name", "ride"))
+
+
+def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A signal with its gaps bridged linearly (ends held), and the validity mask.
+
+    Filters need contiguous samples; scores use only the valid ones.
+    """
+    if name not in table.signals:
+        raise InputError(f"ride {_ride_name(table)} has no signal {name!r}")
+    x = np.asarray(table.signals[name], dtype=np.float64)
+    ok = np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
+    if not ok.any():
+        raise DataError(f"ride {_ride_name(table)}: signal {name!r} has no valid sample")
+    if ok.all():
+        return x, ok
+    idx = np.arange(x.size)
+    return np.interp(idx, idx[ok], x[ok]), ok
+
+
+def ride_speed(table: RideTable) -> FloatArray:
+    """Speed per sample, m/s (gaps bridged)."""
+    return filled(table, SPEED)[0]
+
+
+def vehicle_of(table: RideTable) -> Vehicle:
+    """The vehicle a ride was recorded on: its stored parameters, else the built-in wagon."""
+    params = table.meta.get("vehicle_params")
+    if isinstance(params, Mapping):
+        return vehicle_from_dict(dict(params), source=f"ride {_ride_name(table)} metadata")
+    return load_vehicle()
+
+
+def with_signals(
+    table: RideTable,
+    extra: dict[str, tuple[FloatArray, NDArray[np.bool_], str]],
+    *,
+    meta: dict[str, Any] | None = None,
+) -> RideTable:
+    """A copy of the table with extra ``name → (values, valid, unit)`` signals (and metadata)."""
+    signals = dict(table.signals)
+    valid = dict(table.valid)
+    units = dict(table.units)
+    for name, (values, ok, unit) in extra.items():
+        signals[name] = np.where(ok, values, np.nan)
+        valid[name] = ok
+        units[name] = unit
+    order = sorted(signals)
+    return dataclasses.replace(
+        table,
+        signals=MappingProxyType({k: signals[k] for k in order}),
+        valid=MappingProxyType({k: valid[k] for k in order}),
+        units=MappingProxyType({k: units[k] for k in order}),
+        meta=MappingProxyType({**table.meta, **(meta or {})}),
+    )
+
+
+def with_measured_forces(
+    table: RideTable, vehicle: Vehicle | None = None, *, lowpass_hz: float | None = None
+) -> RideTable:
+    """Add ``ws1_{left,right}.force.{z,y}`` computed from the axle strain bridges.
+
+    Sides without the four strain signals and the axle-box vertical acceleration are skipped;
+    a table that already has the force signals keeps them.
+    """
+    vehicle = vehicle or vehicle_of(table)
+    e, w = vehicle.axle.youngs_modulus, vehicle.axle.section_modulus
+    extra = {}
+    for side, box in _BOX.items():
+        needed = [f"ws1_{side}.strain.{k}" for k in ("a1", "b1", "a2", "b2")]
+        needed.append(f"{box}.acc.z")
+        if not all(n in table.signals for n in needed) or f"ws1_{side}.force.z" in table.signals:
+            continue
+        arrays = [filled(table, n) for n in needed]
+        ok = np.logical_and.reduce([a[1] for a in arrays])
+        s = [a[0] for a in arrays]
+        m1 = bending_moment(s[0], s[1], youngs_modulus=e, section_modulus=w)
+        m2 = bending_moment(s[2], s[3], youngs_modulus=e, section_modulus=w)
+        f = wheel_forces(
+            m1, m2, s[4], vehicle=vehicle, side=side, lowpass_hz=lowpass_hz, fs=table.rate_hz
+        )
+        extra[f"ws1_{side}.force.z"] = (f.vertical, ok, "N")
+        extra[f"ws1_{side}.force.y"] = (f.lateral, ok, "N")
+    return with_signals(table, extra) if extra else table

@@ -1,0 +1,105 @@
+"""Fitted reconstructions: one input signal each, by a multi-channel inverse or an inverted model.
+
+A :class:`Target` knows how to reconstruct one input signal (``ws1_left.force.z``,
+``truth.ws1_left.irr.z`` …) from a ride table, and how to serialise itself into the model file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal
+
+from axlebox.errors import ConfigError
+from axlebox.ingest import RideTable
+from axlebox.process.invert import Inverse
+from axlebox.process.invert import reconstruct as invert_reconstruct
+from axlebox.process.miso import MisoInverse
+from axlebox.process.rides import filled, ride_speed
+from axlebox.process.sysid import PolyModel
+
+__all__ = ["Target", "is_irregularity", "target_highpass"]
+
+FloatArray = NDArray[np.float64]
+
+
+def is_irregularity(name: str) -> bool:
+    """Rail geometry (``….irr.*``) rather than a force."""
+    return ".irr." in name
+
+
+def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArray:
+    """Zero-phase high-pass of an irregularity: the long waves no accelerometer sees."""
+    sos = signal.butter(2, highpass_hz, "highpass", fs=fs, output="sos")
+    return np.asarray(signal.sosfiltfilt(sos, u, padlen=min(u.size - 1, int(3 * fs / highpass_hz))))
+
+
+@dataclass(frozen=True)
+class Target:
+    """How one input signal is reconstructed, with its validation scores.
+
+    ``method`` is ``miso`` / ``fir`` (a :class:`MisoInverse` in ``inverse``) or ``siso``
+    (a direct :class:`PolyModel` from ``output`` to the input's axle box, inverted by an
+    :class:`Inverse`).
+    """
+
+    name: str
+    method: str
+    inverse: MisoInverse | Inverse
+    model: PolyModel | None = None
+    output: str | None = None
+    highpass_hz: float | None = None
+    validation: Mapping[str, Any] = field(default_factory=dict)
+
+    def reconstruct(self, table: RideTable) -> FloatArray:
+        """The reconstructed input over the ride's grid, shape (n,)."""
+        fs = table.rate_hz
+        if isinstance(self.inverse, MisoInverse):
+            chans = {c: filled(table, c)[0] for c in self.inverse.spec.channels}
+            return self.inverse.apply(chans, ride_speed(table), fs=fs)
+        assert self.output is not None
+        y, _ = filled(table, self.output)
+        return np.asarray(invert_reconstruct(self.inverse, y - y.mean()))
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "name": self.name,
+            "method": self.method,
+            "inverse": self.inverse.to_dict(),
+            "highpass_hz": self.highpass_hz,
+            "validation": dict(self.validation),
+        }
+        if self.model is not None:
+            out["model"] = self.model.to_dict()
+            out["output"] = self.output
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], *, where: str) -> Target:
+        try:
+            method = str(d["method"])
+            if method in ("miso", "fir"):
+                inverse: MisoInverse | Inverse = MisoInverse.from_dict(d["inverse"])
+                model = None
+            elif method == "siso":
+                inverse = Inverse.from_dict(dict(d["inverse"]))
+                model = PolyModel.from_dict(dict(d["model"]))
+            else:
+                raise ConfigError(f"{where}: unknown method {method!r} for target {d['name']!r}")
+            return cls(
+                name=str(d["name"]),
+                method=method,
+                inverse=inverse,
+                model=model,
+                output=d.get("output"),
+                highpass_hz=d.get("highpass_hz"),
+                validation=dict(d.get("validation", {})),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(f"{where}: invalid target entry ({err!r})") from err
