@@ -138,6 +138,9 @@ def test_dryer_fourth_order_simulation_fit(dryer: tuple[np.ndarray, np.ndarray])
     yv, uv = y[500:] - y[500:].mean(), u[500:] - u[500:].mean()
     assert fit_percent(yv, m_half.simulate(uv)) > 89.0
     assert arx(y, u, 4, 4, 2).report.fit > 88.0  # type: ignore[union-attr]
+    # with the initial state estimated, as the published state-space result (x0 estimated)
+    m_est = oe(y, u, 4, 4, 2, Ts=0.08, initial="estimate")
+    assert m_est.report is not None and m_est.report.fit > 89.0
 
 
 def _stata() -> dict:

@@ -17,7 +17,8 @@ and ``θ = argmin V(θ) = e'e/N`` is found by Levenberg–Marquardt on the Gauss
 After each step the roots of F, C and D are reflected into the unit circle (projection), so the
 predictor stays stable. ``focus="simulation"`` first fits ``A, B, F`` to the simulation error
 ``y − Σ Bᵢ/(A·Fᵢ)·uᵢ`` and then ``C, D`` to the remaining error with the dynamics fixed.
-Filters start at rest (``initial="zero"``); all ``N`` samples enter the loss.
+Filters start at rest (``initial="zero"``), or from the least-squares initial state
+(``initial="estimate"``, :mod:`axlebox.process.sysid.initial`); all ``N`` samples enter the loss.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from axlebox.process.sysid._signals import (
 )
 from axlebox.process.sysid.arx import regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
+from axlebox.process.sysid.initial import INITIAL, FreeResponse, free_basis
 from axlebox.process.sysid.iv import iv4
 from axlebox.process.sysid.polymodel import PolyModel, bfilter
 from axlebox.process.sysid.report import make_report, safe_fit
@@ -476,7 +478,41 @@ def _structure(
 
 
 _FOCUS = ("prediction", "simulation")
-_INITIAL = ("zero",)
+
+
+def _pred_basis(theta: FloatArray, s: Structure, n: int) -> FreeResponse:
+    """Free-response span of the prediction error ``D/C·(A·y − Σ Bᵢ/Fᵢ·uᵢ)``."""
+    p = _unpack(theta, s)
+    specs = [(p.D, p.C, s.na)]
+    for b, f in zip(p.B, p.F, strict=True):
+        specs.append((p.D, np.convolve(p.C, f), max(b.size, f.size) - 1))
+    specs.append((np.ones(1), p.C, max(s.nc, s.nd)))
+    return FreeResponse(free_basis(specs, n))
+
+
+def _sim_basis(theta: FloatArray, s: Structure, n: int) -> FreeResponse:
+    """Free-response span of the simulation error ``y − Σ Bᵢ/(A·Fᵢ)·uᵢ``."""
+    p = _unpack(theta, s)
+    specs = []
+    for b, f in zip(p.B, p.F, strict=True):
+        af = np.convolve(p.A, f)
+        specs.append((np.ones(1), af, max(b.size, af.size) - 1))
+    return FreeResponse(free_basis(specs, n))
+
+
+def _estimating(
+    fn: ErrorFn, basis: Callable[[FloatArray, Structure, int], FreeResponse]
+) -> ErrorFn:
+    """``fn`` with the least-squares initial state projected out (variable projection)."""
+
+    def wrapped(
+        theta: FloatArray, y: FloatArray, u: FloatArray, s: Structure, jac: bool
+    ) -> tuple[FloatArray, FloatArray | None]:
+        e, J = fn(theta, y, u, s, jac)
+        fr = basis(theta, s, y.size)
+        return fr.remove(e), (None if J is None else fr.remove(J))
+
+    return wrapped
 
 
 def _fit(
@@ -496,8 +532,8 @@ def _fit(
 ) -> PolyModel:
     if focus not in _FOCUS:
         raise InputError(f"focus must be one of {list(_FOCUS)}, got {focus!r}")
-    if initial not in _INITIAL:
-        raise InputError(f"initial must be one of {list(_INITIAL)}, got {initial!r}")
+    if initial not in INITIAL:
+        raise InputError(f"initial must be one of {list(INITIAL)}, got {initial!r}")
     if isinstance(maxiter, bool) or not isinstance(maxiter, int) or maxiter < 0:
         raise InputError(f"maxiter must be an integer >= 0, got {maxiter!r}")
     if not (tol > 0):
@@ -523,19 +559,24 @@ def _fit(
     else:
         theta0 = _initial(yy, uu, s)
     free_all = np.ones(d, dtype=bool)
+    pred_fn: ErrorFn = _pred_error
+    sim_fn: ErrorFn = _sim_error
+    if initial == "estimate":
+        pred_fn = _estimating(_pred_error, _pred_basis)
+        sim_fn = _estimating(_sim_error, _sim_basis)
     if focus == "simulation" and (s.nc or s.nd):
         sl = s.slices()
         dyn = np.ones(d, dtype=bool)
         dyn[sl["c"]] = False  # type: ignore[index]
         dyn[sl["d"]] = False  # type: ignore[index]
-        r1 = _lm(_sim_error, theta0, yy, uu, s, dyn, maxiter=maxiter, tol=tol)
-        r2 = _lm(_pred_error, r1.theta, yy, uu, s, ~dyn, maxiter=maxiter, tol=tol)
+        r1 = _lm(sim_fn, theta0, yy, uu, s, dyn, maxiter=maxiter, tol=tol)
+        r2 = _lm(pred_fn, r1.theta, yy, uu, s, ~dyn, maxiter=maxiter, tol=tol)
         res = _Result(r2.theta, r2.loss, r1.iterations + r2.iterations, r1.termination)
     elif focus == "simulation":
-        res = _lm(_sim_error, theta0, yy, uu, s, free_all, maxiter=maxiter, tol=tol)
+        res = _lm(sim_fn, theta0, yy, uu, s, free_all, maxiter=maxiter, tol=tol)
     else:
-        res = _lm(_pred_error, theta0, yy, uu, s, free_all, maxiter=maxiter, tol=tol)
-    e, J = _pred_error(res.theta, yy, uu, s, True)
+        res = _lm(pred_fn, theta0, yy, uu, s, free_all, maxiter=maxiter, tol=tol)
+    e, J = pred_fn(res.theta, yy, uu, s, True)
     n = yy.size
     loss = float(e @ e) / n
     assert J is not None
@@ -558,7 +599,7 @@ def _fit(
         loss=loss,
         n_samples=n,
         n_params=d,
-        fit=safe_fit(yy, lambda: model.simulate(uu)),
+        fit=safe_fit(yy, lambda: model.predict(yy, uu, None, initial=initial)),
         fit_prediction=fit_percent(yy, yy - e),
         iterations=res.iterations,
         termination=res.termination,
@@ -615,8 +656,10 @@ def pem(
     focus : {"prediction", "simulation"}
         Minimise the one-step prediction error, or fit the dynamics to the simulation error
         first and the noise model after.
-    initial : {"zero"}
-        Initial conditions of the filters (at rest).
+    initial : {"zero", "estimate"}
+        Filters start at rest, or from the least-squares initial state, re-estimated at every
+        iteration by projecting the free-response span out of the error (variable projection;
+        MATLAB ``InitialCondition="estimate"``). The report's fit uses the same choice.
     maxiter : int
         Maximum Levenberg–Marquardt iterations.
     tol : float

@@ -416,8 +416,10 @@ class PolyModel:
             y += lfilter(self.C, np.convolve(self.A, self.D), ee)
         return y
 
-    def predict(self, y: ArrayLike, u: ArrayLike, horizon: int | None = 1) -> FloatArray:
-        """k-step-ahead prediction ``ŷ(t | t − k)`` from zero initial conditions.
+    def predict(
+        self, y: ArrayLike, u: ArrayLike, horizon: int | None = 1, *, initial: str = "zero"
+    ) -> FloatArray:
+        """k-step-ahead prediction ``ŷ(t | t − k)``.
 
         With ``H = C/(A·D)`` and ``F_k`` the first ``k`` impulse-response terms of ``H``,
         ``ŷ = F_k·D/C·Σ Bᵢ/Fᵢ·uᵢ + (1 − F_k·D·A/C)·y`` (Ljung eq. 3.31). ``horizon=None`` (or
@@ -429,15 +431,30 @@ class PolyModel:
         u : array_like, shape (n_samples,) or (n_samples, n_inputs)
         horizon : int or None
             Prediction horizon ``k >= 1`` in samples.
+        initial : {"zero", "estimate"}
+            Filters at rest, or the least-squares initial state (free response fitted to
+            ``y − ŷ``, as MATLAB ``compare`` with ``InitialCondition="e"``).
 
         Returns
         -------
         ndarray, shape (n_samples,)
         """
+        from axlebox.process.sysid.initial import INITIAL, FreeResponse, free_basis
+
+        if initial not in INITIAL:
+            raise InputError(f"initial must be one of {list(INITIAL)}, got {initial!r}")
         yy = as_output(y)
         uu = self._u(u, yy.size)
+        one = np.ones(1)
         if horizon is None or horizon == np.inf:
-            return self._gu(uu)
+            sim = self._gu(uu)
+            if initial == "zero":
+                return sim
+            specs = []
+            for b, f in zip(self._b_rows, self._f_rows, strict=True):
+                af = np.convolve(self.A, f)
+                specs.append((one, af, max(b.size, af.size) - 1))
+            return sim + FreeResponse(free_basis(specs, yy.size)).fit(yy - sim)
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
             raise InputError(f"horizon must be an integer >= 1 or None, got {horizon!r}")
         k = int(horizon)
@@ -445,9 +462,15 @@ class PolyModel:
         imp[0] = 1.0
         fk = lfilter(self.C, np.convolve(self.A, self.D), imp)
         fkd = np.convolve(fk, self.D)
-        out = yy - lfilter(np.convolve(fkd, self.A), self.C, yy)
+        fa = np.convolve(fkd, self.A)
+        out = yy - lfilter(fa, self.C, yy)
+        specs = [(one, self.C, max(fa.size, self.C.size) - 1)]
         for i, (b, f) in enumerate(zip(self._b_rows, self._f_rows, strict=True)):
-            out += bfilter(np.convolve(fkd, b), np.convolve(self.C, f), uu[:, i])
+            fb, cf = np.convolve(fkd, b), np.convolve(self.C, f)
+            out += bfilter(fb, cf, uu[:, i])
+            specs.append((one, cf, max(fb.size, cf.size) - 1))
+        if initial == "estimate":
+            out += FreeResponse(free_basis(specs, yy.size)).fit(yy - out)
         return out
 
     def residuals(self, y: ArrayLike, u: ArrayLike) -> FloatArray:

@@ -143,14 +143,20 @@ class Comparison:
 
 
 def compare(
-    model: PolyModel, y: ArrayLike, u: ArrayLike, *, horizon: int | None = None
+    model: PolyModel,
+    y: ArrayLike,
+    u: ArrayLike,
+    *,
+    horizon: int | None = None,
+    initial: str = "zero",
 ) -> Comparison:
     """Fit % of the model's simulation (``horizon=None``) or k-step prediction on data.
 
-    ``fit = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖)``, from zero initial conditions.
+    ``fit = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖)``; ``initial="estimate"`` fits the initial state by
+    least squares (MATLAB ``compare``'s default), ``"zero"`` starts the filters at rest.
     """
     yy = as_output(y)
-    yhat = model.predict(yy, u, horizon)
+    yhat = model.predict(yy, u, horizon, initial=initial)
     return Comparison(y=yy, yhat=yhat, fit=fit_percent(yy, yhat), horizon=horizon)
 
 
