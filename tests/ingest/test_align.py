@@ -89,6 +89,7 @@ def test_timing_report() -> None:
     t[[7, 8]] = t[[8, 7]]  # out of order
     order, tim = timing(t, t - 5 * MS, "header")
     assert tim.samples == t.size and tim.dropped == 2 and tim.duplicates == 1
+    assert tim.outliers == 0
     assert tim.out_of_order == 1 and tim.clock_jumps == 0
     assert tim.max_jitter_s == pytest.approx(0.5e-3)
     assert tim.median_period_s == pytest.approx(0.01)
@@ -124,3 +125,15 @@ def test_distance_from_speed() -> None:
     v2[~ok] = np.nan
     np.testing.assert_allclose(integrate_distance(t, v2, ok), d)
     assert np.isnan(integrate_distance(t, v, np.zeros(t.shape, bool))).all()
+
+
+def test_isolated_wild_stamps_are_outliers() -> None:
+    log = np.arange(200) * 10 * MS
+    header = log - 2 * MS
+    header[50] += 3600 * 10**9  # one flipped bit: an hour later
+    order, tim = timing(header, log, "header")
+    assert tim.outliers == 1 and 50 not in order.tolist() and order.size == 199
+    step = log.copy()
+    step[100:] += 5 * 10**9  # a real clock step: half the samples, kept
+    order, tim = timing(step, log, "header")
+    assert tim.outliers == 0 and tim.clock_jumps == 1 and order.size == 200

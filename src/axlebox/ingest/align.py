@@ -26,7 +26,11 @@ across a gap, nor extrapolated before the first or after the last sample).
 
 Timing report (per channel)
 ---------------------------
-``samples``; ``dropped`` = Σ max(round(Δt/T) − 1, 0) over intervals (T the median period);
+``samples``; ``outliers`` = samples dropped because their offset to the recorder's clock (the
+log time; the publish time when the log time is the chosen one) is more than
+:data:`OUTLIER_MARGIN_S` from the channel's median offset, when at most 1 % of the samples (at
+least one) are so (a flipped bit or a glitching clock, which would otherwise stretch the grid
+over hours; more such samples are a clock step and are kept); ``dropped`` = Σ max(round(Δt/T) − 1, 0) over intervals (T the median period);
 ``max_jitter_s`` = max |Δt − T| over intervals within (0.5 T, 1.5 T); ``out_of_order`` = number of
 times a sample is older than the one before it in the file; ``duplicates``; ``clock_jumps`` =
 number of steps larger than :data:`CLOCK_JUMP_S` in the offset between the chosen time and the
@@ -64,6 +68,11 @@ __all__ = [
 TIME_SOURCES = ("header", "publish_time", "log_time")
 #: A step of more than this in (chosen time − log time) counts as a clock jump.
 CLOCK_JUMP_S = 0.1
+#: A sample whose offset to the recorder's clock differs from the channel's median offset by
+#: more than this is an outlier (dropped, counted) if at most OUTLIER_FRACTION of the samples
+#: (at least one) are.
+OUTLIER_MARGIN_S = 1.0
+OUTLIER_FRACTION = 0.01
 #: Gap limit as a multiple of a channel's median period (so a 10 Hz speed survives one drop).
 GAP_PERIODS = 2.5
 
@@ -74,6 +83,7 @@ class ChannelTiming:
 
     time_source: str
     samples: int
+    outliers: int
     dropped: int
     duplicates: int
     out_of_order: int
@@ -109,10 +119,21 @@ def timing(t: np.ndarray, reference: np.ndarray, source: str) -> tuple[np.ndarra
     """Sort ``t`` (stable), drop repeated times and report; returns (kept indices, timing)."""
     n = int(t.shape[0])
     if n == 0:
-        return np.zeros(0, np.int64), ChannelTiming(source, 0, 0, 0, 0, 0, 0.0, 0.0, 0, 0)
-    raw_dt = np.diff(t)
+        return np.zeros(0, np.int64), ChannelTiming(source, 0, 0, 0, 0, 0, 0, 0.0, 0.0, 0, 0)
+    offset = (t - reference).astype(np.float64)
+    # isolated wild stamps (a bit flip, a glitching clock) would stretch the grid over hours:
+    # a few samples whose offset to the recorder's clock is far from the channel's usual offset
+    # are dropped and counted (many such samples are a clock step, kept and reported as jumps)
+    keep = np.arange(n)
+    far = np.abs(offset - np.median(offset)) > OUTLIER_MARGIN_S * 1e9 if n > 2 else None
+    outliers = 0
+    if far is not None and 0 < int(far.sum()) <= max(1, OUTLIER_FRACTION * n):
+        outliers = int(far.sum())
+        keep = np.flatnonzero(~far)
+    tk = t[keep] if outliers else t
+    raw_dt = np.diff(tk)
     out_of_order = int((raw_dt < 0).sum())
-    order = np.argsort(t, kind="stable") if out_of_order else np.arange(n)
+    order = keep[np.argsort(tk, kind="stable")] if out_of_order else keep
     ts = t[order]
     dup = np.diff(ts) == 0
     if dup.any():
@@ -128,11 +149,12 @@ def timing(t: np.ndarray, reference: np.ndarray, source: str) -> tuple[np.ndarra
         near = (dts > 0.5 * period) & (dts < 1.5 * period)
         if near.any():
             jitter = float(np.abs(dts[near] - period).max()) * 1e-9
-    offset = (t - reference).astype(np.float64)
-    jumps = int((np.abs(np.diff(offset)) > CLOCK_JUMP_S * 1e9).sum()) if n > 1 else 0
+    off_k = offset[keep] if outliers else offset
+    jumps = int((np.abs(np.diff(off_k)) > CLOCK_JUMP_S * 1e9).sum()) if off_k.size > 1 else 0
     return order, ChannelTiming(
         source,
         n,
+        outliers,
         dropped,
         int(dup.sum()),
         out_of_order,

@@ -214,10 +214,10 @@ def _decompress(compression: str, data: Any, size: int) -> bytes:
     if compression == "zstd":
         import zstandard
 
-        declared = zstandard.frame_content_size(data)
-        if declared not in (-1, size):
-            raise _Malformed(f"zstd frame holds {declared} bytes, chunk header says {size}")
         try:
+            declared = zstandard.frame_content_size(data)
+            if declared not in (-1, size):
+                raise _Malformed(f"zstd frame holds {declared} bytes, chunk header says {size}")
             return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
         except zstandard.ZstdError as err:
             raise _Malformed(f"zstd: {err}") from err
@@ -226,7 +226,7 @@ def _decompress(compression: str, data: Any, size: int) -> bytes:
 
         try:
             out: bytes = lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size)
-        except RuntimeError as err:
+        except (RuntimeError, ValueError, OSError) as err:
             raise _Malformed(f"lz4: {err}") from err
         return out
     raise KeyError(compression)
