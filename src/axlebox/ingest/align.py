@@ -30,7 +30,8 @@ Timing report (per channel)
 log time; the publish time when the log time is the chosen one) is more than
 :data:`OUTLIER_MARGIN_S` from the channel's median offset, when at most 1 % of the samples (at
 least one) are so (a flipped bit or a glitching clock, which would otherwise stretch the grid
-over hours; more such samples are a clock step and are kept); ``dropped`` = Σ max(round(Δt/T) − 1, 0) over intervals (T the median period);
+over hours; more such samples are a clock step and are kept);
+``dropped`` = Σ max(round(Δt/T) − 1, 0) over intervals (T the median period);
 ``max_jitter_s`` = max |Δt − T| over intervals within (0.5 T, 1.5 T); ``out_of_order`` = number of
 times a sample is older than the one before it in the file; ``duplicates``; ``clock_jumps`` =
 number of steps larger than :data:`CLOCK_JUMP_S` in the offset between the chosen time and the
