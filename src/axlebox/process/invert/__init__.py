@@ -4,6 +4,8 @@
   paper's reference filter, zero reflection, ZPETC, non-causal stable inversion, high-pass
   handling of zeros at DC;
 * :mod:`~axlebox.process.invert.apply` — streaming causal filter and batch reconstruction;
+* :mod:`~axlebox.process.invert.fixed_point` — SOS in Q15/Q31 with exact integer emulation and
+  the measured quantisation error against a stated bound;
 * :mod:`~axlebox.process.invert.band` — the wavelength band a ride makes observable;
 * :mod:`~axlebox.process.invert.estimators` — Tikhonov/GCV deconvolution (SISO and SIMO),
   Gillijns–De Moor, augmented Kalman filter + RTS, two-sided FIR MISO inverse;
@@ -29,6 +31,14 @@ from axlebox.process.invert.estimators import (
     realise,
     tikhonov_deconvolve,
 )
+from axlebox.process.invert.fixed_point import (
+    FORMATS,
+    FixedPointSOS,
+    QuantizationReport,
+    fixed_point_filter,
+    quantization_error,
+    quantize_sos,
+)
 from axlebox.process.invert.inverse import (
     DEFAULT_TD,
     METHODS,
@@ -52,10 +62,13 @@ from axlebox.process.invert.metrics import (
 __all__ = [
     "DEFAULT_TD",
     "EN13848_BANDS",
+    "FORMATS",
     "METHODS",
     "FirInverse",
+    "FixedPointSOS",
     "Inverse",
     "ObservableBand",
+    "QuantizationReport",
     "Score",
     "Spectra",
     "StateSpace",
@@ -68,12 +81,15 @@ __all__ = [
     "fir_miso_apply",
     "fir_miso_fit",
     "fit_percent",
+    "fixed_point_filter",
     "gdm_estimate",
     "highpass_cutoff",
     "initial_state",
     "invert",
     "observable_band",
     "pearson",
+    "quantization_error",
+    "quantize_sos",
     "realise",
     "reconstruct",
     "score",
