@@ -113,6 +113,17 @@ def test_arx_search_bad_input(kwargs: dict, err: type, match: str) -> None:
 def test_pem_search_bad_grid() -> None:
     y = np.random.default_rng(1).standard_normal(100)
     with pytest.raises(OrderError, match="missing"):
-        pem_search(y, y, "oe", {"nb": [1], "nf": [1]})
+        pem_search(y, y, "oe", {"nb": [1], "nk": [1]})
     with pytest.raises(InputError, match="structure must be"):
         pem_search(y, y, "nn", {"nb": [1]})
+
+
+def test_delay_estimate_and_arx_seeded_pem_search() -> None:
+    from axlebox.process.sysid.search import delay_estimate
+
+    rng = np.random.default_rng(52)
+    u = rng.standard_normal(1500)
+    y = lfilter([0, 0, 0, 0, 1.0, 0.5], [1.0, -1.5, 0.7], u) + 0.1 * rng.standard_normal(1500)
+    assert delay_estimate(y, u) == 4
+    res = pem_search(y, u, "oe", {"nb": [2], "nf": [1, 2]})
+    assert res.best.orders == {"nb": 2, "nf": 2, "nk": 4}

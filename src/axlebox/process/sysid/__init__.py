@@ -17,6 +17,7 @@ from axlebox.process.sysid.search import (
     Candidate,
     SearchResult,
     arx_search,
+    delay_estimate,
     pem_search,
 )
 from axlebox.process.sysid.validation import (
@@ -55,6 +56,7 @@ __all__ = [
     "bj",
     "compare",
     "damp",
+    "delay_estimate",
     "fit_percent",
     "fpe",
     "iv4",

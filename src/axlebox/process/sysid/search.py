@@ -33,7 +33,14 @@ from axlebox.process.sysid.criteria import CRITERIA, fit_percent
 from axlebox.process.sysid.pem import ESTIMATORS
 from axlebox.process.sysid.polymodel import PolyModel
 
-__all__ = ["ORDER_NAMES", "Candidate", "SearchResult", "arx_search", "pem_search"]
+__all__ = [
+    "ORDER_NAMES",
+    "Candidate",
+    "SearchResult",
+    "arx_search",
+    "delay_estimate",
+    "pem_search",
+]
 
 FloatArray = NDArray[np.float64]
 Criterion = str | Callable[[PolyModel], float]
@@ -253,6 +260,22 @@ def arx_search(
     return SearchResult("arx", name, n, cands, model)
 
 
+def delay_estimate(
+    y: ArrayLike,
+    u: ArrayLike,
+    *,
+    na: int = 2,
+    nb: int = 2,
+    nk: Iterable[int] = range(0, 11),
+) -> int:
+    """Input delay by ARX(na, nb, nk) over ``nk`` (MATLAB ``delayest``): the lowest loss wins.
+
+    All delays have the same parameter count and share one sample range, so the loss decides.
+    """
+    res = arx_search(y, u, na=na, nb=nb, nk=nk, criterion="fpe")
+    return int(res.best.orders["nk"])
+
+
 def _grid(
     names: Sequence[str], grid: Mapping[str, Iterable[int] | int], step: int
 ) -> tuple[dict[str, list[int]], list[dict[str, int]]]:
@@ -290,7 +313,8 @@ def pem_search(
         Which estimator (dispatched through :data:`~axlebox.process.sysid.pem.ESTIMATORS`).
     grid : mapping
         A range per order name of the structure (see :data:`ORDER_NAMES`), e.g.
-        ``{"nb": range(1, 6), "nf": range(1, 6), "nk": [1, 2]}``.
+        ``{"nb": range(1, 6), "nf": range(1, 6), "nk": [1, 2]}``. Without ``"nk"`` the delay
+        is seeded by ARX (:func:`delay_estimate`, single input).
     criterion : str or callable
         As in :func:`arx_search`.
     validation : (y_val, u_val), optional
@@ -317,6 +341,8 @@ def pem_search(
     yy = as_output(y)
     uu = as_inputs(u, yy.size)
     names = ORDER_NAMES[structure]
+    if "nk" not in grid:
+        grid = {**grid, "nk": [delay_estimate(yy, uu)]}
     full, combos = _grid(names, grid, step)
     fn = table[structure]
     score: Callable[[PolyModel], float] | None = None
