@@ -8,23 +8,23 @@ Writes ``bench/out/imu_<n>.mcap`` (4 axle-box Imu topics at 150 Hz, zstd chunks 
 lengths 2..22 varying per message) once, then times, each in a fresh process after a warm-up:
 
 - ``fast``: :func:`axlebox.ingest.read_ride` end to end (file → aligned 150 Hz arrays, SHA-256,
-  report), vectorised CDR decoding;
+  report), vectorised CDR decoding, chunk CRCs checked; ``fast-no-crc`` the same without;
 - ``per-message``: the same with ``fast=False`` (mcap-ros2-support decoder per message);
 - ``mcap-ros2``: ``mcap.reader`` + ``mcap_ros2.decoder.DecoderFactory``, reading
   linear_acceleration per message into lists (no alignment): the baseline of the issue.
 
 The two slow paths run on the first ``--slow-messages`` messages (a file written by the same
 generator) unless ``--full``; the fast path runs on both files, so the ratios compare like with
-like. Peak memory is the child's peak RSS minus its RSS after imports and warm-up.
+like. Peak memory is the child's peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -92,13 +92,11 @@ def make_file(n: int) -> Path:
             k = np.arange(b0, min(per, b0 + block))
             batches = []
             for j, _ in enumerate(TOPICS):
-                stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(
-                    np.int64
-                )
+                stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(np.int64)
                 vals = np.zeros((k.size, 40))
                 vals[:, 3] = 1.0
-                vals[:, 4] = vals[:, 13] = vals[:, 16] = -1.0
-                vals[:, 25:28] = rng.normal(0, 1, (k.size, 3)) + [0, 0, 9.81]
+                vals[:, 4] = vals[:, 16] = -1.0  # no orientation, no gyro (axle boxes)
+                vals[:, 25:28] = rng.normal(0, 1, (k.size, 3)) + np.array([0.0, 0.0, 9.81])
                 vals[:, [28, 32, 36]] = 1e-4
                 batches.append((cids[j], stamps, _payloads(stamps, FRAME_IDS[j], vals)))
             for i in range(k.size):
@@ -110,9 +108,19 @@ def make_file(n: int) -> Path:
     return path
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def _status_mb(key: str) -> float:
+    """``VmRSS`` / ``VmHWM`` of this process in MiB (Linux)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _reset_peak() -> None:
+    """Reset VmHWM to the current RSS (Linux >= 4.0), so the peak is the measurement's own."""
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
 
 
 def _child(mode: str, path: Path) -> dict[str, float]:
@@ -128,10 +136,15 @@ def _child(mode: str, path: Path) -> dict[str, float]:
         with open(warm, "rb") as f:
             for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
                 pass
-    base = _rss_mb()
+    gc.collect()
+    _reset_peak()
+    base = _status_mb("VmRSS")
     t = time.perf_counter()
     if mode == "fast":
         ride = read_ride(path)
+        n = sum(c["samples"] for c in ride.report["channels"].values())
+    elif mode == "fast-no-crc":
+        ride = read_ride(path, verify_crc=False)
         n = sum(c["samples"] for c in ride.report["channels"].values())
     elif mode == "per-message":
         ride = read_ride(path, fast=False)
@@ -149,7 +162,7 @@ def _child(mode: str, path: Path) -> dict[str, float]:
                 acc.setdefault(ch.topic, []).append((msg.log_time, a.x, a.y, a.z))
                 n += 1
     dt = time.perf_counter() - t
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = _status_mb("VmHWM")
     return {"messages": n, "seconds": dt, "msgs_per_s": n / dt, "peak_mb": peak - base}
 
 
@@ -177,25 +190,39 @@ def main() -> None:
         return
     big = make_file(args.messages)
     small = big if args.full else make_file(args.slow_messages)
-    cpu = next(
-        (ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if "model name" in ln),
-        platform.processor(),
-    )
+    with open("/proc/cpuinfo") as f:
+        cpu = next(
+            (ln.split(":", 1)[1].strip() for ln in f if "model name" in ln), platform.processor()
+        )
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}  {platform.platform()}")
     print(f"# cpu: {cpu}, {os.cpu_count()} logical cores (one used)")
-    print(f"# big file {big.name}: {big.stat().st_size / 2**20:.1f} MiB; "
-          f"small file {small.name}: {small.stat().st_size / 2**20:.1f} MiB")
-    rows = [("fast", big), ("fast", small), ("per-message", small), ("mcap-ros2", small)]
+    print(
+        f"# big file {big.name}: {big.stat().st_size / 2**20:.1f} MiB; "
+        f"small file {small.name}: {small.stat().st_size / 2**20:.1f} MiB"
+    )
+    print(f"# load average before: {os.getloadavg()[0]:.2f}")
+    rows = [
+        ("fast", big),
+        ("fast-no-crc", big),
+        ("fast", small),
+        ("per-message", small),
+        ("mcap-ros2", small),
+    ]
     results = []
     for mode, path in rows:
         r = _run(mode, path)
         results.append((mode, path, r))
     ref = next(r for m, p, r in results if m == "mcap-ros2")["msgs_per_s"]
-    print(f"{'path':<12} {'file':<18} {'messages':>9} {'seconds':>8} {'msg/s':>11} "
-          f"{'x mcap-ros2':>11} {'peak MiB':>9}")
+    print(
+        f"{'path':<12} {'file':<18} {'messages':>9} {'seconds':>8} {'msg/s':>11} "
+        f"{'x mcap-ros2':>11} {'peak MiB':>9}"
+    )
     for mode, path, r in results:
-        print(f"{mode:<12} {path.name:<18} {int(r['messages']):>9} {r['seconds']:>8.3f} "
-              f"{r['msgs_per_s']:>11,.0f} {r['msgs_per_s'] / ref:>11.1f} {r['peak_mb']:>9.1f}")
+        print(
+            f"{mode:<12} {path.name:<18} {int(r['messages']):>9} {r['seconds']:>8.3f} "
+            f"{r['msgs_per_s']:>11,.0f} {r['msgs_per_s'] / ref:>11.1f} {r['peak_mb']:>9.1f}"
+        )
+    print(f"# load average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
