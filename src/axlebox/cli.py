@@ -44,7 +44,9 @@ def _parse_range(text: str, *, name: str) -> tuple[float, float]:
         low = float(lo)
         high = float(hi) if sep else low
     except ValueError:
-        raise click.BadParameter(f"expected a number or LOW..HIGH, got {text!r}", param_hint=name)
+        raise click.BadParameter(
+            f"expected a number or LOW..HIGH, got {text!r}", param_hint=name
+        ) from None
     if high < low:
         raise click.BadParameter(f"LOW must not exceed HIGH, got {text!r}", param_hint=name)
     return low, high
@@ -58,32 +60,82 @@ def cli(debug: bool) -> None:
 
 
 @cli.command()
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Directory for the MCAP ride logs (created if missing).")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Directory for the MCAP ride logs (created if missing).",
+)
 @click.option("--rides", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Same seed, same bytes.")
-@click.option("--duration", type=click.FloatRange(min=1.0), default=20.0, show_default=True,
-              help="Seconds per ride.")
-@click.option("--speed-kmh", default="30..100", show_default=True,
-              help="Speed, or LOW..HIGH spread over the rides.")
-@click.option("--speed-variation", type=click.FloatRange(0.0, 0.5), default=0.0,
-              show_default=True, help="Relative speed variation within a ride (0 = constant).")
-@click.option("--encoding", type=click.Choice(["ros2", "protobuf", "json"]), default="ros2",
-              show_default=True)
-@click.option("--vehicle", "vehicle_file", type=click.Path(dir_okay=False, path_type=Path),
-              help="Vehicle TOML (default: the built-in empty Fals wagon).")
-@click.option("--track-class", default="ore-high", show_default=True,
-              help="Track quality: fra1..fra6, ore-low, ore-high.")
-@click.option("--drop-rate", type=click.FloatRange(0.0, 0.5), default=0.001, show_default=True,
-              help="Fraction of sensor messages lost.")
-@click.option("--jitter-ms", type=click.FloatRange(min=0.0), default=0.2, show_default=True,
-              help="Standard deviation of the header-stamp jitter.")
+@click.option(
+    "--duration",
+    type=click.FloatRange(min=1.0),
+    default=20.0,
+    show_default=True,
+    help="Seconds per ride.",
+)
+@click.option(
+    "--speed-kmh",
+    default="30..100",
+    show_default=True,
+    help="Speed, or LOW..HIGH spread over the rides.",
+)
+@click.option(
+    "--speed-variation",
+    type=click.FloatRange(0.0, 0.5),
+    default=0.0,
+    show_default=True,
+    help="Relative speed variation within a ride (0 = constant).",
+)
+@click.option(
+    "--encoding", type=click.Choice(["ros2", "protobuf", "json"]), default="ros2", show_default=True
+)
+@click.option(
+    "--vehicle",
+    "vehicle_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Vehicle TOML (default: the built-in empty Fals wagon).",
+)
+@click.option(
+    "--track-class",
+    default="ore-high",
+    show_default=True,
+    help="Track quality: fra1..fra6, ore-low, ore-high.",
+)
+@click.option(
+    "--drop-rate",
+    type=click.FloatRange(0.0, 0.5),
+    default=0.001,
+    show_default=True,
+    help="Fraction of sensor messages lost.",
+)
+@click.option(
+    "--jitter-ms",
+    type=click.FloatRange(min=0.0),
+    default=0.2,
+    show_default=True,
+    help="Standard deviation of the header-stamp jitter.",
+)
 @click.option("--vehicle-id", default="fals-01", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 @_library_errors
-def simulate(out_dir: Path, rides: int, seed: int, duration: float, speed_kmh: str,
-             speed_variation: float, encoding: str, vehicle_file: Path | None, track_class: str,
-             drop_rate: float, jitter_ms: float, vehicle_id: str, as_json: bool) -> None:
+def simulate(
+    out_dir: Path,
+    rides: int,
+    seed: int,
+    duration: float,
+    speed_kmh: str,
+    speed_variation: float,
+    encoding: str,
+    vehicle_file: Path | None,
+    track_class: str,
+    drop_rate: float,
+    jitter_ms: float,
+    vehicle_id: str,
+    as_json: bool,
+) -> None:
     """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth."""
     from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
 
@@ -93,9 +145,17 @@ def simulate(out_dir: Path, rides: int, seed: int, duration: float, speed_kmh: s
     written = []
     with _progress(rides, "simulating") as advance:
         for path in simulate_fleet(
-            out_dir, vehicle=vehicle, rides=rides, seed=seed, duration_s=duration,
-            speed_kmh=(low, high), speed_variation=speed_variation, encoding=encoding,
-            track_class=track_class, sensors=sensors, vehicle_id=vehicle_id,
+            out_dir,
+            vehicle=vehicle,
+            rides=rides,
+            seed=seed,
+            duration_s=duration,
+            speed_kmh=(low, high),
+            speed_variation=speed_variation,
+            encoding=encoding,
+            track_class=track_class,
+            sensors=sensors,
+            vehicle_id=vehicle_id,
         ):
             written.append(path)
             advance(path.name)
@@ -106,42 +166,65 @@ def simulate(out_dir: Path, rides: int, seed: int, duration: float, speed_kmh: s
 
 
 @cli.command()
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("demo-output"), show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
-@_library_errors
-def demo(out_dir: Path, seed: int) -> None:
-    """Run the pipeline on a built-in simulated fleet (8 rides like the paper's experiment)."""
-    ctx = click.get_current_context()
-    ctx.invoke(simulate, out_dir=out_dir / "rides", rides=8, seed=seed, duration=20.0,
-               speed_kmh="30..100", speed_variation=0.0, encoding="ros2", vehicle_file=None,
-               track_class="ore-high", drop_rate=0.001, jitter_ms=0.2, vehicle_id="fals-01",
-               as_json=False)
-
-
-@cli.command()
-@click.argument("rides", nargs=-1, required=True,
-                type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Directory for the Parquet ride tables (created if missing).")
-@click.option("--map", "mapping_file", type=click.Path(dir_okay=False, path_type=Path),
-              help="TOML mapping of topics/fields to signals (default: the built-in rules).")
-@click.option("--rate", type=click.FloatRange(min=0.0, min_open=True), default=150.0,
-              show_default=True, help="Grid rate in Hz.")
-@click.option("--time-source", type=click.Choice(["header", "publish_time", "log_time"]),
-              default="header", show_default=True, help="Which time stamps the samples.")
-@click.option("--max-gap", type=click.FloatRange(min=0.0), default=0.05, show_default=True,
-              help="Gaps longer than this many seconds (or 2.5 periods) stay NaN.")
-@click.option("--require", multiple=True, metavar="TOPIC",
-              help="Refuse a ride without this topic (repeatable).")
+@click.argument("rides", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Directory for the Parquet ride tables (created if missing).",
+)
+@click.option(
+    "--map",
+    "mapping_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="TOML mapping of topics/fields to signals (default: the built-in rules).",
+)
+@click.option(
+    "--rate",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=150.0,
+    show_default=True,
+    help="Grid rate in Hz.",
+)
+@click.option(
+    "--time-source",
+    type=click.Choice(["header", "publish_time", "log_time"]),
+    default="header",
+    show_default=True,
+    help="Which time stamps the samples.",
+)
+@click.option(
+    "--max-gap",
+    type=click.FloatRange(min=0.0),
+    default=0.05,
+    show_default=True,
+    help="Gaps longer than this many seconds (or 2.5 periods) stay NaN.",
+)
+@click.option(
+    "--require",
+    multiple=True,
+    metavar="TOPIC",
+    help="Refuse a ride without this topic (repeatable).",
+)
 @click.option("--strict", is_flag=True, help="Refuse any imperfect file, truncated ones too.")
-@click.option("--lenient", is_flag=True,
-              help="Record recoverable problems in the report instead of failing.")
+@click.option(
+    "--lenient", is_flag=True, help="Record recoverable problems in the report instead of failing."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 @_library_errors
-def ingest(rides: tuple[Path, ...], out_dir: Path, mapping_file: Path | None, rate: float,
-           time_source: str, max_gap: float, require: tuple[str, ...], strict: bool,
-           lenient: bool, as_json: bool) -> None:
+def ingest(
+    rides: tuple[Path, ...],
+    out_dir: Path,
+    mapping_file: Path | None,
+    rate: float,
+    time_source: str,
+    max_gap: float,
+    require: tuple[str, ...],
+    strict: bool,
+    lenient: bool,
+    as_json: bool,
+) -> None:
     """Turn MCAP ride logs into Parquet ride tables on one uniform time grid."""
     import warnings
 
@@ -155,9 +238,16 @@ def ingest(rides: tuple[Path, ...], out_dir: Path, mapping_file: Path | None, ra
         for src in rides:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", IngestWarning)
-                table = read_ride(src, mapping=mapping, rate_hz=rate, time_source=time_source,
-                                  max_gap_s=max_gap, strict=strict, lenient=lenient,
-                                  require=require)
+                table = read_ride(
+                    src,
+                    mapping=mapping,
+                    rate_hz=rate,
+                    time_source=time_source,
+                    max_gap_s=max_gap,
+                    strict=strict,
+                    lenient=lenient,
+                    require=require,
+                )
             for w in caught:
                 click.echo(f"axlebox: warning: {w.message}", err=True)
             try:
@@ -166,17 +256,240 @@ def ingest(rides: tuple[Path, ...], out_dir: Path, mapping_file: Path | None, ra
                 raise click.ClickException(f"cannot create {out_dir}: {err}") from err
             out = write_ride_table(table, out_dir / f"{src.stem}.parquet")
             report = table.report
-            summary.append({"source": str(src), "output": str(out), "rows": len(table),
-                            "signals": len(table.signals), "problems": report["problems"],
-                            "unmapped_topics": [u["topic"] for u in report["unmapped_topics"]]})
+            summary.append(
+                {
+                    "source": str(src),
+                    "output": str(out),
+                    "rows": len(table),
+                    "signals": len(table.signals),
+                    "problems": report["problems"],
+                    "unmapped_topics": [u["topic"] for u in report["unmapped_topics"]],
+                }
+            )
             advance(src.name)
     if as_json:
         click.echo(json.dumps({"rides": summary}, indent=2))
     else:
         for s in summary:
-            click.echo(f"{s['source']} -> {s['output']}: {s['rows']} rows, {s['signals']} "
-                       f"signals, {len(s['problems'])} problems, "
-                       f"{len(s['unmapped_topics'])} unmapped topics")
+            click.echo(
+                f"{s['source']} -> {s['output']}: {s['rows']} rows, {s['signals']} "
+                f"signals, {len(s['problems'])} problems, "
+                f"{len(s['unmapped_topics'])} unmapped topics"
+            )
+
+
+def _split(values: tuple[str, ...]) -> list[str]:
+    """Repeatable, comma-separated option values → one list."""
+    return [v.strip() for item in values for v in item.split(",") if v.strip()]
+
+
+_RIDES = click.argument(
+    "rides", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path)
+)
+
+
+@cli.command()
+@_RIDES
+@click.option(
+    "--input",
+    "inputs",
+    multiple=True,
+    required=True,
+    metavar="SIGNAL[,SIGNAL…]",
+    help="Signal(s) to reconstruct, e.g. ws1_left.force.z or truth.ws1_left.irr.z.",
+)
+@click.option(
+    "--output",
+    "outputs",
+    multiple=True,
+    metavar="SIGNAL[,SIGNAL…]",
+    help="Acceleration(s) the models see: one per input for --method siso (default: "
+    "the input's own axle box), or the channel set of the multi-channel methods "
+    "(default: every accelerometer and the gyro).",
+)
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Model file to write (JSON).",
+)
+@click.option(
+    "--method",
+    "methods",
+    multiple=True,
+    type=click.Choice(["miso", "fir", "siso"]),
+    help="Candidate method(s), best kept per input (default: miso).",
+)
+@click.option(
+    "--structure",
+    "structures",
+    multiple=True,
+    type=click.Choice(["arx", "oe", "armax", "bj", "ararx"]),
+    help="Polynomial structures searched by --method siso (default: arx, oe).",
+)
+@click.option(
+    "--invert",
+    "invert_method",
+    type=click.Choice(["reflect", "zpetc", "noncausal", "direct"]),
+    default="reflect",
+    show_default=True,
+    help="Stabilisation of the SISO inverse.",
+)
+@click.option(
+    "--validation",
+    "validation",
+    multiple=True,
+    metavar="RIDE_ID[,…]",
+    help="Rides to validate on (default: every second ride by speed).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_library_errors
+def fit(
+    rides: tuple[Path, ...],
+    inputs: tuple[str, ...],
+    outputs: tuple[str, ...],
+    out_file: Path,
+    methods: tuple[str, ...],
+    structures: tuple[str, ...],
+    invert_method: str,
+    validation: tuple[str, ...],
+    as_json: bool,
+) -> None:
+    """Identify, select and invert models that reconstruct INPUT signals from accelerations."""
+    from axlebox.process.fit import FitOptions
+    from axlebox.process.pipeline import fit_files
+
+    chosen = methods or ("miso",)
+    outs = _split(outputs)
+    siso_only = set(chosen) == {"siso"}
+    opts = FitOptions(
+        methods=tuple(chosen),
+        structures=tuple(structures or ("arx", "oe")),
+        invert_method=invert_method,
+    )
+    with _progress(len(rides), "loading") as advance:
+        model = fit_files(
+            rides,
+            out_file,
+            targets=_split(inputs),
+            outputs=outs or None if siso_only else None,
+            channels=None if siso_only else outs or None,
+            validation=_split(validation) or None,
+            options=opts,
+            progress=advance,
+        )
+    summary = {
+        "model": str(out_file),
+        "identification_rides": list(model.identification_rides),
+        "validation_rides": list(model.validation_rides),
+        "targets": [
+            {
+                "input": t.name,
+                "method": t.method,
+                "pearson": t.validation["pearson"],
+                "structure": t.validation.get("structure"),
+            }
+            for t in model.targets
+        ],
+    }
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    click.echo(
+        f"wrote {out_file}: identified on {len(model.identification_rides)} rides, "
+        f"validated on {', '.join(model.validation_rides)}"
+    )
+    for t in model.targets:
+        structure = t.validation.get("structure")
+        extra = f" {structure}" if structure else ""
+        click.echo(
+            f"  {t.name:28s} {t.method}{extra}: validation Pearson "
+            f"{100 * t.validation['pearson']:.1f} %"
+        )
+
+
+@cli.command()
+@_RIDES
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Model file from `axlebox fit`.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Directory for the reconstruction tables (Parquet).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print scores as JSON.")
+@_library_errors
+def reconstruct(rides: tuple[Path, ...], model_file: Path, out_dir: Path, as_json: bool) -> None:
+    """Reconstruct forces and irregularities of RIDES from their accelerations alone."""
+    from axlebox.process.pipeline import reconstruct_files
+    from axlebox.process.reconstruct import results_table
+
+    with _progress(len(rides), "reconstructing") as advance:
+        done = reconstruct_files(rides, model_file, out_dir, progress=advance)
+    if as_json:
+        click.echo(
+            json.dumps(
+                {
+                    "rides": [
+                        {
+                            "source": str(d.source),
+                            "output": str(d.output),
+                            "ride_id": d.ride_id,
+                            "observable": d.observable,
+                            "scores": [s.__dict__ for s in d.scores],
+                        }
+                        for d in done
+                    ]
+                },
+                indent=2,
+            )
+        )
+        return
+    for d in done:
+        click.echo(f"{d.source} -> {d.output}")
+    scores = [s for d in done for s in d.scores]
+    if scores:
+        click.echo()
+        click.echo(
+            results_table(
+                scores,
+                title=f"Reconstructed vs reference, {len(done)} ride(s), Pearson correlation",
+            )
+        )
+
+
+@cli.command()
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("demo-output"),
+    show_default=True,
+)
+@click.option("--seed", type=int, default=0, show_default=True)
+@_library_errors
+def demo(out_dir: Path, seed: int) -> None:
+    """The whole pipeline on a built-in simulated fleet, like the paper's experiment.
+
+    Eight 20 s rides at 30–100 km/h (fit: four identify, four validate) and two 60 s test rides
+    on another stretch of line at other speeds (reconstructed and scored).
+    """
+    import time
+
+    from axlebox.process.demo import run_demo
+
+    t0 = time.perf_counter()
+    result = run_demo(out_dir, seed=seed, say=lambda line: click.echo(line, err=True))
+    click.echo(result.text)
+    click.echo(f"\ndone in {time.perf_counter() - t0:.0f} s; everything is under {out_dir}/")
 
 
 class _progress:

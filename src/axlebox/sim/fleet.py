@@ -28,11 +28,13 @@ def fleet_specs(
     speed_variation: float = 0.0,
     vehicle_id: str = "fals-01",
     route_id: str = "line-1",
+    first_index: int = 0,
 ) -> list[RideSpec]:
     """Ride specifications: speeds spread evenly over the range, in a seeded random order.
 
     All rides run over the same route (one track, seeded by ``seed``) from seeded start
-    positions within its first 200 m, so they overlap like repeated passes.
+    positions within its first 200 m, so they overlap like repeated passes. Ride ids are
+    ``<vehicle_id>-r<first_index + k>``.
     """
     if rides < 1:
         raise InputError(f"rides must be at least 1, got {rides}")
@@ -44,10 +46,10 @@ def fleet_specs(
     starts = rng.uniform(0.0, 200.0, size=rides)
     return [
         RideSpec(
-            ride_id=f"{vehicle_id}-r{k:03d}",
+            ride_id=f"{vehicle_id}-r{first_index + k:03d}",
             vehicle_id=vehicle_id,
             route_id=route_id,
-            start_time_ns=DAY0_NS + k * 3_600_000_000_000,
+            start_time_ns=DAY0_NS + (first_index + k) * 3_600_000_000_000,
             duration_s=duration_s,
             speed_mps=float(speeds[k]),
             speed_variation=speed_variation,
@@ -71,6 +73,8 @@ def simulate_fleet(
     track_class: str = "ore-high",
     sensors: SensorOptions | None = None,
     vehicle_id: str = "fals-01",
+    route_id: str = "line-1",
+    first_index: int = 0,
 ) -> Iterator[Path]:
     """Simulate ``rides`` rides and write ``<out_dir>/<ride_id>.mcap``; yields each path.
 
@@ -91,6 +95,8 @@ def simulate_fleet(
         speed_kmh=speed_kmh,
         speed_variation=speed_variation,
         vehicle_id=vehicle_id,
+        route_id=route_id,
+        first_index=first_index,
     )
     length = max(track_length_needed(s, vehicle) for s in specs)
     track = synthesise_track(length, track_class=track_class, seed=seed)

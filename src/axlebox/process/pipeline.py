@@ -1,0 +1,101 @@
+"""File-level process stage: what ``axlebox fit`` and ``axlebox reconstruct`` do.
+
+Inputs are ride tables (Parquet from ``axlebox ingest``) or MCAP logs (ingested on the fly);
+measured contact forces ``ws1_{left,right}.force.{z,y}`` are derived from the axle strain
+bridges when the rides have them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from axlebox.ingest import RideTable, write_ride_table
+from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.modelfile import ModelFile, load_model, save_model
+from axlebox.process.reconstruct import TargetScore, reconstruct_ride, score_ride
+from axlebox.process.rides import load_ride, with_measured_forces
+
+__all__ = ["ReconstructedRide", "fit_files", "load_rides", "reconstruct_files"]
+
+
+def load_rides(
+    paths: Sequence[str | PathLike[str]],
+    *,
+    progress: Callable[[str], None] | None = None,
+    **ingest_options: Any,
+) -> list[RideTable]:
+    """Ride tables of every path, with measured forces derived from strain where possible."""
+    tables = []
+    for p in paths:
+        tables.append(with_measured_forces(load_ride(p, **ingest_options)))
+        if progress:
+            progress(Path(p).name)
+    return tables
+
+
+def fit_files(
+    paths: Sequence[str | PathLike[str]],
+    out: str | PathLike[str],
+    *,
+    targets: Sequence[str],
+    outputs: Sequence[str] | None = None,
+    channels: Sequence[str] | None = None,
+    validation: Sequence[str] | None = None,
+    options: FitOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ModelFile:
+    """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file."""
+    tables = load_rides(paths, progress=progress)
+    result = fit_targets(
+        tables, targets, channels=channels, outputs=outputs, validation=validation, options=options
+    )
+    model = ModelFile.from_fit(result, rate_hz=tables[0].rate_hz)
+    save_model(model, out)
+    return load_model(out)  # as a user will read it back (hash included)
+
+
+@dataclass(frozen=True)
+class ReconstructedRide:
+    """One reconstructed ride: where it was written and its scores (when it has references)."""
+
+    source: Path
+    output: Path
+    ride_id: str
+    scores: tuple[TargetScore, ...]
+    observable: str
+
+
+def reconstruct_files(
+    paths: Sequence[str | PathLike[str]],
+    model_path: str | PathLike[str],
+    out_dir: str | PathLike[str],
+    *,
+    progress: Callable[[str], None] | None = None,
+    **ingest_options: Any,
+) -> list[ReconstructedRide]:
+    """Reconstruct every ride with the model file; write ``<out_dir>/<stem>.parquet`` each."""
+    model = load_model(model_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    done = []
+    for p in paths:
+        src = Path(p)
+        table = reconstruct_ride(with_measured_forces(load_ride(src, **ingest_options)), model)
+        target = write_ride_table(table, out / f"{src.stem}.parquet")
+        obs = table.meta["reconstruction"]["observable"]
+        done.append(
+            ReconstructedRide(
+                src,
+                target,
+                str(table.meta.get("ride_id", src.stem)),
+                tuple(score_ride(table)),
+                obs["text"] if obs else "",
+            )
+        )
+        if progress:
+            progress(src.name)
+    return done
