@@ -124,8 +124,11 @@ def _xcorr(x: FloatArray, u: FloatArray, max_lag: int) -> tuple[FloatArray, Floa
     fx = np.fft.rfft(x, n=nfft, axis=0)
     fu = np.fft.rfft(u, n=nfft)
     ks = np.arange(-max_lag, max_lag + 1)
-    # Σ_s a[s] b[s + k] = irfft(conj(A)·B)[k mod nfft]
-    rxx = np.fft.irfft(np.conj(fx)[:, :, None] * fx[:, None, :], n=nfft, axis=0)[ks]
+    n_ch = x.shape[1]
+    rxx = np.empty((ks.size, n_ch, n_ch))
+    # Σ_s a[s] b[s + k] = irfft(conj(A)·B)[k mod nfft]; one channel at a time bounds memory
+    for c in range(n_ch):
+        rxx[:, c, :] = np.fft.irfft(np.conj(fx[:, c : c + 1]) * fx, n=nfft, axis=0)[ks]
     rxu = np.fft.irfft(np.conj(fx) * fu[:, None], n=nfft, axis=0)[ks]
     return rxx, rxu  # (2L+1, n_ch, n_ch), (2L+1, n_ch), index k + max_lag
 

@@ -125,12 +125,24 @@ class StateSpaceEstimate:
 def _lti(phi: FloatArray, gam: FloatArray, v: FloatArray) -> FloatArray:  # pragma: no cover
     """States of x[k+1] = Φ x[k] + Γ v[k], x[0] = 0; returns x[0..N−1]."""
     n_s = phi.shape[0]
+    n_v = gam.shape[1]
     n_t = v.shape[0]
     x = np.zeros((n_t, n_s))
     cur = np.zeros(n_s)
+    nxt = np.zeros(n_s)
     for k in range(n_t):
-        x[k] = cur
-        cur = phi @ cur + gam @ v[k]
+        # explicit loops: for a handful of states they beat a BLAS call per sample
+        for i in range(n_s):
+            x[k, i] = cur[i]
+        for i in range(n_s):
+            acc = 0.0
+            for j in range(n_s):
+                acc += phi[i, j] * cur[j]
+            for j in range(n_v):
+                acc += gam[i, j] * v[k, j]
+            nxt[i] = acc
+        for i in range(n_s):
+            cur[i] = nxt[i]
     return x
 
 
@@ -310,9 +322,13 @@ def akf_estimate(
 def _smooth_backward(
     j: FloatArray, gam: FloatArray, zf: FloatArray
 ) -> FloatArray:  # pragma: no cover
-    n_t, _n_s = zf.shape
+    n_t, n_s = zf.shape
     zs = np.empty_like(zf)
     zs[n_t - 1] = zf[n_t - 1]
     for k in range(n_t - 2, -1, -1):
-        zs[k] = gam @ zf[k] + j @ zs[k + 1]
+        for i in range(n_s):
+            acc = 0.0
+            for m in range(n_s):
+                acc += gam[i, m] * zf[k, m] + j[i, m] * zs[k + 1, m]
+            zs[k, i] = acc
     return zs

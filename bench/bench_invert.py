@@ -1,0 +1,245 @@
+"""Inversion benchmark (issue 5): causal-inverse throughput and each method's cost and accuracy.
+
+Usage::
+
+    .venv/bin/python -m bench.bench_invert [--n 4000000] [--n-est 300000] [--repeat 3]
+
+On a synthetic direct model of the size the order search returns (na = 4, nb = 5, nk = 2,
+a complex pair of non-minimum-phase zeros), 150 Hz:
+
+- **throughput** (best of ``--repeat``, after a warm-up): the streaming causal inverse
+  (:func:`apply_inverse`, one call and 1 s chunks with the state carried), batch
+  :func:`reconstruct` for every method, the estimators (Tikhonov/GCV SISO and 3-channel SIMO,
+  augmented Kalman + RTS, Gillijns–De Moor on a minimum-phase pair, FIR MISO fit and apply on
+  15 channels) and the Q15/Q31 integer emulation;
+- **accuracy**: Pearson correlation and fit of the reconstructed input (5 Hz band-limited)
+  from responses with 2 % white noise, every method side by side (not the simulator rides:
+  those are the lead's table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+from scipy.signal import butter, lfilter, sosfiltfilt
+
+from axlebox.process.invert import (
+    akf_estimate,
+    apply_inverse,
+    fir_miso_apply,
+    fir_miso_fit,
+    fit_percent,
+    fixed_point_filter,
+    gdm_estimate,
+    invert,
+    pearson,
+    quantization_error,
+    quantize_sos,
+    reconstruct,
+    tikhonov_deconvolve,
+)
+
+FS = 150.0
+A = np.convolve([1.0, -1.5, 0.7], [1.0, -0.9, 0.3])
+B = np.convolve(
+    np.convolve([0.0, 0.0, 1.0, -2 * 1.25 * np.cos(0.6), 1.25**2], [1.0, -0.3]), [1, 0.2]
+)
+B_MIN = np.array([0.0, 0.0, 1.0, 0.5, 0.1])
+CHANNELS = [
+    (B, A),
+    (np.array([0.0, 1.0, 0.5]), np.array([1.0, -1.5, 0.7])),
+    (np.array([1.0, -0.3]), np.array([1.0, -1.2, 0.5])),
+]
+
+
+def _best(fn: Callable[[], object], repeat: int) -> float:
+    fn()  # warm-up (numba compile, caches)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _smooth(n: int, seed: int, f_hz: float = 5.0) -> np.ndarray:
+    return sosfiltfilt(
+        butter(6, f_hz, fs=FS, output="sos"), np.random.default_rng(seed).standard_normal(n)
+    )
+
+
+def throughput(n: int, n_est: int, repeat: int) -> list[tuple[str, int, float]]:
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal(n)
+    ye = y[:n_est]
+    rows: list[tuple[str, int, float]] = []
+
+    inv = invert(B, A, method="reflect")
+
+    def chunked() -> None:
+        zi = None
+        for lo in range(0, n, 150):
+            _, zi = apply_inverse(inv, y[lo : lo + 150], zi=zi)
+
+    def chunked_big() -> None:
+        zi = None
+        for lo in range(0, n, 65536):
+            _, zi = apply_inverse(inv, y[lo : lo + 65536], zi=zi)
+
+    rows.append(
+        (
+            "apply_inverse, causal (reflect), one call",
+            n,
+            _best(lambda: apply_inverse(inv, y), repeat),
+        )
+    )
+    rows.append(("apply_inverse, 65 536-sample chunks", n, _best(chunked_big, repeat)))
+    rows.append(
+        (
+            "apply_inverse, 150-sample (1 s) chunks",
+            n // 10,
+            _best(
+                lambda: [apply_inverse(inv, y[i : i + 150]) for i in range(0, n // 10, 150)], repeat
+            ),
+        )
+    )
+    del chunked
+    for method in ("reflect", "zpetc", "noncausal"):
+        im = invert(B, A, method=method)
+        rows.append((f"reconstruct, {method}", n, _best(lambda im=im: reconstruct(im, y), repeat)))
+    im = invert(B_MIN, A, method="direct")
+    rows.append(
+        ("reconstruct, direct (min-phase model)", n, _best(lambda: reconstruct(im, y), repeat))
+    )
+
+    rows.append(
+        (
+            "tikhonov_deconvolve, GCV, block 4096",
+            n_est,
+            _best(lambda: tikhonov_deconvolve(B, A, ye), repeat),
+        )
+    )
+    y3 = rng.standard_normal((n_est, 3))
+    rows.append(
+        (
+            "tikhonov_deconvolve, 3-channel SIMO, GCV",
+            n_est,
+            _best(lambda: tikhonov_deconvolve(CHANNELS, None, y3), repeat),
+        )
+    )
+    rows.append(
+        (
+            "akf_estimate + RTS smoother",
+            n_est,
+            _best(lambda: akf_estimate([(B, A)], ye, q_input=1e-3, r=1e-4), repeat),
+        )
+    )
+    y2 = rng.standard_normal((n_est, 2))
+    mins = [(B_MIN, A), CHANNELS[1]]
+    rows.append(("gdm_estimate, 2 channels", n_est, _best(lambda: gdm_estimate(mins, y2), repeat)))
+    n_fir = min(n_est, 200_000)
+    y15 = rng.standard_normal((n_fir, 15))
+    u15 = rng.standard_normal(n_fir)
+    rows.append(
+        (
+            "fir_miso_fit, 15 channels, lags ±40, GCV",
+            n_fir,
+            _best(lambda: fir_miso_fit(y15, u15, lags=40), 1),
+        )
+    )
+    fir = fir_miso_fit(y15, u15, lags=40)
+    rows.append(
+        (
+            "fir_miso_apply, 15 channels, lags ±40",
+            n_fir,
+            _best(lambda: fir_miso_apply(fir, y15), repeat),
+        )
+    )
+    for fmt in ("q15", "q31"):
+        fx = quantize_sos(inv.sos, fmt=fmt, x_ref=ye)
+        rows.append(
+            (
+                f"fixed_point_filter, {fmt}",
+                n_est,
+                _best(lambda fx=fx: fixed_point_filter(fx, ye), repeat),
+            )
+        )
+    return rows
+
+
+def accuracy(n: int = 60000) -> list[tuple[str, float, float]]:
+    u = _smooth(n, 1)
+    rng = np.random.default_rng(2)
+    y_all = np.column_stack([lfilter(b, a, u) for b, a in CHANNELS])
+    sd = 0.02 * y_all.std(axis=0)
+    y_all = y_all + sd * rng.standard_normal(y_all.shape)
+    y = y_all[:, 0]
+    cut = slice(200, n - 200)
+
+    def row(name: str, est: np.ndarray) -> tuple[str, float, float]:
+        return name, pearson(u[cut], est[cut]), fit_percent(u[cut], est[cut])
+
+    rows = [
+        row(f"invert {m}", reconstruct(invert(B, A, method=m), y))
+        for m in ("reflect", "zpetc", "noncausal")
+    ]
+    rows.append(
+        row(
+            "invert reflect, align=False (the paper)",
+            reconstruct(invert(B, A, method="reflect", align=False), y),
+        )
+    )
+    rows.append(row("tikhonov GCV, order 2", tikhonov_deconvolve(B, A, y, order=2).u))
+    rows.append(
+        row("akf + RTS (q_input 1e-3)", akf_estimate([(B, A)], y, q_input=1e-3, r=sd[0] ** 2).u)
+    )
+    rows.append(
+        row(
+            "tikhonov GCV, 3-channel SIMO, order 2",
+            tikhonov_deconvolve(CHANNELS, None, y_all, order=2).u,
+        )
+    )
+    half = n // 2
+    fir = fir_miso_fit(y_all[:half], u[:half], lags=40)
+    u_fir = fir_miso_apply(fir, y_all)
+    cut2 = slice(half + 200, n - 200)
+    rows.append(
+        (
+            "FIR MISO ±40, 3 channels (fit on 1st half, scored on 2nd)",
+            pearson(u[cut2], u_fir[cut2]),
+            fit_percent(u[cut2], u_fir[cut2]),
+        )
+    )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=4_000_000)
+    ap.add_argument("--n-est", type=int, default=300_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    cpu = platform.processor() or platform.machine()
+    print(f"# {platform.platform()} · {cpu} · numpy {np.__version__}")
+    print("\n| case | samples | best s | M samples/s |\n|---|---:|---:|---:|")
+    for name, n, t in throughput(args.n, args.n_est, args.repeat):
+        print(f"| {name} | {n:,} | {t:.4f} | {n / t / 1e6:.2f} |")
+    print("\n| method (2 % noise, 5 Hz input) | Pearson | fit % |\n|---|---:|---:|")
+    for name, rho, fit in accuracy():
+        print(f"| {name} | {rho:.4f} | {fit:.1f} |")
+    inv = invert(B, A)
+    y = lfilter(B, A, _smooth(40000, 3, 20.0))
+    print("\n| fixed point (reflect inverse, 20 Hz input) | SNR dB | rms error | bound | within |")
+    print("|---|---:|---:|---:|---|")
+    for fmt in ("q15", "q31"):
+        rep = quantization_error(quantize_sos(inv.sos, fmt=fmt, x_ref=y), inv.sos, y)
+        cells = f"{rep.snr_db:.1f} | {rep.rms_error:.3g} | {rep.bound:.3g} | {rep.within_bound}"
+        print(f"| {fmt} | {cells} |")
+
+
+if __name__ == "__main__":
+    main()
