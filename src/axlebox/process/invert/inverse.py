@@ -79,7 +79,7 @@ SCHEMA = "axlebox.inverse/1"
 #: Default ``Td`` of the reference filter: 0, i.e. ``G_r = q^{-nk}``, a pure delay that
 #: :func:`~axlebox.process.invert.apply.reconstruct` compensates exactly, so the inverse is
 #: exact in the whole band. Raise ``td`` (0 < Td < 1) only to low-pass noisy data: the pole at
-#: ``Td`` gives unit DC gain and a −3 dB point near ``fs·(1 − Td)/(2π·√Td)``.
+#: ``Td`` gives unit DC gain and, per factor, a −3 dB point near ``fs·(1 − Td)/(2π·√Td)``.
 DEFAULT_TD = 0.0
 
 #: Default width of the unit-circle band, ``||z| − 1| ≤ uc_tol``: wide enough for the
@@ -121,6 +121,17 @@ def split_zeros(
     A zero is "at DC" when ``|z − 1| ≤ uc_tol`` or, given a high-pass cut-off ``f_c``, when
     its continuous-time equivalent frequency ``|ln z|/(2π·Ts)`` is below ``f_c`` (the
     high-pass removes that band anyway).
+
+    Parameters
+    ----------
+    b : array_like
+        Numerator in q⁻¹.
+    ts : float
+        Sample time in s.
+    highpass_hz : float, optional
+        The inverse's high-pass cut-off ``f_c``.
+    uc_tol : float
+        Width of the unit-circle band.
     """
     bb, _, nk = as_model(b, [1.0])
     tol = float(uc_tol)

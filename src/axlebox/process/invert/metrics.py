@@ -79,7 +79,17 @@ def wavelength_band(speed: float, wavelengths: tuple[float, float]) -> tuple[flo
 def bandpass(x: ArrayLike, *, fs: float, band: tuple[float, float], order: int = 4) -> FloatArray:
     """Zero-phase Butterworth band-pass (``sosfiltfilt``) of ``x`` to ``band`` in Hz.
 
-    A lower edge of 0 gives a low-pass, an upper edge at or above Nyquist a high-pass.
+    Parameters
+    ----------
+    x : array_like, shape (n_samples,)
+        Signal.
+    fs : float
+        Sample rate in Hz.
+    band : (float, float)
+        ``(low, high)`` in Hz. A lower edge of 0 gives a low-pass, an upper edge at or above
+        Nyquist a high-pass.
+    order : int
+        Butterworth order (doubled by the forward-backward pass).
     """
     arr = as_signal(x, "x", min_len=2)
     rate = positive(fs, "fs")
@@ -124,7 +134,17 @@ class Spectra:
 
 
 def spectra(u: ArrayLike, u_hat: ArrayLike, *, fs: float, nperseg: int = 1024) -> Spectra:
-    """Welch PSDs (linear and dB) of the standardised signals and their coherence."""
+    """Welch PSDs (linear and dB) of the standardised signals and their coherence.
+
+    Parameters
+    ----------
+    u, u_hat : array_like, shape (n_samples,)
+        True and reconstructed input.
+    fs : float
+        Sample rate in Hz.
+    nperseg : int
+        Welch segment length (capped at the record length).
+    """
     a, b = _pair(u, u_hat)
     rate = positive(fs, "fs")
     seg = min(int(nperseg), a.size)
