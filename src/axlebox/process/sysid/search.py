@@ -202,10 +202,11 @@ def arx_search(
             yy[start:, None],
         ]
     )
+    # equilibrate the regressor columns (not y): rank tests are then scale-free
     scale = np.linalg.norm(z, axis=0)
     scale[scale == 0.0] = 1.0
+    scale[-1] = 1.0
     r_full = scipy.linalg.qr(z / scale, mode="r", check_finite=False)[0]
-    r_full = r_full * scale  # undo the column scaling: R of z itself
     ycol = z.shape[1] - 1
 
     score: Callable[[PolyModel], float] | None = None
@@ -235,6 +236,7 @@ def arx_search(
                 if score is not None:
                     rsub = rs[:m, :m]
                     theta = scipy.linalg.solve_triangular(rsub, r_y[:m], check_finite=False)
+                    theta = theta / scale[cols[:m]]
                     # columns were [y-lags(a), u-lags(nb_max)]: keep the first b u-lags
                     model = model_from_theta(theta, a, (b,), (k,), Ts=Ts, structure="arx")
                     value = float(score(model))
