@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import struct
 import tracemalloc
 from collections.abc import Callable
@@ -274,6 +275,7 @@ def test_truncation_anywhere_salvages_or_refuses(
     with pytest.warns(IngestWarning, match="truncated"):
         ride = read_ride(path)
     assert ride.report["truncated"]
+    assert ride.meta["source"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def test_lenient_skips_a_bad_chunk_and_records_it(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ def reference(path: Path) -> dict[str, list[tuple[int, Any]]]:
 def assert_equal_to_reference(path: Path, mapping: Mapping | None = None) -> int:
     """Every decoded field and stamp equals the reference decoder's; returns fields checked."""
     decoded = decode_file(path, mapping=mapping)
+    assert decoded.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
     ref = reference(path)
     checked = 0
     for topic, ch in decoded.channels.items():

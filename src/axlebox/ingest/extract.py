@@ -84,6 +84,7 @@ class DecodedFile:
     chunks_skipped: int
     bytes_lost: int
     truncated: bool
+    sha256: str
     problems: tuple[Problem, ...]
 
 
@@ -448,5 +449,6 @@ def decode_file(
         chunks_skipped=scanner.chunks_skipped,
         bytes_lost=scanner.bytes_lost,
         truncated=scanner.truncated,
+        sha256=scanner.sha256,
         problems=tuple(pol.problems),
     )

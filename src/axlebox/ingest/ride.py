@@ -265,7 +265,7 @@ def _assemble(
         "vehicle_config": dict(vehicle_md),
         "source": {
             "name": p.name,
-            "sha256": file_sha256(p),
+            "sha256": decoded.sha256 or file_sha256(p),
             "size": decoded.file_size,
             "profile": decoded.profile,
             "library": decoded.library,

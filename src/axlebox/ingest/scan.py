@@ -14,6 +14,7 @@ compressed frame, so a corrupt length field can never cause a huge allocation.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import struct
 import zlib
@@ -239,7 +240,7 @@ class McapScanner:
     :class:`MessageBatch` objects, in file order (definitions of a chunk before its messages).
     Problems go to ``policy`` (raise or record); after iteration the attributes say what was
     read: ``profile``, ``library``, ``chunks``, ``chunks_skipped``, ``bytes_lost``,
-    ``truncated``, ``complete``.
+    ``truncated``, ``complete`` and ``sha256`` (of the whole file, computed from the same reads).
 
     Parameters
     ----------
@@ -263,6 +264,8 @@ class McapScanner:
         self.truncated = False
         self.complete = False
         self.file_size = 0
+        self._sha = hashlib.sha256()
+        self.sha256 = ""
 
     # -- helpers ---------------------------------------------------------------------------
     def _corrupt(self, offset: int, what: str) -> CorruptRecordError:
@@ -296,6 +299,7 @@ class McapScanner:
             if size == 0:
                 raise EmptyFileError(self.path)
             head = f.read(len(MAGIC))
+            self._sha.update(head)
             if head != MAGIC:
                 if len(head) < len(MAGIC) and MAGIC.startswith(head):
                     raise TruncatedFileError(self.path, f"only {size} bytes, no MCAP header")
@@ -309,6 +313,27 @@ class McapScanner:
                 yield from self._summary_definitions(f, size)
             f.seek(len(MAGIC))
             yield from self._records(f, size)
+            self._drain(f)
+            self.sha256 = self._sha.hexdigest()
+
+    def _read(self, f: Any, n: int) -> bytes:
+        """Read ``n`` bytes in file order, feeding the SHA-256 of the whole file."""
+        data: bytes = f.read(n)
+        self._sha.update(data)
+        return data
+
+    def _skip(self, f: Any, n: int) -> None:
+        """Skip ``n`` bytes (still hashed), in blocks."""
+        while n > 0:
+            got = self._read(f, min(n, 1 << 22))
+            if not got:
+                return
+            n -= len(got)
+
+    def _drain(self, f: Any) -> None:
+        """Hash the rest of the file (summary, or what follows a truncation)."""
+        while self._read(f, 1 << 22):
+            pass
 
     def _summary_definitions(self, f: Any, size: int) -> Iterator[SchemaRecord | ChannelRecord]:
         """Schema and Channel records repeated in the summary section, read first.
@@ -346,7 +371,7 @@ class McapScanner:
         pending_at = pos
         seen_header = False
         while True:
-            hdr = f.read(RECORD_HEADER)
+            hdr = self._read(f, RECORD_HEADER)
             if len(hdr) < RECORD_HEADER:
                 if pending:
                     yield from self._walk(np.frombuffer(bytes(pending), np.uint8), pending_at)
@@ -376,7 +401,7 @@ class McapScanner:
                 if not pending:
                     pending_at = pos
                 pending += hdr
-                pending += f.read(length)
+                pending += self._read(f, length)
                 if len(pending) >= _BATCH_BYTES:
                     yield from self._walk(np.frombuffer(bytes(pending), np.uint8), pending_at)
                     pending = bytearray()
@@ -386,21 +411,21 @@ class McapScanner:
                 yield from self._walk(np.frombuffer(bytes(pending), np.uint8), pending_at)
                 pending = bytearray()
             if op == OP_CHUNK:
-                body = f.read(length)
+                body = self._read(f, length)
                 yield from self._chunk(memoryview(body), pos)
             elif op in (OP_SCHEMA, OP_CHANNEL):
-                rec = self._defs(op, f.read(length), pos)
+                rec = self._defs(op, self._read(f, length), pos)
                 if rec is not None:
                     yield rec
             elif op == OP_METADATA:
                 try:
-                    yield parse_metadata(f.read(length))
+                    yield parse_metadata(self._read(f, length))
                 except _Malformed as err:
                     self.policy.handle(self._corrupt(pos, str(err)))
             elif op == OP_HEADER:
                 seen_header = True
                 try:
-                    self.profile, self.library = parse_header(f.read(length))
+                    self.profile, self.library = parse_header(self._read(f, length))
                 except _Malformed as err:
                     self.policy.handle(self._corrupt(pos, str(err)))
             elif op in (OP_DATA_END, OP_FOOTER):
@@ -410,7 +435,7 @@ class McapScanner:
                     self._truncated(pos, "the summary section is incomplete (data intact)")
                 return
             else:
-                f.seek(length, os.SEEK_CUR)
+                self._skip(f, length)
             pos += RECORD_HEADER + length
 
     def _chunk(self, body: memoryview, offset: int) -> Iterator[Any]:
