@@ -1,0 +1,126 @@
+import numpy as np
+import pytest
+from scipy import signal
+
+from axlebox.errors import InputError
+from axlebox.process.miso import (
+    FeatureSpec,
+    MisoInverse,
+    feature_matrix,
+    fit_miso,
+    normal_equations,
+)
+
+FS = 150.0
+
+
+def _rides(n_rides=4, n=3000, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n_rides):
+        x = {f"c{i}": signal.lfilter([1.0], [1, -0.5], rng.normal(size=n)) for i in range(3)}
+        out.append((x, np.full(n, 20.0)))
+    return out
+
+
+def test_lagged_columns_are_shifted_copies():
+    x = {"a": np.arange(10.0)}
+    spec = FeatureSpec(("a",), kinds=("acc",), lags=2)
+    f = feature_matrix(x, np.full(10, 20.0), spec, fs=FS)
+    centred = np.arange(10.0) - 4.5
+    # columns: lag -2, -1, 0, +1, +2 → x(t-2) … x(t+2), zeros beyond the ends
+    np.testing.assert_array_equal(f[:, 2], centred)
+    np.testing.assert_array_equal(f[2:, 0], centred[:-2])
+    np.testing.assert_array_equal(f[:2, 0], [0, 0])
+    np.testing.assert_array_equal(f[:-2, 4], centred[2:])
+
+
+def test_recovers_a_two_sided_fir_from_three_channels():
+    h = {"c0": [0.5, 1.0, -0.3], "c1": [0.0, -2.0, 0.7], "c2": [0.2, 0.0, 0.1]}  # lags -1, 0, +1
+    data = []
+    for x, v in _rides():
+        u = sum(np.convolve(x[c], h[c][::-1], mode="same") for c in h) + 7.0
+        data.append((x, v, u))
+    spec = FeatureSpec(tuple(h), kinds=("acc",), lags=1)
+    inv = fit_miso(data[:3], spec, ridge=0.0, fs=FS)
+    x, v, u = data[3]
+    # channels enter mean-removed per ride (offsets, gravity): compare the dynamic parts
+    u_hat = inv.apply(x, v, fs=FS)
+    np.testing.assert_allclose((u_hat - u_hat.mean())[1:-1], (u - u.mean())[1:-1], atol=1e-3)
+    assert inv.offset == pytest.approx(np.mean([d[2].mean() for d in data[:3]]))
+
+
+def test_integrated_features_span_what_a_short_fir_cannot():
+    """A displacement-driven target (spring force): acc-only FIR fails, disp features do not."""
+    rides = []
+    for x, v in _rides(seed=3):
+        sos = signal.butter(2, 0.3, "highpass", fs=FS, output="sos")
+        disp = signal.sosfiltfilt(
+            sos, np.cumsum(signal.sosfiltfilt(sos, np.cumsum(x["c0"] - x["c0"].mean()) / FS)) / FS
+        )
+        rides.append((x, v, 1e6 * disp))
+    acc_only = fit_miso(
+        rides[:3], FeatureSpec(("c0", "c1", "c2"), kinds=("acc",), lags=5), ridge=1e-6, fs=FS
+    )
+    full = fit_miso(rides[:3], FeatureSpec(("c0", "c1", "c2"), lags=5), ridge=1e-6, fs=FS)
+    x, v, u = rides[3]
+    r_acc = np.corrcoef(acc_only.apply(x, v, fs=FS), u)[0, 1]
+    r_full = np.corrcoef(full.apply(x, v, fs=FS), u)[0, 1]
+    assert r_full > 0.99
+    assert r_acc < r_full - 0.2
+
+
+def test_normal_equations_equal_least_squares():
+    spec = FeatureSpec(("c0", "c1"), kinds=("acc", "vel"), lags=2)
+    rides = _rides(n_rides=2, n=500)
+    rng = np.random.default_rng(5)
+    feats = [feature_matrix(x, v, spec, fs=FS) for x, v in rides]
+    us = [rng.normal(size=500) for _ in rides]
+    inv = normal_equations(feats, {"u": us}, spec).solve("u", 0.0)
+    phi = np.vstack(feats) / inv.scale
+    y = np.concatenate([u - u.mean() for u in us])
+    ref = np.linalg.lstsq(phi, y, rcond=None)[0]
+    np.testing.assert_allclose(inv.coef, ref, rtol=1e-4, atol=1e-6)
+
+
+def test_round_trip_dict():
+    x, v = _rides(n_rides=1, n=400)[0]
+    inv = fit_miso([(x, v, x["c0"] * 2)], FeatureSpec(("c0", "c1", "c2"), lags=1), fs=FS)
+    again = MisoInverse.from_dict(inv.to_dict())
+    np.testing.assert_array_equal(again.apply(x, v, fs=FS), inv.apply(x, v, fs=FS))
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: FeatureSpec(()), "at least one channel"),
+        (lambda: FeatureSpec(("a",), kinds=("jerk",)), "feature kinds must be among"),
+        (lambda: FeatureSpec(("a",), lags=-1), "lags must be >= 0"),
+        (
+            lambda: feature_matrix({"a": np.ones(50)}, np.ones(50), FeatureSpec(("b",)), fs=FS),
+            "lacks the channels b",
+        ),
+        (
+            lambda: feature_matrix(
+                {"a": np.r_[np.ones(49), np.nan]}, np.ones(50), FeatureSpec(("a",), lags=1), fs=FS
+            ),
+            "NaN",
+        ),
+        (
+            lambda: feature_matrix(
+                {"a": np.ones(5)}, np.ones(5), FeatureSpec(("a",), lags=3), fs=FS
+            ),
+            "too short for 3 lags",
+        ),
+        (lambda: fit_miso([], FeatureSpec(("a",)), fs=FS), "no identification rides"),
+        (
+            lambda: fit_miso(
+                [({"a": np.ones(50)}, np.ones(50), np.ones(40))], FeatureSpec(("a",), lags=1), fs=FS
+            ),
+            r"shape \(50,\)",
+        ),
+    ],
+)
+def test_bad_inputs(call, match):
+    with pytest.raises(InputError, match=match):
+        call()

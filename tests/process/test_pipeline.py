@@ -1,0 +1,153 @@
+"""End to end: simulate, ingest, fit, reconstruct — through the library and the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from axlebox.cli import cli
+from axlebox.ingest import read_ride_table
+from axlebox.process.demo import DEMO_TARGETS, run_demo
+from axlebox.process.modelfile import load_model
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    return run_demo(
+        out, seed=2, train_rides=6, train_duration_s=12.0, test_rides=1, test_duration_s=30.0
+    )
+
+
+def test_demo_reconstructs_test_rides_above_the_floor(demo):
+    s = demo.test_scores
+    # floors well under what the full demo reaches (README), above the naive FIR floor's
+    # lateral score: a regression of the method fails them
+    for side in ("left", "right"):
+        assert s[f"ws1_{side}.force.z"] > 0.95
+        assert s[f"ws1_{side}.force.y"] > 0.85
+        assert s[f"truth.ws1_{side}.irr.z"] > 0.9
+    assert "Vertical force" in demo.text and "Lateral force" in demo.text
+
+
+def test_reconstruction_tables_hold_the_reconstructed_signals(demo):
+    (path,) = demo.reconstructions
+    table = read_ride_table(path)
+    for target in DEMO_TARGETS:
+        recon = table.signals[f"recon.{target}"]
+        assert np.isfinite(recon[table.valid[f"recon.{target}"]]).all()
+    q = table.signals["recon.ws1_left.force.z"]
+    assert np.nanmean(q) == pytest.approx(12800 * 9.80665 / 4, rel=0.03)  # static wheel load
+    meta = table.meta["reconstruction"]
+    assert meta["model_sha256"] == load_model(demo.model).sha256
+    assert meta["observable"]["coverage"]["D1"] == pytest.approx(1.0)
+
+
+def test_model_file_round_trip(demo, tmp_path):
+    model = load_model(demo.model)
+    assert [t.name for t in model.targets] == list(DEMO_TARGETS)
+    assert set(model.identification_rides).isdisjoint(model.validation_rides)
+    d = json.loads(demo.model.read_text())
+    assert d["schema"] == "axlebox.model" and d["schema_version"] == 1
+    again = tmp_path / "again.json"
+    from axlebox.process.modelfile import save_model
+
+    save_model(model, again)
+    assert json.loads(again.read_text())["targets"] == d["targets"]
+
+
+def test_cli_fit_then_reconstruct(demo, tmp_path):
+    tables = [str(p) for p in demo.tables]
+    train, test = tables[:6], tables[6:]
+    runner = CliRunner()
+    res = runner.invoke(
+        cli,
+        ["fit", *train, "--input", "ws1_left.force.z", "--out", str(tmp_path / "m.json"), "--json"],
+    )
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["targets"][0]["input"] == "ws1_left.force.z"
+    assert summary["targets"][0]["pearson"] > 0.9
+    res = runner.invoke(
+        cli,
+        [
+            "reconstruct",
+            *test,
+            "--model",
+            str(tmp_path / "m.json"),
+            "--out",
+            str(tmp_path / "recon"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "Vertical force" in res.output
+    assert (tmp_path / "recon" / "fals-01-r006.parquet").exists()
+
+
+def test_cli_siso_fit_names_the_structure(demo, tmp_path):
+    tables = [str(p) for p in demo.tables[:6]]
+    res = CliRunner().invoke(
+        cli,
+        [
+            "fit",
+            *tables,
+            "--input",
+            "truth.ws1_left.force.z",
+            "--method",
+            "siso",
+            "--structure",
+            "arx",
+            "--out",
+            str(tmp_path / "s.json"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "siso arx(na=" in res.output
+    model = load_model(tmp_path / "s.json")
+    (target,) = model.targets
+    assert target.output == "axlebox_fl.acc.z"
+    assert np.all(np.abs(np.roots(target.inverse.a_inv)) < 1)  # the inverse is stable
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["reconstruct", "{t}", "--model", "{tmp}/nope.json", "--out", "{tmp}/o"],
+            "axlebox: error: {tmp}/nope.json: model file not found",
+        ),
+        (
+            ["fit", "{t}", "{t}", "--input", "ws9_left.force.z", "--out", "{tmp}/m.json"],
+            "axlebox: error: ride fals-01-r000 has no signal 'ws9_left.force.z'",
+        ),
+        (
+            ["fit", "{t}", "--input", "ws1_left.force.z", "--out", "{tmp}/m.json"],
+            "axlebox: error: fitting needs at least 2 rides (identification + validation), got 1",
+        ),
+        (
+            [
+                "fit",
+                "{tmp}/ride.csv",
+                "{t}",
+                "--input",
+                "ws1_left.force.z",
+                "--out",
+                "{tmp}/m.json",
+            ],
+            "axlebox: error: {tmp}/ride.csv: expected a ride table (.parquet) or an MCAP log"
+            " (.mcap)",
+        ),
+    ],
+)
+def test_cli_errors_are_one_line(demo, tmp_path, args, message):
+    (tmp_path / "ride.csv").write_text("time,x\n")
+    (tmp_path / "bad.json").write_text("{}")
+    fill = {"t": str(demo.tables[0]), "tmp": str(tmp_path)}
+    res = CliRunner().invoke(cli, [a.format(**fill) for a in args])
+    assert res.exit_code == 1
+    # progress lines may precede it on stderr; the error is one line, the last, no traceback
+    assert res.stderr.strip().splitlines()[-1] == message.format(**fill)
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "m.json").exists()
+    assert not (tmp_path / "o").exists()
