@@ -193,7 +193,10 @@ def accuracy(n: int = 60000) -> list[tuple[str, float, float]]:
             reconstruct(invert(B, A, method="reflect", align=False), y),
         )
     )
-    rows.append(row("tikhonov GCV, order 2", tikhonov_deconvolve(B, A, y, order=2).u))
+    for order in (0, 2):
+        rows.append(
+            row(f"tikhonov GCV, order {order}", tikhonov_deconvolve(B, A, y, order=order).u)
+        )
     rows.append(
         row("akf + RTS (q_input 1e-3)", akf_estimate([(B, A)], y, q_input=1e-3, r=sd[0] ** 2).u)
     )

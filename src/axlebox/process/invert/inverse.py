@@ -499,9 +499,11 @@ def invert(
 
     Examples
     --------
-    >>> inv = invert([0.0, 1.0, -1.5], [1.0, -0.5], method="reflect")
-    >>> inv.preview, inv.stable, round(float(inv.frequency_response([0.0])[0].real), 12)
-    (1, True, 1.0)
+    >>> inv = invert([0.0, 1.0, -1.5], [1.0, -0.5], method="reflect")  # zero at 1.5
+    >>> inv.stable, inv.preview, inv.align  # nk = 1 plus the all-pass's 5 samples
+    (True, 6, 5)
+    >>> round(float(inv.frequency_response([0.0])[0].real), 12)  # 1/G(1), G(1) = −1
+    -1.0
     """
     if method not in METHODS:
         raise InputError(f"unknown inversion method {method!r}; expected one of {sorted(METHODS)}")

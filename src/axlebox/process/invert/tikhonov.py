@@ -28,8 +28,8 @@ the inverse's impulse response decays within ``block/2`` samples. Cost ``O(N log
 
     \mathrm{GCV}(\lambda) = \frac{\frac{1}{n}\sum_k \mathrm{E}\lVert (I - P_k) Y_k\rVert^2}
                                  {\big(\frac{1}{n}\sum_k (n_{ch} - a_k)\big)^2},
-    \qquad \lVert (I - P_k)Y_k\rVert^2 = \lVert Y_k\rVert^2
-        - |H_k^H Y_k|^2 \Big(\frac{2}{E_k} - \frac{S_k}{E_k^2}\Big),
+    \qquad \lVert (I - P_k)Y_k\rVert^2 = \Big(\lVert Y_k\rVert^2 - \frac{|H_k^H Y_k|^2}{S_k}\Big)
+        + \frac{|H_k^H Y_k|^2}{S_k}\Big(\frac{\lambda|D_k|^2}{E_k}\Big)^2,
     \quad E_k = S_k + \lambda|D_k|^2,
 
 the expectations taken as averages over the frames (Welch-like), so choosing λ costs one
@@ -112,7 +112,7 @@ def tikhonov_deconvolve(
     y: ArrayLike,
     *,
     lam: float | str = "gcv",
-    order: int = 0,
+    order: int = 2,
     block: int = 4096,
     n_grid: int = 49,
 ) -> TikhonovResult:
@@ -128,7 +128,10 @@ def tikhonov_deconvolve(
     lam : float or "gcv"
         Regularisation weight, or ``"gcv"`` to choose it by generalised cross-validation.
     order : {0, 1, 2}
-        Order of the difference operator ``D``.
+        Order of the difference operator ``D``. Default 2 (curvature): it penalises the high
+        frequencies where an inverse amplifies noise, and GCV then lands near the best λ;
+        with ``order=0`` GCV (which scores the fit of ``y``, not of ``u``) tends to choose a
+        λ too small for the input (bench: Pearson 0.9953 vs 0.99996 with 2 % noise).
     block : int
         Frame length (even, ≥ 64); the inverse's impulse response must decay within
         ``block/2`` samples.
@@ -169,13 +172,16 @@ def tikhonov_deconvolve(
     if isinstance(lam, str):
         if lam != "gcv":
             raise InputError(f"lam must be a number > 0 or 'gcv', got {lam!r}")
-        py = np.zeros(w.size)
-        pc = np.zeros(w.size)
+        perp = np.zeros(w.size)  # E‖Y‖² − E|HᴴY|²/S: the part no input can explain
+        par = np.zeros(w.size)  # E|HᴴY|²/S
+        s_safe = np.where(s > 0.0, s, np.inf)
         for start in starts:
             spec = np.fft.rfft(frame(start), n=nfft, axis=0)
-            py += np.sum(np.abs(spec) ** 2, axis=1)
-            pc += np.abs(np.sum(np.conj(h) * spec, axis=1)) ** 2
-        grid, gcv = _gcv_search(s, d2, py, pc, yy.shape[1], n_grid)
+            power = np.sum(np.abs(spec) ** 2, axis=1)
+            proj = np.abs(np.sum(np.conj(h) * spec, axis=1)) ** 2 / s_safe
+            perp += np.maximum(power - proj, 0.0)
+            par += proj
+        grid, gcv = _gcv_search(s, d2, perp, par, yy.shape[1], n_grid)
         lam_v = float(grid[np.argmin(gcv)])
     else:
         lam_v = float(lam)
@@ -201,7 +207,7 @@ def tikhonov_deconvolve(
 
 
 def _gcv_search(
-    s: FloatArray, d2: FloatArray, py: FloatArray, pc: FloatArray, n_ch: int, n_grid: int
+    s: FloatArray, d2: FloatArray, perp: FloatArray, par: FloatArray, n_ch: int, n_grid: int
 ) -> tuple[FloatArray, FloatArray]:
     # rfft bins stand for two-sided bins: weight interior ones twice
     wt = np.full(s.size, 2.0)
@@ -211,12 +217,14 @@ def _gcv_search(
         raise InputError("the model's frequency response is zero everywhere")
 
     def value(lam: FloatArray) -> FloatArray:
-        den = s[None, :] + lam[:, None] * d2[None, :]
-        den = np.where(den > 0.0, den, np.inf)
-        inf = s[None, :] / den
-        resid = py[None, :] - pc[None, :] * (2.0 / den - s[None, :] / den**2)
+        # ‖(I − P)Y‖² = perp + par·(λ|D|²/E)² and n_ch − a = (n_ch − 1) + λ|D|²/E, in forms
+        # free of the cancellation that 2/E − S/E² suffers at small λ
+        reg = lam[:, None] * d2[None, :]
+        den = s[None, :] + reg
+        frac = np.where(den > 0.0, reg / np.where(den > 0.0, den, 1.0), 1.0)
+        resid = perp[None, :] + par[None, :] * frac**2
         num = np.sum(wt * resid, axis=1)
-        tr = np.sum(wt * (n_ch - inf), axis=1)
+        tr = np.sum(wt * ((n_ch - 1) + frac), axis=1)
         out: FloatArray = num / np.maximum(tr, 1e-300) ** 2
         return out
 
