@@ -15,7 +15,7 @@ lengths 2..22 varying per message) once, then times, each in a fresh process aft
 
 The two slow paths run on the first ``--slow-messages`` messages (a file written by the same
 generator) unless ``--full``; the fast path runs on both files, so the ratios compare like with
-like. Peak memory is the child's peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
+like. Fast rows run ``--repeat`` times (best and median shown). Peak memory is the child's peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
 """
 
 from __future__ import annotations
@@ -183,6 +183,7 @@ def main() -> None:
     ap.add_argument("--messages", type=int, default=1_000_000)
     ap.add_argument("--slow-messages", type=int, default=100_000)
     ap.add_argument("--full", action="store_true", help="slow paths on the big file too")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per fast row (best reported)")
     ap.add_argument("--child", nargs=2, metavar=("MODE", "FILE"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -210,17 +211,20 @@ def main() -> None:
     ]
     results = []
     for mode, path in rows:
-        r = _run(mode, path)
-        results.append((mode, path, r))
+        runs = [_run(mode, path) for _ in range(args.repeat if mode.startswith("fast") else 1)]
+        best = min(runs, key=lambda r: r["seconds"])
+        best["median_s"] = float(np.median([r["seconds"] for r in runs]))
+        results.append((mode, path, best))
     ref = next(r for m, p, r in results if m == "mcap-ros2")["msgs_per_s"]
     print(
-        f"{'path':<12} {'file':<18} {'messages':>9} {'seconds':>8} {'msg/s':>11} "
-        f"{'x mcap-ros2':>11} {'peak MiB':>9}"
+        f"{'path':<12} {'file':<18} {'messages':>9} {'best s':>8} {'median s':>8} "
+        f"{'msg/s (best)':>13} {'x mcap-ros2':>11} {'peak MiB':>9}"
     )
     for mode, path, r in results:
         print(
             f"{mode:<12} {path.name:<18} {int(r['messages']):>9} {r['seconds']:>8.3f} "
-            f"{r['msgs_per_s']:>11,.0f} {r['msgs_per_s'] / ref:>11.1f} {r['peak_mb']:>9.1f}"
+            f"{r['median_s']:>8.3f} {r['msgs_per_s']:>13,.0f} {r['msgs_per_s'] / ref:>11.1f} "
+            f"{r['peak_mb']:>9.1f}"
         )
     print(f"# load average after: {os.getloadavg()[0]:.2f}")
 

@@ -284,7 +284,8 @@ class _Decoder:
         for row, absent in ch.flag_rows.items():
             if ch.flag_ok[row]:
                 ch.flag_ok[row] = bool((vals[row] == absent).all())
-        ch.vals.append(vals)
+        # keep only the signal rows (stamps and flags are reduced above): less memory held
+        ch.vals.append(vals if len(ch.keep_rows) == vals.shape[0] else vals[ch.keep_rows])
         ch.log.append(log)
         ch.pub.append(pub)
 
@@ -355,7 +356,12 @@ class _Decoder:
             parts = [v for c in live for v in c.vals]
             log = np.concatenate([v for c in live for v in c.log])
             pub = np.concatenate([v for c in live for v in c.pub])
-            fields = {wanted[j]: np.concatenate([v[j] for v in parts]) for j in live[0].keep_rows}
+            fields = {
+                wanted[j]: np.concatenate([v[r] for v in parts])
+                for r, j in enumerate(live[0].keep_rows)
+            }
+            for c in live:
+                c.vals.clear()
             flags = {wanted[row]: all(c.flag_ok[row] for c in live) for row in live[0].flag_rows}
             header: np.ndarray | None = None
             if live[0].optional:
