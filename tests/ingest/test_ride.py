@@ -325,3 +325,16 @@ def test_simulator_rides_ingest_in_every_encoding(sim_rides: dict[str, Path]) ->
     assert np.max(np.abs(d - truth)) < 0.05 * max(1.0, truth[-1])
     g = ros2.signals["axlebox_fl.acc.z"][ros2.valid["axlebox_fl.acc.z"]]
     assert 5.0 < np.mean(g) < 15.0  # includes gravity
+
+
+def test_multiarrays_become_indexed_signals() -> None:
+    ride = read_ride(SHARED / "mcap-rosbags-rs" / "test_bag_mcap.mcap")
+    for name, want in (
+        ("float64_multi_array", [1.11, 2.22, 3.33]),
+        ("int32_multi_array", [1.0, 2.0, 3.0]),
+        ("uint8_multi_array", [1.0, 2.0, 3.0]),
+    ):
+        for i, value in enumerate(want):
+            sig = f"test.std_msgs.{name}.{i}"
+            assert (ride.signals[sig][ride.valid[sig]] == value).all(), sig
+        assert f"test.std_msgs.{name}.3" not in ride.signals

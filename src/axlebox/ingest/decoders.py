@@ -23,6 +23,7 @@ __all__ = [
     "Ros2DecoderFactory",
     "decoder_for",
     "field_getter",
+    "sequence_getter",
 ]
 
 Decoder = Callable[[bytes], Any]
@@ -138,5 +139,28 @@ def field_getter(path: str) -> Callable[[Any], float]:
         if isinstance(obj, str):  # protobuf's JSON mapping writes 64-bit ints as strings
             return float(obj)
         return float(obj)
+
+    return get
+
+
+def sequence_getter(path: str) -> Callable[[Any], list[float]]:
+    """A function that reads the sequence at ``path`` (e.g. ``data``) as a list of floats."""
+    steps = [name for name, _ in _TOKEN.findall(path)]
+
+    def get(msg: Any) -> list[float]:
+        obj = msg
+        for step in steps:
+            if isinstance(obj, dict):
+                if step not in obj:
+                    raise KeyError(path)
+                obj = obj[step]
+            else:
+                try:
+                    obj = getattr(obj, step)
+                except AttributeError as err:
+                    raise KeyError(path) from err
+        if isinstance(obj, str | dict):
+            raise TypeError(f"{path} is not a sequence")
+        return [float(x) for x in obj]
 
     return get

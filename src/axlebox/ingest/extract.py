@@ -18,7 +18,13 @@ from typing import Any
 import numpy as np
 
 from axlebox.ingest.cdr_fast import CdrProgram, compile_program, decode_batch
-from axlebox.ingest.decoders import DECODER_FACTORIES, DecoderFactory, decoder_for, field_getter
+from axlebox.ingest.decoders import (
+    DECODER_FACTORIES,
+    DecoderFactory,
+    decoder_for,
+    field_getter,
+    sequence_getter,
+)
 from axlebox.ingest.errors import DecodeError, SchemaError, UnknownEncodingError
 from axlebox.ingest.mapping import Mapping, TopicMap, default_mapping
 from axlebox.ingest.policy import Policy, Problem
@@ -29,6 +35,8 @@ from axlebox.ingest.scan import McapScanner, MessageBatch, group_channels
 __all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
 
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+#: Elements kept of a mapped sequence field (``data[*]``).
+MAX_ARRAY = 1024
 #: Encodings whose messages cannot be read without a schema.
 _NEEDS_SCHEMA = frozenset({"cdr", "protobuf", "ros1", "flatbuffer"})
 
@@ -109,6 +117,9 @@ class _Channel:
         self.flag_rows: dict[int, float] = {}  # wanted row -> "absent" value (omit_if)
         self.flag_ok: dict[int, bool] = {}
         self.keep_rows: list[int] = []
+        self.array_fields: list[str] = []
+        self.seq_getters: list[Callable[[Any], list[float]]] = []
+        self.arrays: dict[str, list[list[float]]] = {}
         self.log: list[np.ndarray] = []
         self.pub: list[np.ndarray] = []
         self.fast = 0
@@ -174,6 +185,9 @@ class _Decoder:
             if spec.omit_if is not None:
                 wanted.append(spec.omit_if[0])
         wanted = list(dict.fromkeys(wanted))
+        # "name[*]": every element of a sequence (Float64MultiArray.data), per-message path
+        ch.array_fields = [w[:-3] for w in wanted if w.endswith("[*]")]
+        wanted = [w for w in wanted if not w.endswith("[*]")]
         ch.wanted = [*STAMP_FIELDS, *(w for w in wanted if w not in STAMP_FIELDS)]
         ch.optional = len(STAMP_FIELDS)
         schema = ch.schema
@@ -196,7 +210,8 @@ class _Decoder:
             if not ch.has_header:
                 ch.wanted = ch.wanted[ch.optional :]
                 ch.optional = 0
-            ch.program = compile_program(defs, schema.name, ch.wanted)
+            if not ch.array_fields:
+                ch.program = compile_program(defs, schema.name, ch.wanted)
         try:
             ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
         except Exception as err:  # the libraries raise their own types on bad schemas
@@ -217,6 +232,8 @@ class _Decoder:
             )
             return
         ch.getters = [field_getter(w) for w in ch.wanted]
+        ch.seq_getters = [sequence_getter(a) for a in ch.array_fields]
+        ch.arrays = {a: [] for a in ch.array_fields}
         signal_fields = {spec.field for spec in ch.tmap.signals}
         for spec in ch.tmap.signals:
             if spec.omit_if is not None:
@@ -327,6 +344,16 @@ class _Decoder:
                     DecodeError(self.path, f"{where}: message lacks field {ch.wanted[j]!r}")
                 )
                 return None
+        seqs = []
+        for base, get_seq in zip(ch.array_fields, ch.seq_getters, strict=True):
+            try:
+                seqs.append(get_seq(msg)[:MAX_ARRAY])
+            except (KeyError, ValueError, TypeError):
+                ch.failed += 1
+                self.policy.handle(DecodeError(self.path, f"{where}: message lacks {base!r}"))
+                return None
+        for base, seq in zip(ch.array_fields, seqs, strict=True):
+            ch.arrays[base].append(seq)
         ch.slow += 1
         return row
 
@@ -348,11 +375,13 @@ class _Decoder:
                         )
                     )
                 continue
-            live = [c for c in chans if not c.skip and c.wanted and c.vals]
+            live = [c for c in chans if not c.skip and (c.wanted or c.array_fields) and c.vals]
             if not live:
                 continue
             wanted = live[0].wanted
-            live = [c for c in live if c.wanted == wanted]
+            live = [
+                c for c in live if c.wanted == wanted and c.array_fields == live[0].array_fields
+            ]
             parts = [v for c in live for v in c.vals]
             log = np.concatenate([v for c in live for v in c.log])
             pub = np.concatenate([v for c in live for v in c.pub])
@@ -360,6 +389,14 @@ class _Decoder:
                 wanted[j]: np.concatenate([v[r] for v in parts])
                 for r, j in enumerate(live[0].keep_rows)
             }
+            for base in live[0].array_fields:
+                rows = [r for c in live for r in c.arrays[base]]
+                width = max((len(r) for r in rows), default=0)
+                table = np.full((len(rows), width), np.nan)
+                for i, r in enumerate(rows):
+                    table[i, : len(r)] = r
+                for k in range(width):
+                    fields[f"{base}[{k}]"] = np.ascontiguousarray(table[:, k])
             for c in live:
                 c.vals.clear()
             flags = {wanted[row]: all(c.flag_ok[row] for c in live) for row in live[0].flag_rows}

@@ -20,6 +20,7 @@ Twist[Stamped], otherwise       ``<place>.vel.*``, ``<place>.angvel.*``         
 Accel[Stamped]                  ``<place>.acc.*``, ``<place>.angacc.*``              m/s^2, rad/s^2
 Vector3[Stamped], Point[Stamped] ``<place>.<last>.{x,y,z}``                          (none)
 Float64, Float32, Int*, UInt*   ``<place>.<last>`` (data)                            (none)
+Float64MultiArray etc.          ``<place>.<last>.<i>`` (data[i], i = 0, 1, ...)       (none)
 AxleStrain                      ``<place>.strain.{a1,b1,a2,b2}``                     1
 ==============================  ===================================================  ========
 
@@ -38,7 +39,8 @@ A TOML file adds or replaces topics (a topic listed in the file uses only the fi
 
     [[signal]]
     topic = "/imu_front_left"
-    field = "linear_acceleration.z"  # dotted path, [i] for array elements
+    field = "linear_acceleration.z"  # dotted path, [i] for array elements; "data[*]" takes
+                                     # every element of a sequence as <name>.0, <name>.1, ...
     name = "axlebox_fl.acc.z"
     from_unit = "g"                # converted to SI with UNIT_SCALES (here × 9.80665 → m/s^2)
     # or: unit = "m/s^2" with scale = 9.80665 and offset = 0.0 (value·scale + offset)
@@ -203,6 +205,10 @@ def _strain(place: str, leaf: str, stamped: bool) -> list[SignalSpec]:
     return [SignalSpec(_join(place, "strain", g), g, "1") for g in ("a1", "b1", "a2", "b2")]
 
 
+def _multiarray(place: str, leaf: str, stamped: bool) -> list[SignalSpec]:
+    return [SignalSpec(_join(place, leaf), "data[*]", "")]
+
+
 _SCALARS = (
     "Float64",
     "Float32",
@@ -231,6 +237,7 @@ _TYPE_RULES: dict[str, tuple[Callable[[str, str, bool], list[SignalSpec]], bool]
     "PointStamped": (_vector("point"), True),
     "AxleStrain": (_strain, True),
     **dict.fromkeys(_SCALARS, (_scalar, False)),
+    **dict.fromkeys((f"{t}MultiArray" for t in _SCALARS), (_multiarray, False)),
 }
 
 _TRUTH_WHEEL = re.compile(r"^/truth/(ws[12]_(?:left|right))/(contact|irregularity)$")

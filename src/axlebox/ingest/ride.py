@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Iterable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
@@ -25,7 +25,7 @@ from axlebox.ingest.align import (
 )
 from axlebox.ingest.errors import IngestError, MissingTopicError, TimeBaseError
 from axlebox.ingest.extract import DecodedFile, decode_file
-from axlebox.ingest.mapping import Mapping, default_mapping, load_mapping
+from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
 from axlebox.ingest.policy import Policy
 from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTable
 from axlebox.ingest.write import write_ride_table
@@ -156,7 +156,7 @@ def _assemble(
         in_order = order.shape[0] == t.shape[0] and bool((order[1:] > order[:-1]).all())
         ts = t if in_order else t[order]
         specs = []
-        for spec in ch.topic_map.signals:
+        for spec in _expand(ch.topic_map.signals, ch.fields):
             if spec.omit_if is not None and ch.flags.get(spec.omit_if[0], False):
                 continue
             raw = ch.fields[spec.field] if in_order else ch.fields[spec.field][order]
@@ -282,6 +282,21 @@ def _assemble(
         rate_hz=float(rate_hz),
         meta=MappingProxyType(meta),
     )
+
+
+def _expand(specs: Iterable[SignalSpec], fields: Any) -> list[SignalSpec]:
+    """``data[*]`` specs → one spec per element found (``name.0``, ``name.1``, ...)."""
+    out: list[SignalSpec] = []
+    for spec in specs:
+        if not spec.field.endswith("[*]"):
+            out.append(spec)
+            continue
+        base = spec.field[:-3]
+        k = 0
+        while f"{base}[{k}]" in fields:
+            out.append(replace(spec, name=f"{spec.name}.{k}", field=f"{base}[{k}]"))
+            k += 1
+    return out
 
 
 def ingest_file(
