@@ -108,7 +108,15 @@ def throughput(n: int, n_est: int, repeat: int) -> list[tuple[str, int, float]]:
         )
     )
     del chunked
-    for method in ("reflect", "zpetc", "noncausal"):
+    pv = invert(B, A, method="preview")
+    rows.append(
+        (
+            f"apply_inverse, preview (FIR {pv.fir.size} taps, {pv.preview} samples)",
+            n,
+            _best(lambda: apply_inverse(pv, y), repeat),
+        )
+    )
+    for method in ("reflect", "zpetc", "noncausal", "preview"):
         im = invert(B, A, method=method)
         rows.append((f"reconstruct, {method}", n, _best(lambda im=im: reconstruct(im, y), repeat)))
     im = invert(B_MIN, A, method="direct")
@@ -185,7 +193,7 @@ def accuracy(n: int = 60000) -> list[tuple[str, float, float]]:
 
     rows = [
         row(f"invert {m}", reconstruct(invert(B, A, method=m), y))
-        for m in ("reflect", "zpetc", "noncausal")
+        for m in ("reflect", "zpetc", "noncausal", "preview")
     ]
     rows.append(
         row(

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from axlebox.errors import InputError
-from axlebox.process.invert import apply_inverse, initial_state, invert, reconstruct
+from axlebox.process.invert import (
+    apply_inverse,
+    initial_state,
+    invert,
+    reconstruct,
+    state_size,
+)
 
 from ._systems import B_DC, B_MIN, B_NMP_CPLX, FS, A, simulate, white
 
@@ -18,11 +24,14 @@ def _inverses() -> list:
         invert(B_MIN, A, method="direct", td=0.4),
         invert(B_NMP_CPLX, A, method="reflect"),
         invert(B_NMP_CPLX, A, method="zpetc"),
+        invert(B_NMP_CPLX, A, method="preview"),
         invert(B_DC, A, ts=1.0 / FS, highpass_hz=0.4),
     ]
 
 
-@pytest.mark.parametrize("inv", _inverses(), ids=["direct", "reflect", "zpetc", "highpass"])
+@pytest.mark.parametrize(
+    "inv", _inverses(), ids=["direct", "reflect", "zpetc", "preview", "highpass"]
+)
 def test_chunked_equals_one_shot(inv) -> None:
     y = simulate(B_NMP_CPLX, white(5000, 10))
     whole, zf_whole = apply_inverse(inv, y)
@@ -62,5 +71,20 @@ def test_noncausal_does_not_stream_and_bad_state_is_refused() -> None:
     with pytest.raises(InputError, match="cannot stream; use reconstruct"):
         apply_inverse(invert(B_NMP_CPLX, A, method="noncausal"), np.zeros(10))
     inv = invert(B_MIN, A)
-    with pytest.raises(InputError, match=r"zi must have shape \(1, 2\), got \(3,\)"):
+    with pytest.raises(InputError, match=r"zi must have shape \(2,\), got \(3,\)"):
         apply_inverse(inv, np.zeros(10), zi=np.zeros(3))
+    assert state_size(invert(B_NMP_CPLX, A, method="preview")) == 2 + 60
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_preview_method_streams_the_noncausal_inverse(tol: float) -> None:
+    y = simulate(B_NMP_CPLX, white(6000, 14))
+    u = white(6000, 14)
+    inv = invert(B_NMP_CPLX, A, method="preview", preview_tol=tol)
+    assert inv.causal and inv.stable and inv.fir.size > 1
+    exact = reconstruct(invert(B_NMP_CPLX, A, method="noncausal"), y)
+    u_stream, _ = apply_inverse(inv, y)
+    p = inv.preview
+    err = np.abs(u_stream[p:] - exact[:-p])[200:-200]
+    assert err.max() < 20 * tol * np.abs(u).max()
+    assert err.max() > 0.0

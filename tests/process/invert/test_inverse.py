@@ -42,7 +42,7 @@ def test_noncausal_inversion_is_exact_on_non_minimum_phase_model(name: str) -> N
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
-@pytest.mark.parametrize("method", ["reflect", "zpetc", "noncausal"])
+@pytest.mark.parametrize("method", ["reflect", "zpetc", "noncausal", "preview"])
 def test_stabilised_inverse_is_stable(name: str, method: str) -> None:
     inv = invert(MODELS[name], A, method=method)
     assert inv.stable
@@ -130,6 +130,14 @@ def test_higher_order_highpass_and_snapped_near_dc_zeros() -> None:
     inv = invert(near, A, ts=1.0 / FS, highpass_hz=0.3, highpass_order=4)
     assert inv.dc_zeros.size == 2 and inv.highpass_order == 4 and inv.stable
     assert np.sum(np.isclose(inv.zeros, 1.0)) == 2  # 4 high-pass zeros, 2 cancel integrators
+
+
+def test_preview_refuses_zeros_too_near_the_circle() -> None:
+    b = np.array([0.0, 1.0, -1.001])
+    with pytest.raises(InputError, match=r"too close to the unit circle.*max_preview = 256"):
+        invert(b, A, method="preview")
+    inv = invert(b, A, method="preview", max_preview=20000, preview_tol=1e-3)
+    assert inv.preview > 256 and inv.stable
 
 
 def test_dc_zero_without_highpass_is_refused() -> None:

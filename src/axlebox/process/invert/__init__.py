@@ -12,7 +12,7 @@
 * :mod:`~axlebox.process.invert.metrics` — Pearson, fit, spectra, coherence, band-passed scores.
 """
 
-from axlebox.process.invert.apply import apply_inverse, initial_state, reconstruct
+from axlebox.process.invert.apply import apply_inverse, initial_state, reconstruct, state_size
 from axlebox.process.invert.band import (
     EN13848_BANDS,
     ObservableBand,
@@ -96,6 +96,7 @@ __all__ = [
     "spectra",
     "split_zeros",
     "standardize",
+    "state_size",
     "tikhonov_deconvolve",
     "wavelength_band",
 ]

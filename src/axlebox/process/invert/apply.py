@@ -21,12 +21,17 @@ from axlebox.errors import InputError
 from axlebox.process.invert._checks import FloatArray, as_signal
 from axlebox.process.invert.inverse import Inverse
 
-__all__ = ["apply_inverse", "initial_state", "reconstruct"]
+__all__ = ["apply_inverse", "initial_state", "reconstruct", "state_size"]
+
+
+def state_size(inv: Inverse) -> int:
+    """Length of the streaming state: ``2·n_sections + len(inv.fir) − 1``."""
+    return 2 * inv.sos.shape[0] + inv.fir.size - 1
 
 
 def initial_state(inv: Inverse) -> FloatArray:
-    """Zero filter state for :func:`apply_inverse`, shape ``(n_sections, 2)``."""
-    return np.zeros((inv.sos.shape[0], 2))
+    """Zero (at rest) state for :func:`apply_inverse`, shape ``(state_size(inv),)``."""
+    return np.zeros(state_size(inv))
 
 
 def apply_inverse(
@@ -50,14 +55,16 @@ def apply_inverse(
         A causal inverse (any method but ``"noncausal"``).
     y : array_like, shape (n_samples,)
         A chunk of the measured response.
-    zi : array_like, shape (n_sections, 2), optional
-        State returned by the previous call; ``None`` starts at rest.
+    zi : array_like, shape (state_size(inv),), optional
+        State returned by the previous call; ``None`` starts at rest. Layout: the sections'
+        state ``(n_sections, 2)`` flattened row by row, then the FIR's ``len(fir) − 1``
+        (``preview`` method only).
 
     Returns
     -------
     u : ndarray, shape (n_samples,)
         ``û(t − preview)`` for the samples of this chunk.
-    zf : ndarray, shape (n_sections, 2)
+    zf : ndarray, shape (state_size(inv),)
         State to pass as ``zi`` with the next chunk.
     """
     if not inv.causal:
@@ -66,17 +73,24 @@ def apply_inverse(
             f"use reconstruct() on the whole record"
         )
     x = as_signal(y, "y", min_len=0)
-    shape = (inv.sos.shape[0], 2)
+    size = state_size(inv)
     if zi is None:
-        state = np.zeros(shape)
+        state = np.zeros(size)
     else:
         state = np.array(zi, dtype=np.float64, copy=True)
-        if state.shape != shape:
-            raise InputError(f"zi must have shape {shape}, got {state.shape}")
+        if state.shape != (size,):
+            raise InputError(f"zi must have shape ({size},), got {state.shape}")
     if x.size == 0:
         return x, state
-    u, zf = sosfilt(np.array(inv.sos), x, zi=state)
-    return u, zf
+    n_sos = 2 * inv.sos.shape[0]
+    if inv.fir.size > 1:
+        # a = [1, 0], not [1]: scipy filters a = [1] by convolution and adds zi afterwards, a
+        # different rounding per chunk; the recursion keeps chunked == whole bit for bit
+        x, fir_zf = lfilter(inv.fir, [1.0, 0.0], x, zi=state[n_sos:])
+    else:
+        fir_zf = state[n_sos:]
+    u, sos_zf = sosfilt(np.array(inv.sos), x, zi=state[:n_sos].reshape(-1, 2))
+    return u, np.concatenate([sos_zf.reshape(-1), fir_zf])
 
 
 def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
@@ -107,6 +121,8 @@ def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
     ext = np.concatenate([x, np.zeros(inv.preview)])
     if not inv.causal:
         ext = lfilter([1.0], inv.anti, ext[::-1])[::-1]
+    if inv.fir.size > 1:
+        ext = lfilter(inv.fir, [1.0, 0.0], ext)
     u = sosfilt(np.array(inv.sos), ext)
     out: FloatArray = np.ascontiguousarray(u[inv.preview : inv.preview + n])
     if 0 < inv.preview < n:

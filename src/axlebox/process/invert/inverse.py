@@ -31,7 +31,7 @@ Zeros are sorted (``uc_tol`` is the band ``||z| − 1| ≤ uc_tol`` counted as "
   ``z = 1`` without a cut-off is an error (the inverse would drift without bound);
 * **unstable** ``|z| > 1`` and **on the circle** elsewhere: handled by the method.
 
-Methods (``METHODS``):
+Methods (:data:`METHODS`):
 
 ``"reflect"`` (the paper)
     each unstable zero moves to ``1/z̄`` with the factor scaled to keep its DC gain,
@@ -49,6 +49,12 @@ Methods (``METHODS``):
 ``"noncausal"`` (Devasia, Chen & Paden 1996, discrete form)
     ``1/(1 - z q^{-1}) = -z^{-1} q / (1 - z^{-1} q)``: the unstable part runs backwards in
     time, stably. Exact on a batch record up to edge transients; not streamable.
+``"preview"`` (beyond the paper: the non-causal inverse, streamable)
+    the backward part's impulse response ``1/A_{anti}(q) = \sum_k h_k q^k`` truncated at
+    ``N`` where ``|h_k| ≤ preview_tol·max|h|`` beyond: a causal FIR ``F = [h_N, ..., h_0]``
+    run before the sections, and ``N`` more samples of preview. Exact to ``preview_tol``,
+    no phase or gain error, at the price of latency (``N ≈ ln(tol)/ln(1/|z|)``: 62 samples
+    for ``|z| = 1.25`` and tol 1e-6) and an ``N``-tap FIR.
 ``"direct"``
     ``G_r/G`` as is; refuses unstable zeros.
 
@@ -66,7 +72,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import butter, freqz, zpk2sos
+from scipy.signal import butter, freqz, lfilter, zpk2sos
 
 from axlebox.errors import ConfigError, InputError
 from axlebox.process.invert._checks import ComplexArray, FloatArray, as_model, positive
@@ -162,6 +168,15 @@ class _Plan:
     preview: int = 0
     handled: list[complex] = field(default_factory=list)
     lag: float = 0.0  # DC group delay in samples the method leaves in G·G*
+    fir: FloatArray = field(default_factory=lambda: np.ones(1))  # causal FIR before the SOS
+
+
+@dataclass(frozen=True)
+class _Options:
+    """Method options that only some methods read."""
+
+    preview_tol: float = 1e-6
+    max_preview: int = 256
 
 
 def _drop_circle(plan: _Plan, circle: ComplexArray) -> None:
@@ -170,7 +185,7 @@ def _drop_circle(plan: _Plan, circle: ComplexArray) -> None:
         plan.gain /= 1.0 - z
 
 
-def _reflect(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
+def _reflect(unstable: ComplexArray, circle: ComplexArray, opts: _Options) -> _Plan:
     plan = _Plan()
     for z in unstable:
         r = 1.0 / np.conj(z)
@@ -183,7 +198,7 @@ def _reflect(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
     return plan
 
 
-def _zpetc(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
+def _zpetc(unstable: ComplexArray, circle: ComplexArray, opts: _Options) -> _Plan:
     plan = _Plan()
     for z in np.concatenate([unstable, circle]):
         # B_u*(q⁻¹)/B_u(1)² per factor: (−z)(1 − q⁻¹/z)/(1 − z)², one sample of preview
@@ -194,7 +209,7 @@ def _zpetc(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
     return plan
 
 
-def _noncausal(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
+def _noncausal(unstable: ComplexArray, circle: ComplexArray, opts: _Options) -> _Plan:
     plan = _Plan()
     for z in unstable:
         # 1/(1 − z q⁻¹) = −(1/z)·q/(1 − q/z): anti-causal and stable
@@ -206,7 +221,32 @@ def _noncausal(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
     return plan
 
 
-def _direct(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
+def _preview(unstable: ComplexArray, circle: ComplexArray, opts: _Options) -> _Plan:
+    plan = _noncausal(unstable, circle, opts)
+    if not plan.anti:
+        return plan
+    # the backward part 1/Π(1 − w q) = Σₖ h[k] qᵏ, truncated where |h| falls below tol·max|h|:
+    # Σₖ₌₀ᴺ h[k] qᵏ = q^N·F(q⁻¹), F = h[N], ..., h[0] — a causal FIR and N samples of preview
+    anti = _real_poly(np.array(plan.anti, dtype=np.complex128))
+    imp = np.zeros(opts.max_preview + 2)
+    imp[0] = 1.0
+    h = lfilter([1.0], anti, imp)
+    big = np.flatnonzero(np.abs(h) > opts.preview_tol * np.max(np.abs(h)))
+    n = int(big[-1])
+    if n > opts.max_preview:
+        slow = plan.handled[int(np.argmin(np.abs(np.abs(np.array(plan.handled)) - 1.0)))]
+        raise InputError(
+            f"zero {slow:.4g} is too close to the unit circle for a finite preview: more than "
+            f"max_preview = {opts.max_preview} samples needed; use method='noncausal' (batch) "
+            f"or 'reflect', or raise max_preview / preview_tol"
+        )
+    plan.fir = h[: n + 1][::-1].copy()
+    plan.anti = []
+    plan.preview += n
+    return plan
+
+
+def _direct(unstable: ComplexArray, circle: ComplexArray, opts: _Options) -> _Plan:
     if unstable.size:
         shown = ", ".join(f"{z:.4g}" for z in unstable)
         raise InputError(
@@ -220,10 +260,11 @@ def _direct(unstable: ComplexArray, circle: ComplexArray) -> _Plan:
 
 
 #: Stabilisation methods by name: each maps (unstable zeros, on-circle zeros) to a plan.
-METHODS: dict[str, Callable[[ComplexArray, ComplexArray], _Plan]] = {
+METHODS: dict[str, Callable[[ComplexArray, ComplexArray, _Options], _Plan]] = {
     "reflect": _reflect,
     "zpetc": _zpetc,
     "noncausal": _noncausal,
+    "preview": _preview,
     "direct": _direct,
 }
 
@@ -282,9 +323,10 @@ class Inverse:
     gain : float
         Gain of the causal part.
     b_inv, a_inv : ndarray
-        The causal part as polynomials in q⁻¹ (``a_inv`` monic).
+        The causal part as polynomials in q⁻¹ (``a_inv`` monic), :attr:`fir` included.
     sos : ndarray, shape (n_sections, 6)
-        The causal part as second-order sections (scipy ``sosfilt`` layout).
+        The causal part as second-order sections (scipy ``sosfilt`` layout), without
+        :attr:`fir`.
     anti : ndarray
         ``A_anti`` as coefficients ``[1, c1, ...]`` of ``1 + c1·q + ...``; ``[1]`` when causal.
     preview : int
@@ -296,11 +338,15 @@ class Inverse:
     unstable_zeros, circle_zeros, dc_zeros : ndarray of complex
         The direct model's zeros outside the circle, on it away from DC, and at DC.
     handled : ndarray of complex
-        Zeros reflected (``reflect``), mirrored (``zpetc``) or run backwards (``noncausal``).
+        Zeros reflected (``reflect``), mirrored (``zpetc``), run backwards (``noncausal``) or
+        expanded in a truncated backward series (``preview``).
     uc_tol : float
         Unit-circle band used to sort the zeros.
     align : int
         Samples of preview added to align the reflection's all-pass delay (``reflect``).
+    fir : ndarray
+        Causal FIR run before the sections (``preview``; ``[1]`` otherwise). ``b_inv``
+        includes it, ``sos`` does not.
     """
 
     method: str
@@ -325,6 +371,7 @@ class Inverse:
     handled: ComplexArray
     uc_tol: float = DEFAULT_UC_TOL
     align: int = 0
+    fir: FloatArray = field(default_factory=lambda: _frozen([1.0]))
 
     @property
     def causal(self) -> bool:
@@ -389,6 +436,7 @@ class Inverse:
             "handled": _cpl(self.handled),
             "uc_tol": self.uc_tol,
             "align": self.align,
+            "fir": self.fir.tolist(),
         }
 
     @classmethod
@@ -426,6 +474,7 @@ class Inverse:
                 handled=_uncpl(d["handled"]),
                 uc_tol=float(d.get("uc_tol", DEFAULT_UC_TOL)),
                 align=int(d.get("align", 0)),
+                fir=_frozen(d.get("fir", [1.0])),
             )
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, ConfigError):
@@ -463,6 +512,8 @@ def invert(
     highpass_order: int | None = None,
     uc_tol: float = DEFAULT_UC_TOL,
     align: bool = True,
+    preview_tol: float = 1e-6,
+    max_preview: int = 256,
 ) -> Inverse:
     r"""Stabilised inverse ``G* = G_r/G`` of the direct model ``G = b/a`` (polynomials in q⁻¹).
 
@@ -472,7 +523,7 @@ def invert(
         Direct model, MATLAB/scipy order (``b`` with ``nk`` leading zeros; ``a`` is normalised
         to monic). For a :class:`~axlebox.process.sysid.PolyModel` pass
         ``b = B`` and ``a = A·F`` (the deterministic part).
-    method : {"reflect", "zpetc", "noncausal", "direct"}
+    method : {"reflect", "zpetc", "noncausal", "preview", "direct"}
         How zeros outside the unit circle are handled (module docstring).
     ts : float
         Sample time in s (used for the high-pass).
@@ -492,6 +543,10 @@ def invert(
         Zeros with ``||z| − 1| ≤ uc_tol`` count as on the unit circle.
     align : bool
         For ``reflect``: add the all-pass's DC group delay (rounded) to the preview.
+    preview_tol : float
+        For ``preview``: truncate each backward series where ``|1/z|^(N+1) ≤ preview_tol``.
+    max_preview : int
+        For ``preview``: most samples ``N`` allowed per zero (refuses zeros too near the circle).
 
     Returns
     -------
@@ -520,7 +575,11 @@ def invert(
             f"the exact inverse integrates and drifts; give highpass_hz (e.g. "
             f"highpass_cutoff(speed, lambda_max))"
         )
-    plan = METHODS[method](split.unstable, split.circle)
+    tol = float(preview_tol)
+    if not (np.isfinite(tol) and 0.0 < tol < 1.0):
+        raise InputError(f"preview_tol must be in (0, 1), got {preview_tol!r}")
+    opts = _Options(preview_tol=tol, max_preview=int(max_preview))
+    plan = METHODS[method](split.unstable, split.circle, opts)
 
     zeros: list[complex] = list(np.roots(aa)) + plan.zeros  # poles of G become zeros
     poles: list[complex] = list(split.stable) + plan.poles
@@ -551,7 +610,7 @@ def invert(
     z_arr = np.array(zeros, dtype=np.complex128)
     p_arr = np.array(poles, dtype=np.complex128)
     k = float(np.real(gain))
-    b_inv = k * _real_poly(z_arr)
+    b_inv = np.convolve(k * _real_poly(z_arr), plan.fir)
     a_inv = _real_poly(p_arr)
     anti = _real_poly(np.array(plan.anti, dtype=np.complex128))
     return Inverse(
@@ -577,4 +636,5 @@ def invert(
         handled=_frozen(np.array(plan.handled, dtype=np.complex128), np.complex128),
         uc_tol=float(uc_tol),
         align=shift,
+        fir=_frozen(plan.fir),
     )
