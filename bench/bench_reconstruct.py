@@ -83,7 +83,12 @@ def main() -> None:
             done = reconstruct_files(tables[n_train:], out / f"{label}.json", out / label)
             t_rec = time.perf_counter() - t0
             scores = [s for d in done for s in d.scores]
-            per = {t: float(np.mean([s.pearson for s in scores if s.target == t])) for t in TARGETS}
+            per = {
+                t: float(
+                    np.mean([s.pearson for s in scores if s.target == t.removeprefix("truth.")])
+                )
+                for t in TARGETS
+            }
             rows.append((label, per, t_fit, t_rec, model))
             print(results_table(scores, title=f"{label}: test rides, Pearson vs truth"))
             for t in model.targets:

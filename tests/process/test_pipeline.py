@@ -27,7 +27,7 @@ def test_demo_reconstructs_test_rides_above_the_floor(demo):
     for side in ("left", "right"):
         assert s[f"ws1_{side}.force.z"] > 0.95
         assert s[f"ws1_{side}.force.y"] > 0.85
-        assert s[f"truth.ws1_{side}.irr.z"] > 0.9
+        assert s[f"ws1_{side}.irr.z"] > 0.9
     assert "Vertical force" in demo.text and "Lateral force" in demo.text
 
 
@@ -35,8 +35,9 @@ def test_reconstruction_tables_hold_the_reconstructed_signals(demo):
     (path,) = demo.reconstructions
     table = read_ride_table(path)
     for target in DEMO_TARGETS:
-        recon = table.signals[f"recon.{target}"]
-        assert np.isfinite(recon[table.valid[f"recon.{target}"]]).all()
+        name = "recon." + target.removeprefix("truth.")
+        recon = table.signals[name]
+        assert np.isfinite(recon[table.valid[name]]).all()
     q = table.signals["recon.ws1_left.force.z"]
     assert np.nanmean(q) == pytest.approx(12800 * 9.80665 / 4, rel=0.03)  # static wheel load
     meta = table.meta["reconstruction"]

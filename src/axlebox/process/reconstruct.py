@@ -26,9 +26,27 @@ from axlebox.process.modelfile import ModelFile
 from axlebox.process.rides import filled, ride_speed, with_signals
 from axlebox.process.targets import is_irregularity
 
-__all__ = ["RECON_PREFIX", "TargetScore", "reconstruct_ride", "results_table", "score_ride"]
+__all__ = [
+    "RECON_PREFIX",
+    "TargetScore",
+    "recon_name",
+    "reconstruct_ride",
+    "results_table",
+    "score_ride",
+]
 
 RECON_PREFIX = "recon."
+
+
+def recon_name(target: str) -> str:
+    """Column of a target's reconstruction: ``recon.`` + the signal without ``truth.``.
+
+    A model trained on the simulator's true profile reconstructs the rail, not the truth:
+    ``truth.ws1_left.irr.z`` → ``recon.ws1_left.irr.z``.
+    """
+    return RECON_PREFIX + target.removeprefix("truth.")
+
+
 FloatArray = NDArray[np.float64]
 
 
@@ -54,7 +72,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             )
         ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
         unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
-        extra[RECON_PREFIX + target.name] = (target.reconstruct(table), ok, unit)
+        extra[recon_name(target.name)] = (target.reconstruct(table), ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
     hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
     band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
