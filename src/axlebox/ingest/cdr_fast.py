@@ -26,7 +26,7 @@ import numpy as np
 
 from axlebox.ingest.ros2msg import PRIMITIVE_SIZES, MsgDefs, normalize_type
 
-__all__ = ["CdrProgram", "compile_program", "decode_batch"]
+__all__ = ["CdrProgram", "compile_program", "decode_batch", "decode_into"]
 
 _DTYPE_CODES = {
     "bool": 0,
@@ -187,9 +187,10 @@ def _load(buf, p, size, le):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, n_out):  # type: ignore[no-untyped-def]
+def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, res, at):  # type: ignore[no-untyped-def]
+    """Decode message ``i`` into column ``at + i`` of ``res`` (every row written; NaN if bad)."""
     n = d_start.shape[0]
-    res = np.empty((n_out, n))  # every row of a decoded message is written; NaN otherwise
+    n_out = res.shape[0]
     status = np.zeros(n, np.int8)
     u8 = np.zeros(1, np.uint64)
     f8 = u8.view(np.float64)
@@ -201,12 +202,12 @@ def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, re
         length = d_len[i]
         if length < 4:
             status[i] = 1
-            res[:, i] = np.nan
+            res[:, at + i] = np.nan
             continue
         enc = buf[base + 1]
         if enc > 1 or buf[base] != 0:
             status[i] = 2
-            res[:, i] = np.nan
+            res[:, at + i] = np.nan
             continue
         le = enc == 1
         pos = 4  # offsets count from the end of the encapsulation header
@@ -236,7 +237,7 @@ def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, re
                     v = np.float64(iv)
                 else:
                     v = np.float64(u)
-                res[read_out[s, j], i] = v
+                res[read_out[s, j], at + i] = v
             pos += seg
             if s < n_seg - 1:  # a string: uint32 length (incl. NUL) aligned to 4, then bytes
                 pos += -(pos - 4) % 4
@@ -252,24 +253,31 @@ def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, re
         if not ok:
             status[i] = 3
             for j in range(n_out):
-                res[j, i] = np.nan
-    return res, status
+                res[j, at + i] = np.nan
+    return status
 
 
-def decode_batch(
-    program: CdrProgram, buf: np.ndarray, data_start: np.ndarray, data_length: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Decode the messages at ``buf[data_start[i]:][:data_length[i]]`` with ``program``.
+def decode_into(
+    program: CdrProgram,
+    buf: np.ndarray,
+    data_start: np.ndarray,
+    data_length: np.ndarray,
+    out: np.ndarray,
+    at: int,
+) -> np.ndarray:
+    """Decode the messages at ``buf[data_start[i]:][:data_length[i]]`` into ``out[:, at + i]``.
 
-    Returns
-    -------
-    values : ndarray, shape (len(program.fields), n_messages), float64
-        One row per field (so each field is contiguous); NaN columns where ``status != 0``.
-    status : ndarray, shape (n_messages,), int8
-        0 decoded; 1 shorter than the encapsulation header; 2 encapsulation kind not plain
-        CDR; 3 the message ends before its fields do.
+    ``out`` has one row per field of ``program`` (float64, C order) and at least
+    ``at + len(data_start)`` columns. Returns the status per message: 0 decoded; 1 shorter than
+    the encapsulation header; 2 encapsulation kind not plain CDR; 3 the message ends before its
+    fields do (the column is NaN for status != 0).
     """
-    return _decode(
+    if out.shape[0] != len(program.fields) or out.shape[1] < at + data_start.shape[0]:
+        raise ValueError(
+            f"out has shape {out.shape}, needs ({len(program.fields)}, "
+            f">= {at + data_start.shape[0]})"
+        )
+    status: np.ndarray = _decode(
         buf,
         data_start,
         data_length,
@@ -279,5 +287,18 @@ def decode_batch(
         program.read_out,
         program.read_dtype,
         program.read_size,
-        len(program.fields),
+        out,
+        at,
     )
+    return status
+
+
+def decode_batch(
+    program: CdrProgram, buf: np.ndarray, data_start: np.ndarray, data_length: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Decode messages into a new ``(len(program.fields), n_messages)`` array.
+
+    Returns ``(values, status)``; see :func:`decode_into`.
+    """
+    out = np.empty((len(program.fields), data_start.shape[0]))
+    return out, decode_into(program, buf, data_start, data_length, out, 0)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from axlebox.ingest.cdr_fast import CdrProgram, compile_program, decode_batch
+from axlebox.ingest.cdr_fast import CdrProgram, compile_program, decode_into
 from axlebox.ingest.decoders import (
     DECODER_FACTORIES,
     DecoderFactory,
@@ -96,6 +96,32 @@ class DecodedFile:
     problems: tuple[Problem, ...]
 
 
+class _Columns:
+    """Decoded values (one row per wanted field) and the two record times, growing by doubling
+    so that the compiled decoder writes each chunk straight into place (no concatenation)."""
+
+    def __init__(self, rows: int) -> None:
+        self.n = 0
+        self.vals = np.empty((rows, 0))
+        self.log = np.empty(0, np.int64)
+        self.pub = np.empty(0, np.int64)
+
+    def reserve(self, m: int) -> int:
+        """Room for ``m`` more messages; returns the first free column."""
+        need = self.n + m
+        cap = self.log.shape[0]
+        if need > cap:
+            cap = max(need, 2 * cap, 1024)
+            vals = np.empty((self.vals.shape[0], cap))
+            vals[:, : self.n] = self.vals[:, : self.n]
+            log = np.empty(cap, np.int64)
+            log[: self.n] = self.log[: self.n]
+            pub = np.empty(cap, np.int64)
+            pub[: self.n] = self.pub[: self.n]
+            self.vals, self.log, self.pub = vals, log, pub
+        return self.n
+
+
 class _Channel:
     """Per-channel decoding state (mutable while the file is read)."""
 
@@ -112,16 +138,13 @@ class _Channel:
         self.wanted: list[str] = []
         self.optional = 0  # leading wanted fields that may be missing (header stamp)
         self.has_header: bool | None = None
-        self.vals: list[np.ndarray] = []
-        self.hdr: list[np.ndarray] = []
+        self.cols = _Columns(0)
+        self.failed_at: list[int] = []  # columns of messages that could not be decoded
         self.flag_rows: dict[int, float] = {}  # wanted row -> "absent" value (omit_if)
-        self.flag_ok: dict[int, bool] = {}
         self.keep_rows: list[int] = []
         self.array_fields: list[str] = []
         self.seq_getters: list[Callable[[Any], list[float]]] = []
         self.arrays: dict[str, list[list[float]]] = {}
-        self.log: list[np.ndarray] = []
-        self.pub: list[np.ndarray] = []
         self.fast = 0
         self.slow = 0
         self.failed = 0
@@ -239,10 +262,10 @@ class _Decoder:
             if spec.omit_if is not None:
                 row = ch.wanted.index(spec.omit_if[0])
                 ch.flag_rows[row] = spec.omit_if[1]
-                ch.flag_ok[row] = True
         ch.keep_rows = [
             j for j, w in enumerate(ch.wanted) if j >= ch.optional and w in signal_fields
         ]
+        ch.cols = _Columns(len(ch.wanted))
 
     # -- messages ---------------------------------------------------------------------------
     def add_batch(self, batch: MessageBatch) -> None:
@@ -269,42 +292,31 @@ class _Decoder:
             self._decode(ch, batch, idx)
 
     def _decode(self, ch: _Channel, batch: MessageBatch, idx: np.ndarray | None) -> None:
-        take: Callable[[np.ndarray], np.ndarray] = (
-            (lambda a: a) if idx is None else (lambda a: a[idx])
-        )
-        ds, dl = take(batch.data_start), take(batch.data_length)
-        log, pub = take(batch.log_time), take(batch.publish_time)
-        ok = np.ones(ds.shape[0], bool)
-        if ch.program is not None:
-            vals, status = decode_batch(ch.program, batch.buf, ds, dl)
-            redo = np.flatnonzero(status)
-            ch.fast += int(ds.shape[0] - redo.shape[0])
+        if idx is None:
+            ds, dl = batch.data_start, batch.data_length
+            log, pub = batch.log_time, batch.publish_time
         else:
-            vals = np.full((len(ch.wanted), ds.shape[0]), np.nan)
-            redo = np.arange(ds.shape[0])
+            ds, dl = batch.data_start[idx], batch.data_length[idx]
+            log, pub = batch.log_time[idx], batch.publish_time[idx]
+        m = ds.shape[0]
+        cols = ch.cols
+        at = cols.reserve(m)
+        if ch.program is not None:
+            status = decode_into(ch.program, batch.buf, ds, dl, cols.vals, at)
+            redo = np.flatnonzero(status)
+            ch.fast += int(m - redo.shape[0])
+        else:
+            redo = np.arange(m)
         for k in redo.tolist():
             row = self._slow_one(ch, batch, int(ds[k]), int(dl[k]))
             if row is None:
-                ok[k] = False
+                cols.vals[:, at + k] = np.nan
+                ch.failed_at.append(at + k)
             else:
-                vals[:, k] = row
-        if not ok.all():
-            vals, log, pub = vals[:, ok], log[ok], pub[ok]
-        if ch.optional:  # header stamp rows -> int64 ns now, while the batch is in cache
-            sec, nsec = vals[0], vals[1]
-            good = np.isfinite(sec) & np.isfinite(nsec)
-            if good.all():
-                ch.hdr.append(sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64))
-            else:
-                t = np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
-                ch.hdr.append(np.where(good, t + np.nan_to_num(nsec).astype(np.int64), -1))
-        for row, absent in ch.flag_rows.items():
-            if ch.flag_ok[row]:
-                ch.flag_ok[row] = bool((vals[row] == absent).all())
-        # keep only the signal rows (stamps and flags are reduced above): less memory held
-        ch.vals.append(vals if len(ch.keep_rows) == vals.shape[0] else vals[ch.keep_rows])
-        ch.log.append(log)
-        ch.pub.append(pub)
+                cols.vals[:, at + k] = row
+        cols.log[at : at + m] = log
+        cols.pub[at : at + m] = pub
+        cols.n += m
 
     def _slow_one(self, ch: _Channel, batch: MessageBatch, start: int, length: int) -> Any:
         """Decode one message with the per-message decoder; None when it fails."""
@@ -375,20 +387,31 @@ class _Decoder:
                         )
                     )
                 continue
-            live = [c for c in chans if not c.skip and (c.wanted or c.array_fields) and c.vals]
+            live = [c for c in chans if not c.skip and (c.wanted or c.array_fields) and c.cols.n]
             if not live:
                 continue
             wanted = live[0].wanted
             live = [
                 c for c in live if c.wanted == wanted and c.array_fields == live[0].array_fields
             ]
-            parts = [v for c in live for v in c.vals]
-            log = np.concatenate([v for c in live for v in c.log])
-            pub = np.concatenate([v for c in live for v in c.pub])
-            fields = {
-                wanted[j]: np.concatenate([v[r] for v in parts])
-                for r, j in enumerate(live[0].keep_rows)
-            }
+            parts = []
+            for c in live:
+                n = c.cols.n
+                keep = None
+                if c.failed_at:
+                    keep = np.ones(n, bool)
+                    keep[c.failed_at] = False
+                vals, log_c, pub_c = c.cols.vals[:, :n], c.cols.log[:n], c.cols.pub[:n]
+                if keep is not None:
+                    vals, log_c, pub_c = vals[:, keep], log_c[keep], pub_c[keep]
+                parts.append((vals, log_c, pub_c))
+            if len(parts) == 1:
+                vals, log, pub = parts[0]
+            else:
+                vals = np.concatenate([p[0] for p in parts], axis=1)
+                log = np.concatenate([p[1] for p in parts])
+                pub = np.concatenate([p[2] for p in parts])
+            fields = {wanted[j]: vals[j] for j in live[0].keep_rows}
             for base in live[0].array_fields:
                 rows = [r for c in live for r in c.arrays[base]]
                 width = max((len(r) for r in rows), default=0)
@@ -397,12 +420,19 @@ class _Decoder:
                     table[i, : len(r)] = r
                 for k in range(width):
                     fields[f"{base}[{k}]"] = np.ascontiguousarray(table[:, k])
-            for c in live:
-                c.vals.clear()
-            flags = {wanted[row]: all(c.flag_ok[row] for c in live) for row in live[0].flag_rows}
+            flags = {
+                wanted[row]: bool((vals[row] == absent).all())
+                for row, absent in live[0].flag_rows.items()
+            }
             header: np.ndarray | None = None
             if live[0].optional:
-                header = np.concatenate([v for c in live for v in c.hdr])
+                sec, nsec = vals[0], vals[1]
+                good = np.isfinite(sec) & np.isfinite(nsec)
+                if good.all():
+                    header = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+                else:
+                    t = np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
+                    header = np.where(good, t + np.nan_to_num(nsec).astype(np.int64), -1)
                 if not (header >= 0).any():
                     header = None
             out[topic] = ChannelData(
