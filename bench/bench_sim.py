@@ -29,10 +29,14 @@ def main() -> None:
                 write_ride(ride, Path(tmp) / f"r-{encoding}.mcap", encoding=encoding)
                 t3 = time.perf_counter()
                 total = (t1 - t0) + (t3 - t2)
-                print(f"{f'20 s at {speed_kmh:.0f} km/h, sim + {encoding} write':34s} "
-                      f"{20.0:7.1f} {total:7.2f} {20.0 / total:11.1f}")
-        print(f"{f'20 s at {speed_kmh:.0f} km/h, simulate_ride only':34s} {20.0:7.1f} "
-              f"{t1 - t0:7.2f} {20.0 / (t1 - t0):11.1f}")
+                print(
+                    f"{f'20 s at {speed_kmh:.0f} km/h, sim + {encoding} write':34s} "
+                    f"{20.0:7.1f} {total:7.2f} {20.0 / total:11.1f}"
+                )
+        print(
+            f"{f'20 s at {speed_kmh:.0f} km/h, simulate_ride only':34s} {20.0:7.1f} "
+            f"{t1 - t0:7.2f} {20.0 / (t1 - t0):11.1f}"
+        )
     # the RK4 kernel alone (6 kHz, 34 states)
     import numpy as np
 
