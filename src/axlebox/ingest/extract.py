@@ -160,6 +160,7 @@ class _Decoder:
         self.channels: dict[int, _Channel] = {}
         self.metadata: dict[str, MappingProxyType[str, str]] = {}
         self._factories: list[DecoderFactory] | None = None
+        self.counts: dict[int, int] = {}  # message counts per channel id (Statistics), a hint
 
     @property
     def factories(self) -> list[DecoderFactory]:
@@ -266,6 +267,9 @@ class _Decoder:
             j for j, w in enumerate(ch.wanted) if j >= ch.optional and w in signal_fields
         ]
         ch.cols = _Columns(len(ch.wanted))
+        hint = self.counts.get(rec.id, 0)
+        if hint:
+            ch.cols.reserve(hint)  # exact size from the summary: no regrowth
 
     # -- messages ---------------------------------------------------------------------------
     def add_batch(self, batch: MessageBatch) -> None:
@@ -491,6 +495,7 @@ def decode_file(
     pol = policy if policy is not None else Policy(p, strict=strict, lenient=lenient)
     dec = _Decoder(p, mapping if mapping is not None else default_mapping(), pol, fast)
     scanner = McapScanner(p, pol, verify_crc=verify_crc)
+    dec.counts = scanner.channel_counts  # filled from the summary before the first message
     try:
         for item in scanner:
             if isinstance(item, MessageBatch):

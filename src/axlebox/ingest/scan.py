@@ -45,6 +45,7 @@ from axlebox.ingest.records import (
     OP_MESSAGE,
     OP_METADATA,
     OP_SCHEMA,
+    OP_STATISTICS,
     RECORD_HEADER,
     ChannelRecord,
     MetadataRecord,
@@ -266,6 +267,8 @@ class McapScanner:
         self.file_size = 0
         self._sha = hashlib.sha256()
         self.sha256 = ""
+        #: channel id -> message count from the summary's Statistics (a hint; may be empty)
+        self.channel_counts: dict[int, int] = {}
 
     # -- helpers ---------------------------------------------------------------------------
     def _corrupt(self, offset: int, what: str) -> CorruptRecordError:
@@ -356,12 +359,31 @@ class McapScanner:
         buf = np.frombuffer(f.read(footer_at - start), np.uint8)
         _msg, other, _stop, _status = walk_records(buf, 0, buf.shape[0])
         for op_k, s, n in zip(*other, strict=True):
-            if int(op_k) in (OP_SCHEMA, OP_CHANNEL):
-                body = buf[int(s) : int(s) + int(n)].tobytes()
+            body = buf[int(s) : int(s) + int(n)].tobytes()
+            if int(op_k) == OP_STATISTICS:
+                self._statistics(body, size)
+            elif int(op_k) in (OP_SCHEMA, OP_CHANNEL):
                 try:
                     yield parse_schema(body) if int(op_k) == OP_SCHEMA else parse_channel(body)
                 except _Malformed:
                     continue
+
+    def _statistics(self, body: bytes, size: int) -> None:
+        """Message counts per channel from the Statistics record: only a capacity hint, used
+        when they are plausible (no more messages than the file could hold)."""
+        fixed = struct.Struct("<QHIIIIQQI")
+        if len(body) < fixed.size:
+            return
+        *_, map_len = fixed.unpack_from(body, 0)
+        pos = fixed.size
+        if map_len % 10 or pos + map_len > len(body):
+            return
+        counts = {}
+        for k in range(pos, pos + map_len, 10):
+            cid, count = struct.unpack_from("<HQ", body, k)
+            counts[cid] = count
+        if sum(counts.values()) <= size // 31:  # 31 bytes: the smallest Message record
+            self.channel_counts.update(counts)
 
     def _records(
         self, f: Any, size: int
