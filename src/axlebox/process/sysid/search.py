@@ -80,31 +80,75 @@ class Candidate:
     value: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SearchResult:
-    """All candidates (best first), the best one refitted, and the common sample count."""
+    """All candidates (best first), the best one refitted, and the common sample count.
+
+    The table is kept as arrays (``orders`` has one column per name in ``names``); use
+    :attr:`candidates` or :meth:`table` to read it.
+    """
 
     structure: str
     criterion: str
     n_samples: int
-    candidates: tuple[Candidate, ...]
+    names: tuple[str, ...]
+    orders: NDArray[np.int64]
+    loss: FloatArray
+    n_params: NDArray[np.int64]
+    value: FloatArray
     model: PolyModel
+
+    def _candidate(self, i: int) -> Candidate:
+        return Candidate(
+            orders={k: int(v) for k, v in zip(self.names, self.orders[i], strict=True)},
+            loss=float(self.loss[i]),
+            n_params=int(self.n_params[i]),
+            value=float(self.value[i]),
+        )
 
     @property
     def best(self) -> Candidate:
-        """The candidate with the lowest criterion value."""
-        return self.candidates[0]
+        """The candidate with the lowest criterion value (fewest parameters on ties)."""
+        return self._candidate(0)
+
+    @property
+    def candidates(self) -> tuple[Candidate, ...]:
+        """Every candidate, best first."""
+        return tuple(self._candidate(i) for i in range(self.loss.size))
 
     def table(self) -> dict[str, NDArray[Any]]:
         """Columns (orders, loss, n_params, value) as arrays, best first."""
-        names = list(self.candidates[0].orders)
-        out: dict[str, NDArray[Any]] = {
-            k: np.array([c.orders[k] for c in self.candidates]) for k in names
-        }
-        out["loss"] = np.array([c.loss for c in self.candidates])
-        out["n_params"] = np.array([c.n_params for c in self.candidates])
-        out["value"] = np.array([c.value for c in self.candidates])
+        out: dict[str, NDArray[Any]] = {k: self.orders[:, j] for j, k in enumerate(self.names)}
+        out["loss"] = self.loss
+        out["n_params"] = self.n_params
+        out["value"] = self.value
         return out
+
+
+def _ranked(
+    structure: str,
+    criterion: str,
+    n: int,
+    names: tuple[str, ...],
+    orders: NDArray[np.int64],
+    loss: FloatArray,
+    value: FloatArray,
+    n_params: NDArray[np.int64],
+    model: Callable[[dict[str, int]], PolyModel],
+) -> SearchResult:
+    idx = np.lexsort((n_params, value))
+    best = {k: int(v) for k, v in zip(names, orders[idx[0]], strict=True)}
+    return SearchResult(
+        structure=structure,
+        criterion=criterion,
+        n_samples=n,
+        names=names,
+        orders=orders[idx],
+        loss=loss[idx],
+        n_params=n_params[idx],
+        value=value[idx],
+        model=model(best),
+    )
 
 
 def _ints(values: Iterable[int] | int, name: str) -> list[int]:
@@ -215,51 +259,64 @@ def arx_search(
     elif callable(criterion):
         score = criterion
 
-    rows: list[tuple[int, int, int, float, float]] = []  # na, nb, nk, loss, value
+    geqrf = scipy.linalg.get_lapack_funcs("geqrf", (r_full,))
+    nb_arr = np.asarray(nb_l)
+    blocks: list[FloatArray] = []  # rows of (na, nb, nk, loss, value)
     for k in nk_l:
         for a in na_l:
             cols = list(range(a)) + [na_max + (k - nk_min) + j for j in range(nb_max)] + [ycol]
-            rs = scipy.linalg.qr(r_full[:, cols], mode="r", check_finite=False)[0]
-            r_y = rs[: len(cols), -1]
+            qr = geqrf(np.asfortranarray(r_full[:, cols]))[0]  # R in the upper triangle
+            m_all = len(cols) - 1
+            r_y = qr[: m_all + 1, -1]
             rss_tail = np.cumsum((r_y**2)[::-1])[::-1]  # rss_tail[m] = Σ_{j>=m} r_j²
-            diag = np.abs(np.diag(rs)[: len(cols) - 1])
-            for b in nb_l:
-                if b == 0 and k != nk_l[0]:
-                    continue  # nb = 0 does not depend on nk
-                if a + b == 0:
-                    continue
-                m = a + b
-                if diag[:m].size and diag[:m].min() < 1e-9 * max(diag[:m].max(), 1e-300):
-                    continue  # rank deficient: not a candidate
-                loss = max(float(rss_tail[m]) / n, np.finfo(float).tiny)
-                value = float("nan")
-                if score is not None:
-                    rsub = rs[:m, :m]
-                    theta = scipy.linalg.solve_triangular(rsub, r_y[:m], check_finite=False)
-                    theta = theta / scale[cols[:m]]
-                    # columns were [y-lags(a), u-lags(nb_max)]: keep the first b u-lags
+            diag = np.abs(np.diag(qr)[:m_all])
+            ok = np.ones(nb_arr.size, dtype=bool)
+            if k != nk_l[0]:
+                ok &= nb_arr > 0  # nb = 0 does not depend on nk
+            ok &= a + nb_arr > 0
+            m = a + nb_arr
+            if diag.size:
+                # rank test on the prefix of m columns: min |R_ii| against max |R_ii|
+                dmin = np.minimum.accumulate(diag)
+                dmax = np.maximum.accumulate(diag)
+                mi = np.clip(m - 1, 0, diag.size - 1)
+                ok &= (m == 0) | (dmin[mi] >= 1e-9 * dmax[mi])
+            if not ok.any():
+                continue
+            mm = m[ok]
+            block = np.empty((mm.size, 5))
+            block[:, 0] = a
+            block[:, 1] = nb_arr[ok]
+            block[:, 2] = k
+            block[:, 3] = np.maximum(rss_tail[mm] / n, np.finfo(float).tiny)
+            block[:, 4] = np.nan
+            if score is not None:
+                rs = np.triu(qr[:m_all, :m_all])
+                for row, mj in zip(block, mm, strict=True):
+                    b = int(row[1])
+                    theta = scipy.linalg.solve_triangular(rs[:mj, :mj], r_y[:mj])
+                    theta = theta / scale[cols[:mj]]
+                    # columns were [y-lags(a), u-lags(nb_max)]: the first b u-lags are used
                     model = model_from_theta(theta, a, (b,), (k,), Ts=Ts, structure="arx")
-                    value = float(score(model))
-                rows.append((a, b, k, loss, value))
-    if not rows:
+                    row[4] = float(score(model))
+            blocks.append(block)
+    if not blocks:
         raise OrderError("arx_search: no candidate could be estimated (all rank deficient)")
-    arr = np.array(rows)
+    arr = np.vstack(blocks)
+    d = (arr[:, 0] + arr[:, 1]).astype(np.int64)
     if score is None:
-        d = arr[:, 0] + arr[:, 1]
-        arr[:, 4] = _VECTOR[name](arr[:, 3], d, n)
-    order = np.lexsort((arr[:, 0] + arr[:, 1], arr[:, 4]))
-    cands = tuple(
-        Candidate(
-            orders={"na": int(arr[i, 0]), "nb": int(arr[i, 1]), "nk": int(arr[i, 2])},
-            loss=float(arr[i, 3]),
-            n_params=int(arr[i, 0] + arr[i, 1]),
-            value=float(arr[i, 4]),
-        )
-        for i in order
+        arr[:, 4] = _VECTOR[name](arr[:, 3], d.astype(float), n)
+    return _ranked(
+        "arx",
+        name,
+        n,
+        ("na", "nb", "nk"),
+        arr[:, :3].astype(np.int64),
+        arr[:, 3],
+        arr[:, 4],
+        d,
+        lambda o: arx(yy, uu, o["na"], o["nb"], o["nk"], Ts=Ts),
     )
-    best = cands[0].orders
-    model = arx(yy, uu, best["na"], best["nb"], best["nk"], Ts=Ts)
-    return SearchResult("arx", name, n, cands, model)
 
 
 def delay_estimate(
@@ -392,5 +449,16 @@ def pem_search(
             run(dict(zip(names, c, strict=True)))
     if not seen:
         raise OrderError(f"pem_search: no {structure} candidate could be estimated")
-    ranked = sorted(seen.values(), key=lambda cm: (cm[0].value, cm[0].n_params))
-    return SearchResult(structure, name, n_common, tuple(c for c, _ in ranked), ranked[0][1])
+    cands = [c for c, _ in seen.values()]
+    models = {tuple(c.orders[k] for k in names): m for c, m in seen.values()}
+    return _ranked(
+        structure,
+        name,
+        n_common,
+        names,
+        np.array([[c.orders[k] for k in names] for c in cands], dtype=np.int64),
+        np.array([c.loss for c in cands]),
+        np.array([c.value for c in cands]),
+        np.array([c.n_params for c in cands], dtype=np.int64),
+        lambda o: models[tuple(o[k] for k in names)],
+    )
