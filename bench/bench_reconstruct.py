@@ -18,19 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from axlebox.ingest import ingest_file
+from axlebox.process.demo import DEMO_TARGETS
 from axlebox.process.fit import FitOptions
 from axlebox.process.pipeline import fit_files, reconstruct_files
 from axlebox.process.reconstruct import results_table
 from axlebox.sim import simulate_fleet
 
-TARGETS = (
-    "ws1_left.force.z",
-    "ws1_right.force.z",
-    "ws1_left.force.y",
-    "ws1_right.force.y",
-    "truth.ws1_left.irr.z",
-    "truth.ws1_right.irr.z",
-)
+TARGETS = DEMO_TARGETS
 METHODS = {
     "miso (default)": FitOptions(methods=("miso",)),
     "fir (naive floor)": FitOptions(methods=("fir",)),
