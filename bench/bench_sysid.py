@@ -2,12 +2,18 @@
 
 Run from the repository root::
 
-    .venv/bin/python bench/bench_sysid.py            # N = 3 000 and N = 100 000 (~2-4 min)
-    .venv/bin/python bench/bench_sysid.py --full     # also SIPPY OE/BJ at N = 100 000 (slow)
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_sysid.py         # ~1-2 min
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_sysid.py --full  # + SIPPY OE/BJ at
+                                                                         # N = 100 000 (~10 min)
+
+One BLAS thread: on a shared 2-core machine, threaded BLAS mostly spins and makes both
+packages' timings erratic.
 
 Times are the best of ``--repeat`` warm runs (each estimator is run once before timing).
-Validation fit is the simulation fit % on a fresh record of the same system (MATLAB
-definition). SIPPY's delay ``theta`` is MATLAB's ``nk − 1``; the orders below are matched.
+Validation fit is the simulation (and one-step prediction) fit % on a fresh record of the same
+system (MATLAB definition); ``V = a / b`` in the note is the estimation loss ``e'e/N`` (zero
+initial state, the criterion PEM minimises) of axlebox's and SIPPY's model. SIPPY's delay
+``theta`` is MATLAB's ``nk − 1``; the orders below are matched.
 SIPPY is a bench-only dependency: ``.venv/bin/pip install sippy-unipi``.
 """
 
@@ -19,7 +25,7 @@ import io
 import platform
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,6 +62,21 @@ def _second_order(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def second_order(n: int) -> Data:
     y, u = _second_order(n, 1)
     yv, uv = _second_order(n, 2)
+    return Data(y, u, yv, uv)
+
+
+def _armax_data(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A true ARMAX system: A·y = B·u + C·e with C = 1 + 0.5q⁻¹."""
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(n)
+    e = 0.5 * rng.standard_normal(n)
+    a = [1.0, -1.5, 0.7]
+    return lfilter([0.0, 1.0, 0.5], a, u) + lfilter([1.0, 0.5], a, e), u
+
+
+def armax_data(n: int) -> Data:
+    y, u = _armax_data(n, 5)
+    yv, uv = _armax_data(n, 6)
     return Data(y, u, yv, uv)
 
 
@@ -126,6 +147,14 @@ def _sippy_fits(model: Any, d: Data) -> tuple[float, float]:
     return fit_percent(d.y_val, sim), fit_percent(d.y_val, pred)
 
 
+def _sippy_loss(model: Any, d: Data) -> float:
+    """MATLAB's loss ``V = e'e/N`` of a SIPPY model on the estimation data (zero state)."""
+    bg, ag = _sippy_ba(model)
+    bh, ah = _sippy_h(model)
+    e = lfilter(ah, bh, d.y - lfilter(bg, ag, d.u))
+    return float(e @ e) / d.y.size
+
+
 def _ax_fits(model: Any, d: Data) -> tuple[float, float]:
     return (
         fit_percent(d.y_val, model.simulate(d.u_val)),
@@ -184,8 +213,7 @@ class Row:
         )
 
 
-def bench_structures(d: Data, repeat: int, sippy_slow: bool) -> list[Row]:
-    rows = []
+def bench_structures(d: Data, repeat: int, sippy_slow: bool) -> Iterator[Row]:
     n = d.y.size
     for label, ax_call, method, kw in CASES:
         t_ax, m = _best_time(lambda ax_call=ax_call: ax_call(d), repeat)
@@ -204,8 +232,32 @@ def bench_structures(d: Data, repeat: int, sippy_slow: bool) -> list[Row]:
                 warm=n <= 20_000,
             )
             fit_s, pred_s = _sippy_fits(ms, d)
-        rows.append(Row(label, n, t_ax, t_s, fit_ax, fit_s, note, pred_ax, pred_s))
-    return rows
+            note = f"V = {m.report.loss:.5f} / {_sippy_loss(ms, d):.5f}"
+        yield Row(label, n, t_ax, t_s, fit_ax, fit_s, note, pred_ax, pred_s)
+
+
+def bench_armax_true(repeat: int) -> list[Row]:
+    """ARMAX where ARMAX is the true structure (the comparison above is mis-specified)."""
+    d = armax_data(3000)
+    t_ax, m = _best_time(lambda: armax(d.y, d.u, 2, 2, 1, 1), repeat)
+    fit_ax, pred_ax = _ax_fits(m, d)
+    t_s = fit_s = pred_s = None
+    if sippy_id is not None:
+        t_s, ms = _best_time(lambda: _sippy(d.y, d.u, "ARMAX", ARMAX_orders=[2, 2, 1, 0]), repeat)
+        fit_s, pred_s = _sippy_fits(ms, d)
+    return [
+        Row(
+            "ARMAX(2,2,1,1), ARMAX data",
+            3000,
+            t_ax,
+            t_s,
+            fit_ax,
+            fit_s,
+            "true structure",
+            pred_ax,
+            pred_s,
+        )
+    ]
 
 
 def bench_targets(repeat: int) -> list[Row]:
@@ -301,7 +353,7 @@ def main() -> None:
     for n in args.sizes:
         for row in bench_structures(second_order(n), args.repeat if n <= 20_000 else 1, args.full):
             print(row.line(), flush=True)
-    for row in bench_targets(args.repeat):
+    for row in bench_armax_true(args.repeat) + bench_targets(args.repeat):
         print(row.line(), flush=True)
 
 
