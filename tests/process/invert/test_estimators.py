@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from axlebox.errors import ConfigError, InputError
+from axlebox.errors import AxleboxWarning, ConfigError, InputError
 from axlebox.process.invert import (
     FirInverse,
     akf_estimate,
@@ -68,6 +68,19 @@ def test_tikhonov_gcv_beats_the_naive_inverse_under_noise(order: int) -> None:
     }
     best = min(errs, key=errs.__getitem__)
     assert 1 / 30 <= res.lam / best <= 30
+
+
+def test_tikhonov_band_and_gcv_warning() -> None:
+    u = smooth(16000, 36, f_hz=20.0)
+    y = lfilter(B_LP, A_LP, u)
+    fs = 150.0
+    res = tikhonov_deconvolve(B_LP, A_LP, y, lam=1e-9, ts=1 / fs, band_hz=(2.0, 10.0))
+    spec = np.abs(np.fft.rfft(res.u[2000:14000] * np.hanning(12000)))
+    f = np.fft.rfftfreq(12000, 1 / fs)
+    assert spec[(f > 0.1) & (f < 1.5)].max() < 1e-2 * spec[(f > 3) & (f < 9)].max()
+    # noise-free data: GCV wants λ → 0, the edge of its grid, and says so
+    with pytest.warns(AxleboxWarning, match="GCV chose"):
+        tikhonov_deconvolve(B_LP, A_LP, y)
 
 
 def test_tikhonov_simo_uses_every_channel() -> None:
@@ -157,6 +170,11 @@ def test_fir_apply_is_the_lagged_regression() -> None:
         (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), lam="lc"), InputError, "'gcv'"),
         (lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), lam=-1.0), InputError, "> 0"),
         (lambda: tikhonov_deconvolve([], None, np.zeros(10)), InputError, "at least one"),
+        (
+            lambda: tikhonov_deconvolve(B_MIN, A, np.zeros(10), ts=0.01, band_hz=(60.0, 10.0)),
+            InputError,
+            "band_hz must satisfy",
+        ),
         (lambda: gdm_estimate([(B_MIN, A)], np.zeros((10, 2))), InputError, "2 channel"),
         (lambda: gdm_estimate([(B_MIN, A)], np.zeros(10), r=-1.0), InputError, "r must be > 0"),
         (

@@ -9,7 +9,14 @@ import pytest
 from scipy.signal import butter, freqz, sosfilt
 
 from axlebox.errors import ConfigError, InputError
-from axlebox.process.invert import METHODS, Inverse, invert, reconstruct, split_zeros
+from axlebox.process.invert import (
+    METHODS,
+    Inverse,
+    filter_like,
+    invert,
+    reconstruct,
+    split_zeros,
+)
 
 from ._systems import B_DC, B_MIN, B_NMP, B_NMP_CPLX, FS, MODELS, A, simulate, smooth, white
 
@@ -58,6 +65,12 @@ def test_direct_refuses_non_minimum_phase() -> None:
 @pytest.mark.parametrize("td", [0.0, 0.3, 0.8])
 @pytest.mark.parametrize("b", [B_MIN, np.array([0.0, 0.0, 0.0, 2.0, 1.0])])
 def test_reference_filter_has_unit_dc_gain_and_the_papers_form(td: float, b: np.ndarray) -> None:
+    u = white(2000, 5)
+    inv0 = invert(b, A, method="direct", td=td)
+    # the reconstruction is exactly the reference filter applied to the input
+    np.testing.assert_allclose(
+        reconstruct(inv0, simulate(b, u))[:-5], filter_like(inv0, u)[:-5], atol=1e-9
+    )
     inv = invert(b, A, method="direct", td=td)
     nk = inv.nk
     loop = _g(b) * inv.frequency_response(W)  # G·G* with the preview advanced
@@ -109,18 +122,24 @@ def test_dc_zeros_are_replaced_by_a_highpass_without_drift() -> None:
     y = simulate(B_DC, u)
     inv = invert(B_DC, A, method="reflect", ts=1.0 / FS, highpass_hz=0.5)
     assert inv.dc_zeros.size == 2 and inv.highpass_order == 3 and inv.stable
-    u_hat = reconstruct(inv, y)
+    u_hat = reconstruct(inv, y, zero_phase=False)
     hp = inv.highpass_sos()
     assert hp is not None
     np.testing.assert_allclose(hp, butter(3, 0.5, btype="highpass", fs=FS, output="sos"))
     ref = sosfilt(hp, u)
     np.testing.assert_allclose(u_hat[:-1], ref[:-1], atol=1e-9 * np.std(ref))
+    np.testing.assert_allclose(filter_like(inv, u, zero_phase=False), ref)
+    # batch default: the high-pass's phase cancelled by a backward pass, as filter_like does
+    zp = reconstruct(inv, y)
+    np.testing.assert_allclose(zp[:-2000], filter_like(inv, u)[:-2000], atol=1e-6 * np.std(ref))
     # a sensor offset on y neither drifts nor leaks through the inverse
-    drift = reconstruct(inv, np.full(20000, 1e-3))
+    drift = reconstruct(inv, np.full(20000, 1e-3), zero_phase=False)
     assert np.abs(drift[-2000:]).max() < 1e-9
     # with p = m the offset gives a bounded constant, not a drift
     flat = reconstruct(
-        invert(B_DC, A, ts=1.0 / FS, highpass_hz=0.5, highpass_order=2), np.full(20000, 1e-3)
+        invert(B_DC, A, ts=1.0 / FS, highpass_hz=0.5, highpass_order=2),
+        np.full(20000, 1e-3),
+        zero_phase=False,
     )
     assert np.ptp(flat[-5000:]) < 1e-9 and np.isfinite(flat).all()
 

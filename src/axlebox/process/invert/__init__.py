@@ -12,7 +12,13 @@
 * :mod:`~axlebox.process.invert.metrics` — Pearson, fit, spectra, coherence, band-passed scores.
 """
 
-from axlebox.process.invert.apply import apply_inverse, initial_state, reconstruct, state_size
+from axlebox.process.invert.apply import (
+    apply_inverse,
+    filter_like,
+    initial_state,
+    reconstruct,
+    state_size,
+)
 from axlebox.process.invert.band import (
     EN13848_BANDS,
     ObservableBand,
@@ -78,6 +84,7 @@ __all__ = [
     "akf_estimate",
     "apply_inverse",
     "bandpass",
+    "filter_like",
     "fir_miso_apply",
     "fir_miso_fit",
     "fit_percent",

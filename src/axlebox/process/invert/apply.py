@@ -21,7 +21,7 @@ from axlebox.errors import InputError
 from axlebox.process.invert._checks import FloatArray, as_signal
 from axlebox.process.invert.inverse import Inverse
 
-__all__ = ["apply_inverse", "initial_state", "reconstruct", "state_size"]
+__all__ = ["apply_inverse", "filter_like", "initial_state", "reconstruct", "state_size"]
 
 
 def state_size(inv: Inverse) -> int:
@@ -93,7 +93,7 @@ def apply_inverse(
     return u, np.concatenate([sos_zf.reshape(-1), fir_zf])
 
 
-def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
+def reconstruct(inv: Inverse, y: ArrayLike, *, zero_phase: bool = True) -> FloatArray:
     r"""Reconstruct the input from a whole record ``y`` (batch, delay compensated).
 
     .. math::
@@ -103,12 +103,20 @@ def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
     ``H_c`` run forwards (sections), ``1/A_anti(q)`` run on the time-reversed signal, and
     the ``preview`` advance taken out.
 
+    An inverse with a high-pass (zeros at DC) gives back ``HP(q⁻¹)·u``, whose phase lag
+    above the cut-off spoils a comparison with the true input — and long waves, just above
+    the cut-off, carry most of a profile's variance. With ``zero_phase=True`` the output is
+    run backwards through the same high-pass once more, so the result is the zero-phase
+    ``|HP|²·u`` (−6 dB at the cut-off); :func:`filter_like` filters a true input the same way.
+
     Parameters
     ----------
     inv : Inverse
         Any inverse.
     y : array_like, shape (n_samples,)
         The measured response, starting at rest.
+    zero_phase : bool
+        Cancel the high-pass's phase by a backward pass (no effect without a high-pass).
 
     Returns
     -------
@@ -128,4 +136,37 @@ def reconstruct(inv: Inverse, y: ArrayLike) -> FloatArray:
     if 0 < inv.preview < n:
         # û(t) for t > n − 1 − preview needs y after the record: hold the last one known
         out[n - inv.preview :] = out[n - inv.preview - 1]
+    hp = inv.highpass_sos()
+    if zero_phase and hp is not None:
+        out = np.ascontiguousarray(sosfilt(hp, out[::-1])[::-1])
+    return out
+
+
+def filter_like(inv: Inverse, u: ArrayLike, *, zero_phase: bool = True) -> FloatArray:
+    r"""Filter a true input ``u`` the way :func:`reconstruct` band-limits its estimate.
+
+    What an exact reconstruction returns instead of ``u``: the reference filter's low-pass
+    ``((1 − Td)/(1 − Td q⁻¹))^{nk}`` (when ``Td > 0``), the high-pass that replaces zeros at
+    DC (forwards, and with ``zero_phase`` backwards too) — and nothing else. Score
+    ``reconstruct(inv, y)`` against ``filter_like(inv, u)`` to measure the inversion rather
+    than the chosen band.
+
+    Parameters
+    ----------
+    inv : Inverse
+        The inverse.
+    u : array_like, shape (n_samples,)
+        True input.
+    zero_phase : bool
+        As in :func:`reconstruct`.
+    """
+    x = as_signal(u, "u")
+    if inv.td > 0.0 and inv.nk:
+        x = lfilter([(1.0 - inv.td) ** inv.nk], np.poly(np.full(inv.nk, inv.td)), x)
+    hp = inv.highpass_sos()
+    if hp is not None:
+        x = sosfilt(hp, x)
+        if zero_phase:
+            x = sosfilt(hp, x[::-1])[::-1]
+    out: FloatArray = np.ascontiguousarray(x)
     return out

@@ -22,7 +22,10 @@ sides, deconvolved by FFT and overlap-added. The regularised inverse is two-side
 padding holds its tails, so the result is the linear (not circular) deconvolution as long as
 the inverse's impulse response decays within ``block/2`` samples. Cost ``O(N log block)``.
 
-**λ by GCV.** With the influence ``a_k = S_k/(S_k + λ|D_k|^2)``, ``S_k = Σ_c |H_{c,k}|^2``,
+**λ by GCV** (or given: GCV assumes the unexplained part of ``y`` is white noise; where it
+is not — other excitation paths, bias, drift — GCV over-smooths, and a warning says so;
+choose λ on a validation record instead). With the influence
+``a_k = S_k/(S_k + λ|D_k|^2)``, ``S_k = Σ_c |H_{c,k}|^2``,
 
 .. math::
 
@@ -38,16 +41,17 @@ pass. λ is searched on a log grid relative to ``max S_k`` and refined around th
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.signal import freqz
 
-from axlebox.errors import InputError
-from axlebox.process.invert._checks import FloatArray, as_channels, as_model
+from axlebox.errors import AxleboxWarning, InputError
+from axlebox.process.invert._checks import FloatArray, as_channels, as_model, positive
 
 __all__ = ["TikhonovResult", "tikhonov_deconvolve"]
 
@@ -112,9 +116,11 @@ def tikhonov_deconvolve(
     y: ArrayLike,
     *,
     lam: float | str = "gcv",
-    order: int = 2,
+    order: int = 0,
     block: int = 4096,
     n_grid: int = 49,
+    ts: float = 1.0,
+    band_hz: tuple[float, float] | None = None,
 ) -> TikhonovResult:
     r"""Regularised deconvolution of ``y`` by ``G = b/a`` (or by several models at once).
 
@@ -128,21 +134,30 @@ def tikhonov_deconvolve(
     lam : float or "gcv"
         Regularisation weight, or ``"gcv"`` to choose it by generalised cross-validation.
     order : {0, 1, 2}
-        Order of the difference operator ``D``. Default 2 (curvature): it penalises the high
-        frequencies where an inverse amplifies noise, and GCV then lands near the best λ;
-        with ``order=0`` GCV (which scores the fit of ``y``, not of ``u``) tends to choose a
-        λ too small for the input (bench: Pearson 0.9953 vs 0.99996 with 2 % noise).
+        Order of the difference operator ``D``. Default 0: it shrinks the bins where ``|H|``
+        is small, whichever band that is (long waves, for irregularity → acceleration).
+        ``order=2`` shrinks high frequencies only: better for a low-pass plant with white
+        sensor noise (bench: Pearson 0.99996 vs 0.9953), useless where ``|H|`` is small at
+        low frequencies.
     block : int
         Frame length (even, ≥ 64); the inverse's impulse response must decay within
         ``block/2`` samples.
     n_grid : int
         Points of the GCV grid.
+    ts : float
+        Sample time in s (for ``band_hz``).
+    band_hz : (float, float), optional
+        Only give back this band: the estimate is zero outside it and GCV scores only the
+        bins inside. Use it to leave out what the response cannot see (long waves below
+        ``v/λ_max``): low-frequency response content the model does not explain (bias, drift,
+        other paths) otherwise drives GCV to an over-smoothing λ.
 
     Returns
     -------
     TikhonovResult
     """
     models = _models(b, a)
+    step = positive(ts, "ts")
     yy = as_channels(y, "y", min_len=2)
     if yy.shape[1] != len(models):
         raise InputError(f"y has {yy.shape[1]} channel(s) but {len(models)} model(s) were given")
@@ -155,6 +170,17 @@ def tikhonov_deconvolve(
     nfft = 2 * nb
     pad = nb // 2
     w = np.linspace(0.0, np.pi, nfft // 2 + 1)
+    if band_hz is None:
+        mask = np.ones(w.size, dtype=bool)
+    else:
+        lo, hi = float(band_hz[0]), float(band_hz[1])
+        nyq = 0.5 / step
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi and lo < nyq):
+            raise InputError(
+                f"band_hz must satisfy 0 ≤ low < high, low < {nyq:g} Hz, got {band_hz!r}"
+            )
+        f = w / (2.0 * np.pi * step)
+        mask = (f >= lo) & (f <= hi)
     h = np.stack([freqz(mb, ma, worN=w)[1] for mb, ma in models], axis=1)  # (nf, n_ch)
     s = np.sum(np.abs(h) ** 2, axis=1)
     d2 = np.abs(1.0 - np.exp(-1j * w)) ** (2 * order)
@@ -181,8 +207,20 @@ def tikhonov_deconvolve(
             proj = np.abs(np.sum(np.conj(h) * spec, axis=1)) ** 2 / s_safe
             perp += np.maximum(power - proj, 0.0)
             par += proj
-        grid, gcv = _gcv_search(s, d2, perp, par, yy.shape[1], n_grid)
-        lam_v = float(grid[np.argmin(gcv)])
+        grid, gcv = _gcv_search(s, d2, perp, par, yy.shape[1], n_grid, mask)
+        best = int(np.argmin(gcv))
+        lam_v = float(grid[best])
+        top = float(np.max(s[mask]))
+        if best in (0, grid.size - 1) or lam_v > top:
+            # λ above max|H|² halves every bin: GCV has taken the data for noise
+            warnings.warn(
+                f"GCV chose λ = {lam_v:.3g} (max |H|² in band {top:.3g}): at the edge of its "
+                f"grid or over-smoothing the whole band, an unreliable choice (response "
+                f"content the model does not explain is not white noise); give lam "
+                f"explicitly, e.g. chosen on a validation ride",
+                AxleboxWarning,
+                stacklevel=2,
+            )
     else:
         lam_v = float(lam)
         if not np.isfinite(lam_v) or lam_v <= 0.0:
@@ -190,9 +228,8 @@ def tikhonov_deconvolve(
 
     den = s + lam_v * d2
     # bins where S and |D|² both vanish (a zero at DC with order ≥ 1) give nothing back
-    gain = (
-        np.where(den > 0.0, 1.0, 0.0)[:, None] * np.conj(h) / np.where(den > 0, den, 1.0)[:, None]
-    )
+    keep = (den > 0.0) & mask
+    gain = np.where(keep, 1.0, 0.0)[:, None] * np.conj(h) / np.where(den > 0, den, 1.0)[:, None]
     out = np.zeros(n + 2 * nb + nfft)
     off = nb  # output index of sample 0 (room for frames that start before 0)
     for start in starts:
@@ -207,12 +244,21 @@ def tikhonov_deconvolve(
 
 
 def _gcv_search(
-    s: FloatArray, d2: FloatArray, perp: FloatArray, par: FloatArray, n_ch: int, n_grid: int
+    s: FloatArray,
+    d2: FloatArray,
+    perp: FloatArray,
+    par: FloatArray,
+    n_ch: int,
+    n_grid: int,
+    mask: NDArray[np.bool_],
 ) -> tuple[FloatArray, FloatArray]:
-    # rfft bins stand for two-sided bins: weight interior ones twice
+    # rfft bins stand for two-sided bins: weight interior ones twice; bins out of band: 0
     wt = np.full(s.size, 2.0)
     wt[0] = wt[-1] = 1.0
-    scale = float(np.max(s))
+    wt = np.where(mask, wt, 0.0)
+    if not np.any(wt > 0.0):
+        raise InputError("band_hz holds no frequency bin of the block; widen it or the block")
+    scale = float(np.max(s[mask])) if np.any(mask) else 0.0
     if scale <= 0.0:
         raise InputError("the model's frequency response is zero everywhere")
 
