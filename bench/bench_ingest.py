@@ -140,6 +140,7 @@ def _child(mode: str, path: Path) -> dict[str, float]:
     gc.collect()
     _reset_peak()
     base = _status_mb("VmRSS")
+    cpu = time.process_time()
     t = time.perf_counter()
     if mode == "fast":
         ride = read_ride(path)
@@ -163,8 +164,15 @@ def _child(mode: str, path: Path) -> dict[str, float]:
                 acc.setdefault(ch.topic, []).append((msg.log_time, a.x, a.y, a.z))
                 n += 1
     dt = time.perf_counter() - t
+    cpu = time.process_time() - cpu
     peak = _status_mb("VmHWM")
-    return {"messages": n, "seconds": dt, "msgs_per_s": n / dt, "peak_mb": peak - base}
+    return {
+        "messages": n,
+        "seconds": dt,
+        "cpu_s": cpu,
+        "msgs_per_s": n / dt,
+        "peak_mb": peak - base,
+    }
 
 
 def _run(mode: str, path: Path) -> dict[str, float]:
@@ -218,14 +226,14 @@ def main() -> None:
         results.append((mode, path, best))
     ref = next(r for m, p, r in results if m == "mcap-ros2")["msgs_per_s"]
     print(
-        f"{'path':<12} {'file':<18} {'messages':>9} {'best s':>8} {'median s':>8} "
-        f"{'msg/s (best)':>13} {'x mcap-ros2':>11} {'peak MiB':>9}"
+        "| path | file | messages | best wall s | median wall s | CPU s (best run) "
+        "| msg/s (best wall) | × mcap-ros2 | peak MiB |\n|---|---|--:|--:|--:|--:|--:|--:|--:|"
     )
     for mode, path, r in results:
         print(
-            f"{mode:<12} {path.name:<18} {int(r['messages']):>9} {r['seconds']:>8.3f} "
-            f"{r['median_s']:>8.3f} {r['msgs_per_s']:>13,.0f} {r['msgs_per_s'] / ref:>11.1f} "
-            f"{r['peak_mb']:>9.1f}"
+            f"| {mode} | {path.name} | {int(r['messages'])} | {r['seconds']:.3f} "
+            f"| {r['median_s']:.3f} | {r['cpu_s']:.3f} | {r['msgs_per_s']:,.0f} "
+            f"| {r['msgs_per_s'] / ref:.1f} | {r['peak_mb']:.1f} |"
         )
     print(f"# load average after: {os.getloadavg()[0]:.2f}")
 
