@@ -78,9 +78,9 @@ def test_tikhonov_band_and_gcv_warning() -> None:
     spec = np.abs(np.fft.rfft(res.u[2000:14000] * np.hanning(12000)))
     f = np.fft.rfftfreq(12000, 1 / fs)
     assert spec[(f > 0.1) & (f < 1.5)].max() < 1e-2 * spec[(f > 3) & (f < 9)].max()
-    # noise-free data: GCV wants λ → 0, the edge of its grid, and says so
+    # a response that is pure noise: GCV suppresses the whole band, and says so
     with pytest.warns(AxleboxWarning, match="GCV chose"):
-        tikhonov_deconvolve(B_LP, A_LP, y)
+        tikhonov_deconvolve(B_LP, A_LP, white(16000, 37))
 
 
 def test_tikhonov_simo_uses_every_channel() -> None:
