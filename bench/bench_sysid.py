@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import platform
 import time
 import warnings
@@ -155,6 +156,12 @@ def _sippy_loss(model: Any, d: Data) -> float:
     return float(e @ e) / d.y.size
 
 
+def _ax_loss(model: Any, d: Data) -> float:
+    """The same loss for an axlebox model (all N samples, zero state)."""
+    e = model.residuals(d.y, d.u)
+    return float(e @ e) / d.y.size
+
+
 def _ax_fits(model: Any, d: Data) -> tuple[float, float]:
     return (
         fit_percent(d.y_val, model.simulate(d.u_val)),
@@ -232,7 +239,7 @@ def bench_structures(d: Data, repeat: int, sippy_slow: bool) -> Iterator[Row]:
                 warm=n <= 20_000,
             )
             fit_s, pred_s = _sippy_fits(ms, d)
-            note = f"V = {m.report.loss:.5f} / {_sippy_loss(ms, d):.5f}"
+            note = f"V = {_ax_loss(m, d):.5f} / {_sippy_loss(ms, d):.5f}"
         yield Row(label, n, t_ax, t_s, fit_ax, fit_s, note, pred_ax, pred_s)
 
 
@@ -342,7 +349,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[3000, 100_000])
     args = ap.parse_args()
     print(
-        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.platform()}; "
+        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {' '.join(os.uname())}; "
         f"{_cpu()}; numpy {np.__version__}; SIPPY {_sippy_version()}"
     )
     print(
