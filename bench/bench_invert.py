@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python -m bench.bench_invert [--n 4000000] [--n-est 300000] [--repeat 3]
+    .venv/bin/python -m bench.bench_invert [--n 4000000] [--n-est 300000] [--repeat 3] [--sim]
 
 On a synthetic direct model of the size the order search returns (na = 4, nb = 5, nk = 2,
 a complex pair of non-minimum-phase zeros), 150 Hz:
@@ -13,8 +13,13 @@ a complex pair of non-minimum-phase zeros), 150 Hz:
   augmented Kalman + RTS, Gillijns–De Moor on a minimum-phase pair, FIR MISO fit and apply on
   15 channels) and the Q15/Q31 integer emulation;
 - **accuracy**: Pearson correlation and fit of the reconstructed input (5 Hz band-limited)
-  from responses with 2 % white noise, every method side by side (not the simulator rides:
-  those are the lead's table).
+  from responses with 2 % white noise, every method side by side;
+- ``--sim``: a first look on the simulator (the lead's table is the real comparison): ARX
+  identified on one ride (120 s, 20 m/s, seed 1), every method applied to another (60 s,
+  16 m/s, seed 2, another track), SISO from ``axlebox_fl`` vertical acceleration to the left
+  wheel's vertical irregularity and contact force, plus the 15-channel FIR MISO floor. The
+  sensor topics are interpolated onto the truth grid here (no ingest), and λ, q are set from
+  the identification ride only.
 """
 
 from __future__ import annotations
@@ -228,11 +233,73 @@ def accuracy(n: int = 60000) -> list[tuple[str, float, float]]:
     return rows
 
 
+def _sim_grid(ride: object) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    tr = ride.topic("/truth/ws1_left/contact")  # type: ignore[attr-defined]
+    t = tr.stamp_ns
+    acc = {}
+    for box in ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr", "frame"):
+        tp = ride.topic(f"/{box}/imu")  # type: ignore[attr-defined]
+        for i, ax in enumerate("xyz"):
+            acc[f"{box}.{ax}"] = np.interp(t, tp.stamp_ns, tp.values[:, 3 + i])
+    irr = ride.topic("/truth/ws1_left/irregularity").values[:, 2]  # type: ignore[attr-defined]
+    return acc, tr.values[:, 2], irr
+
+
+def simulator_table() -> list[tuple[str, str, float, float]]:
+    import warnings
+
+    from axlebox.process.invert import score
+    from axlebox.process.sysid import arx
+    from axlebox.sim import RideSpec, load_vehicle, simulate_ride
+
+    veh = load_vehicle()
+    v_val = 16.0
+    ident = _sim_grid(simulate_ride(RideSpec("id", duration_s=120, speed_mps=20.0, seed=1), veh))
+    valid = _sim_grid(simulate_ride(RideSpec("va", duration_s=60, speed_mps=v_val, seed=2), veh))
+    keys = sorted(ident[0])
+    y_all = np.column_stack([ident[0][k] for k in keys])
+    yv_all = np.column_stack([valid[0][k] for k in keys])
+    rows = []
+    for target, idx, hp in (("irregularity z", 2, 0.3), ("contact force z", 1, None)):
+        u = ident[idx] - ident[idx].mean()
+        uv = valid[idx] - valid[idx].mean()
+        y = ident[0]["axlebox_fl.z"] - ident[0]["axlebox_fl.z"].mean()
+        yv = valid[0]["axlebox_fl.z"] - valid[0]["axlebox_fl.z"].mean()
+        model = arx(y, u, 8, 8, 0, Ts=1 / FS)
+        b, a = model.to_ba()
+        r_var = float(np.var(y - model.simulate(u)))
+        q_in = float(np.var(np.diff(u)))
+
+        def sc(est: np.ndarray, uv: np.ndarray = uv) -> tuple[float, float]:
+            band = score(uv, est, fs=FS, band_m=(3.0, 25.0), speed=v_val, trim=600).pearson
+            wide = score(uv, est, fs=FS, band_hz=(0.5, 30.0), trim=600).pearson
+            return band, wide
+
+        for m in ("reflect", "zpetc", "noncausal", "preview"):
+            try:
+                inv = invert(b, a, method=m, ts=1 / FS, highpass_hz=hp, max_preview=4096)
+            except Exception as err:
+                rows.append((target, f"invert {m}: {str(err)[:40]}", float("nan"), float("nan")))
+                continue
+            rows.append((target, f"invert {m}", *sc(reconstruct(inv, yv))))
+        for lam in ("gcv", 1e-6):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                est = tikhonov_deconvolve(b, a, yv, lam=lam).u
+            rows.append((target, f"tikhonov λ={lam}", *sc(est)))
+        akf = akf_estimate([(b, a)], yv, q_input=q_in, r=r_var).u
+        rows.append((target, "akf + RTS", *sc(akf)))
+        fir = fir_miso_fit(y_all, u, lags=40)
+        rows.append((target, "FIR MISO ±40, 15 channels", *sc(fir_miso_apply(fir, yv_all))))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=4_000_000)
     ap.add_argument("--n-est", type=int, default=300_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sim", action="store_true", help="also the simulator first look")
     args = ap.parse_args()
     cpu = platform.processor() or platform.machine()
     print(f"# {platform.platform()} · {cpu} · numpy {np.__version__}")
@@ -250,6 +317,13 @@ def main() -> None:
         rep = quantization_error(quantize_sos(inv.sos, fmt=fmt, x_ref=y), inv.sos, y)
         cells = f"{rep.snr_db:.1f} | {rep.rms_error:.3g} | {rep.bound:.3g} | {rep.within_bound}"
         print(f"| {fmt} | {cells} |")
+    if args.sim:
+        print(
+            "\n| input (validation ride, 16 m/s) | method | Pearson D1 3–25 m | Pearson 0.5–30 Hz |"
+        )
+        print("|---|---|---:|---:|")
+        for target, name, band, wide in simulator_table():
+            print(f"| {target} | {name} | {band:.3f} | {wide:.3f} |")
 
 
 if __name__ == "__main__":

@@ -47,7 +47,8 @@ def _responses(u: np.ndarray, seed: int, noise: float) -> np.ndarray:
 def test_tikhonov_is_exact_without_noise_and_small_lambda() -> None:
     u = smooth(12000, 20)
     y = lfilter(B_LP, A_LP, u)
-    res = tikhonov_deconvolve(B_LP, A_LP, y, lam=1e-10, block=2048)
+    res = tikhonov_deconvolve(B_LP, A_LP, y, lam=1e-16, block=2048)
+    assert res.lam == 1e-16 and res.lam_abs == pytest.approx(1e-16 * (1.9 / 0.05**2) ** 2)
     assert np.max(np.abs(res.u - u)[300:-300]) < 1e-8 * np.std(u)
 
 

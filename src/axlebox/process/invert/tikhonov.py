@@ -65,19 +65,22 @@ class TikhonovResult:
     u : ndarray, shape (n_samples,)
         The estimated input, aligned with ``y``.
     lam : float
-        Regularisation weight used.
+        Regularisation weight used, relative to ``max S_k`` in the band (``λ/max S``).
+    lam_abs : float
+        The same in the units of ``|H|²`` (the λ of the formulas).
     order : int
         Order ``d`` of the difference operator.
     block : int
         Frame length.
     grid : ndarray
-        λ values searched (empty when ``lam`` was given).
+        Relative λ values searched (empty when ``lam`` was given).
     gcv : ndarray
         GCV value at each grid point.
     """
 
     u: FloatArray
     lam: float
+    lam_abs: float
     order: int
     block: int
     grid: FloatArray
@@ -132,7 +135,9 @@ def tikhonov_deconvolve(
     y : array_like, shape (n_samples,) or (n_samples, n_ch)
         The responses, one column per model.
     lam : float or "gcv"
-        Regularisation weight, or ``"gcv"`` to choose it by generalised cross-validation.
+        Regularisation weight **relative to** ``max S_k`` in the band (so 1e-6 means the same
+        thing for a force → acceleration and a displacement → acceleration model), or
+        ``"gcv"`` to choose it by generalised cross-validation.
     order : {0, 1, 2}
         Order of the difference operator ``D``. Default 0: it shrinks the bins where ``|H|``
         is small, whichever band that is (long waves, for irregularity → acceleration).
@@ -222,9 +227,13 @@ def tikhonov_deconvolve(
                 stacklevel=2,
             )
     else:
-        lam_v = float(lam)
-        if not np.isfinite(lam_v) or lam_v <= 0.0:
+        rel = float(lam)
+        if not np.isfinite(rel) or rel <= 0.0:
             raise InputError(f"lam must be a number > 0 or 'gcv', got {lam!r}")
+        top = float(np.max(s[mask])) if np.any(mask) else 0.0
+        if top <= 0.0:
+            raise InputError("the model's frequency response is zero in the band")
+        lam_v = rel * top
 
     den = s + lam_v * d2
     # bins where S and |D|² both vanish (a zero at DC with order ≥ 1) give nothing back
@@ -240,7 +249,7 @@ def tikhonov_deconvolve(
         at = off + start - pad
         out[at : at + nfft] += seg
     u = np.ascontiguousarray(out[off : off + n])
-    return TikhonovResult(u, lam_v, order, nb, grid, gcv)
+    return TikhonovResult(u, lam_v / top, lam_v, order, nb, grid / top, gcv)
 
 
 def _gcv_search(
