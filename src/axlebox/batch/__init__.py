@@ -1,0 +1,41 @@
+"""axlebox.batch: the nightly batch — the per-ride functions mapped over many ride logs.
+
+Public API
+----------
+- :func:`run_batch` — discover, skip what is done, process the rest on a process pool or a Dask
+  cluster, record each ride in the manifest, write the report.
+- :func:`process_ride` with :class:`RideTask` → :class:`RideResult` — the work of one ride.
+- :func:`discover`, :func:`find_logs`, :func:`ride_identity`, :func:`safe_id` — finding and
+  naming the logs (:class:`RideFile`).
+- :class:`Manifest`, :class:`ManifestEntry`, :func:`ride_key` — resumability.
+- :class:`BatchReport` — what a run did; :class:`BatchError` — the batch itself failed.
+
+Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``errors``.
+"""
+
+from axlebox.batch.discover import RideFile, discover, find_logs, ride_identity, safe_id
+from axlebox.batch.errors import BatchError
+from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
+from axlebox.batch.report import BatchReport, write_report
+from axlebox.batch.run import REPORT_NAME, run_batch
+from axlebox.batch.work import RideResult, RideTask, process_ride
+
+__all__ = [
+    "MANIFEST_NAME",
+    "REPORT_NAME",
+    "BatchError",
+    "BatchReport",
+    "Manifest",
+    "ManifestEntry",
+    "RideFile",
+    "RideResult",
+    "RideTask",
+    "discover",
+    "find_logs",
+    "process_ride",
+    "ride_identity",
+    "ride_key",
+    "run_batch",
+    "safe_id",
+    "write_report",
+]

@@ -1,0 +1,217 @@
+"""Find the ride logs of a batch and name them safely.
+
+Inputs are files, directories (searched recursively for ``*.mcap``) and glob patterns
+(``logs/**/2026-*.mcap``). Each ride gets a vehicle, a date and a ride id, from the MCAP
+``axlebox.ride`` metadata record when the file has one (``vehicle``, ``ride_id``, ``date`` or
+``start_time_ns``), else from the path (``vehicle=…`` / ``date=…`` components, a
+``YYYY-MM-DD`` or ``YYYYMMDD`` component, the file stem). Every identifier is passed through
+:func:`safe_id`, so nothing read from a file can name a path outside the output directory.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+from collections.abc import Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from os import PathLike
+from pathlib import Path, PurePosixPath
+
+from axlebox.batch.errors import BatchError
+from axlebox.ingest import file_sha256
+
+__all__ = [
+    "UNKNOWN",
+    "DiscoveredFile",
+    "RideFile",
+    "discover",
+    "find_logs",
+    "ride_identity",
+    "safe_id",
+]
+
+UNKNOWN = "unknown"
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+_MAX_ID = 120
+_DATE = re.compile(r"^(\d{4})-?(\d{2})-?(\d{2})$")
+_GLOB_CHARS = set("*?[")
+
+
+def safe_id(text: object, *, fallback: str = UNKNOWN) -> str:
+    """A file-name-safe identifier: ``[A-Za-z0-9._-]`` only, no leading dot, at most 120 chars.
+
+    Runs of other characters (``/``, ``\\``, spaces, ``=``, NUL, …) become ``_``; leading
+    dots and underscores are dropped; an empty result (``.``, ``..``, ``""``) becomes
+    ``fallback``.
+
+    >>> safe_id("../../etc/passwd")
+    'etc_passwd'
+    >>> safe_id("fals 01/a")
+    'fals_01_a'
+    """
+    s = _UNSAFE.sub("_", str(text) if text is not None else "").lstrip("._")[:_MAX_ID]
+    s = s.rstrip("_")
+    return s if s else fallback
+
+
+def _date(text: object) -> str | None:
+    m = _DATE.match(str(text).strip()) if text is not None else None
+    if not m:
+        return None
+    try:
+        return datetime(int(m[1]), int(m[2]), int(m[3])).strftime("%Y-%m-%d")
+    except ValueError:
+        return None
+
+
+def _mcap_ride_metadata(path: Path) -> Mapping[str, str]:
+    """The ``axlebox.ride`` metadata record, or ``{}`` when the file has none or is unreadable."""
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as f:
+            for record in make_reader(f).iter_metadata():
+                if record.name == "axlebox.ride":
+                    return dict(record.metadata)
+    except Exception:  # a corrupt file fails later, in ingest, with a proper message
+        return {}
+    return {}
+
+
+def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
+    """``(vehicle, date, ride_id)`` of one log, sanitised (module docstring)."""
+    p = Path(path)
+    md = _mcap_ride_metadata(p)
+    parts = p.parts[:-1]
+    hive = dict(part.split("=", 1) for part in parts if "=" in part)
+    vehicle = md.get("vehicle") or hive.get("vehicle")
+    date = _date(md.get("date")) if md.get("date") else None
+    if date is None and md.get("start_time_ns"):
+        try:
+            ns = int(md["start_time_ns"])
+            date = datetime.fromtimestamp(ns / 1e9, UTC).strftime("%Y-%m-%d")
+        except (ValueError, OverflowError, OSError):
+            date = None
+    if date is None:
+        date = _date(hive.get("date")) or next(
+            (d for part in reversed(parts) if (d := _date(part))), None
+        )
+    ride = md.get("ride_id") or p.stem
+    return safe_id(vehicle), date or UNKNOWN, safe_id(ride, fallback=safe_id(p.stem))
+
+
+@dataclass(frozen=True)
+class RideFile:
+    """One ride log of the batch.
+
+    Attributes
+    ----------
+    path : Path
+        Absolute path of the log.
+    sha256 : str
+        Hex SHA-256 of its content (the manifest key's first part).
+    size, mtime_ns : int
+        What ``os.stat`` said when it was hashed (the hash cache's check).
+    vehicle, date, ride_id : str
+        Sanitised identity (:func:`ride_identity`).
+    """
+
+    path: Path
+    sha256: str
+    size: int
+    mtime_ns: int
+    vehicle: str
+    date: str
+    ride_id: str
+
+    @property
+    def name(self) -> PurePosixPath:
+        """Relative output stem: ``vehicle=<v>/date=<d>/<ride_id>``."""
+        return PurePosixPath(f"vehicle={self.vehicle}", f"date={self.date}", self.ride_id)
+
+
+@dataclass(frozen=True)
+class DiscoveredFile:
+    """A log that could not even be hashed (unreadable): a failed ride, not a failed batch."""
+
+    path: Path
+    error: str
+
+
+def find_logs(inputs: Iterable[str | PathLike[str]]) -> list[Path]:
+    """Every ``.mcap`` file named by ``inputs`` (files, directories, globs), absolute, sorted,
+    each once.
+
+    Raises
+    ------
+    BatchError
+        If an input that is not a glob does not exist, or nothing is found at all.
+    """
+    found: set[Path] = set()
+    names = [os.fspath(i) for i in inputs]
+    for name in names:
+        p = Path(name)
+        if p.is_dir():
+            found.update(q for q in p.rglob("*.mcap") if q.is_file())
+        elif p.is_file():
+            found.add(p)
+        elif _GLOB_CHARS & set(name):
+            for hit in glob.glob(name, recursive=True):
+                h = Path(hit)
+                if h.is_dir():
+                    found.update(q for q in h.rglob("*.mcap") if q.is_file())
+                elif h.is_file() and h.suffix == ".mcap":
+                    found.add(h)
+        else:
+            raise BatchError(f"{name}: no such file or directory")
+    if not found:
+        raise BatchError(f"no .mcap files found in {', '.join(names) or 'no inputs'}")
+    return sorted({p.resolve() for p in found})
+
+
+HashCache = Mapping[str, tuple[int, int, str]]
+
+
+def _hash(path: Path, cache: HashCache) -> RideFile | DiscoveredFile:
+    try:
+        st = path.stat()
+        hit = cache.get(str(path))
+        if hit is not None and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
+            sha = hit[2]
+        else:
+            sha = file_sha256(path)
+    except OSError as err:
+        return DiscoveredFile(path, f"cannot read the file: {err.strerror or err}")
+    vehicle, date, ride = ride_identity(path)
+    return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride)
+
+
+def discover(
+    inputs: Iterable[str | PathLike[str]],
+    *,
+    hash_cache: HashCache | None = None,
+    threads: int = 4,
+) -> tuple[list[RideFile], list[DiscoveredFile]]:
+    """Find, hash and name the logs (:func:`find_logs`, :func:`ride_identity`).
+
+    ``hash_cache`` maps an absolute path to ``(size, mtime_ns, sha256)`` from an earlier run;
+    files whose size and modification time still match are not read again. Hashing runs on
+    ``threads`` threads (``hashlib`` releases the GIL).
+
+    Returns
+    -------
+    rides : list of RideFile
+        In path order.
+    unreadable : list of DiscoveredFile
+        Files that could not be read.
+    """
+    paths = find_logs(inputs)
+    cache = hash_cache or {}
+    with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+        done = list(pool.map(lambda p: _hash(p, cache), paths))
+    rides = [d for d in done if isinstance(d, RideFile)]
+    bad = [d for d in done if isinstance(d, DiscoveredFile)]
+    return rides, bad

@@ -1,0 +1,341 @@
+"""Run a batch: discover, plan against the manifest, map :func:`.process_ride`, report.
+
+Engines: a process pool on this machine (:class:`concurrent.futures.ProcessPoolExecutor`, the
+default), or an existing Dask distributed cluster (``scheduler="tcp://host:8786"``, Dask being
+the optional extra ``axlebox[dask]``). Both run the same function on the same tasks, so the
+outputs are the same, file for file.
+
+A worker process that dies (killed, out of memory, a crash in compiled code) breaks the
+process pool: the pool is rebuilt and the rides that were in flight are retried, each at most
+``retries`` times, then recorded as failed. On Dask, the scheduler reschedules the tasks of a
+lost worker itself (``distributed.scheduler.allowed-failures``); a task it gives up on
+(``KilledWorker``) is recorded as failed, and ``retries`` is passed on to ``Client.submit``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import AbstractContextManager
+from datetime import UTC, datetime
+from os import PathLike
+from pathlib import Path
+
+from axlebox import __version__
+from axlebox.batch.discover import RideFile, discover
+from axlebox.batch.errors import BatchError
+from axlebox.batch.manifest import Manifest, ManifestEntry, ride_key
+from axlebox.batch.report import BatchReport, write_report
+from axlebox.batch.work import (
+    DATASETS_DIR,
+    RIDES_DIR,
+    VIZ_DIR,
+    RideResult,
+    RideTask,
+    export_function,
+    failed_result,
+    one_line,
+    process_ride,
+    viz_function,
+)
+
+__all__ = ["REPORT_NAME", "run_batch"]
+
+REPORT_NAME = "report.json"
+LOCK_NAME = ".axlebox-batch.lock"
+
+Progress = Callable[[int], AbstractContextManager[Callable[[str], None]]]
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """One batch per output directory (an flock: released by the kernel if we are killed)."""
+    try:
+        fh = open(out / LOCK_NAME, "a")  # noqa: SIM115 (held for the whole run, closed below)
+    except OSError as err:
+        raise BatchError(f"{out}: cannot write to the output directory: {err}") from err
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise BatchError(f"{out}: another batch is running on this directory") from None
+        yield
+
+
+def _sweep_temporaries(out: Path) -> int:
+    """Remove ``.<name>.<hex>.tmp`` files a killed run left behind (atomic writes in flight)."""
+    n = 0
+    for sub in (RIDES_DIR, DATASETS_DIR, VIZ_DIR, "."):
+        base = out / sub
+        if not base.is_dir():
+            continue
+        found = base.glob("*.tmp") if sub == "." else base.rglob(".*.tmp")
+        for p in found:
+            if p.name.startswith(".") and p.is_file():
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+                    n += 1
+    return n
+
+
+def _unique_names(rides: Sequence[RideFile]) -> list[tuple[RideFile, str]]:
+    """Output names; a name claimed by several different files gets ``-<sha8>`` after the
+    first (in path order), so no ride overwrites another's outputs."""
+    seen: dict[str, str] = {}
+    named = []
+    for r in rides:
+        name = str(r.name)
+        if name in seen and seen[name] != r.sha256:
+            name = f"{name}-{r.sha256[:8]}"
+        seen.setdefault(name, r.sha256)
+        named.append((r, name))
+    return named
+
+
+def _pool_results(tasks: Sequence[RideTask], workers: int, retries: int) -> Iterator[RideResult]:
+    """Results in completion order; a broken pool is rebuilt and its in-flight rides retried."""
+    attempts = dict.fromkeys(range(len(tasks)), 0)
+    pending = list(range(len(tasks)))
+    ctx = multiprocessing.get_context("forkserver")  # no fork of a process with threads
+    ctx.set_forkserver_preload(["axlebox.batch.work", "axlebox.ingest", "axlebox.process"])
+    while pending:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures: dict[Future[RideResult], int] = {
+                pool.submit(process_ride, tasks[i]): i for i in pending
+            }
+            pending = []
+            broken = False
+            remaining = set(futures)
+            while remaining:
+                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i = futures[fut]
+                    try:
+                        yield fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        attempts[i] += 1
+                        if attempts[i] > retries:
+                            yield failed_result(
+                                tasks[i],
+                                f"WorkerLost: the worker process died {attempts[i]} times "
+                                "on this ride (killed, out of memory or crashed)",
+                            )
+                        else:
+                            pending.append(i)
+                if broken:
+                    break
+        pending.sort()
+
+
+def _dask_results(tasks: Sequence[RideTask], address: str, retries: int) -> Iterator[RideResult]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as err:
+        raise BatchError(
+            "--scheduler needs Dask: pip install 'axlebox[dask]' (dask[distributed])"
+        ) from err
+    try:
+        client = Client(address, timeout="30s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise BatchError(f"cannot reach the Dask scheduler at {address}: {one_line(err)}") from err
+    with client:
+        futures = {
+            client.submit(
+                process_ride, t, key=f"axlebox-ride-{t.key[:16]}-{i}", pure=False, retries=retries
+            ): t
+            for i, t in enumerate(tasks)
+        }
+        for fut in as_completed(futures):
+            task = futures[fut]
+            try:
+                yield fut.result()
+            except Exception as err:  # KilledWorker, or the task could not run at all
+                yield failed_result(task, f"WorkerLost: {one_line(err)}")
+            finally:
+                fut.release()
+
+
+def run_batch(
+    logs: Iterable[str | PathLike[str]],
+    model: str | PathLike[str],
+    out_dir: str | PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    viz: bool = False,
+    export: bool | None = None,
+    segment_m: float = 200.0,
+    retries: int = 2,
+    progress: Progress | None = None,
+) -> BatchReport:
+    """Run the nightly batch over ``logs`` with ``model``; outputs, manifest and report in
+    ``out_dir``.
+
+    Parameters
+    ----------
+    logs : iterable of path-like or str
+        Files, directories (recursive) and globs of ``.mcap`` ride logs.
+    model : path-like
+        Model file from ``axlebox fit``.
+    out_dir : path-like
+        Output directory (created): ``rides/``, ``datasets/``, ``viz/``, ``manifest.jsonl``,
+        ``report.json`` (:mod:`axlebox.batch.work`).
+    workers : int, optional
+        Worker processes of the local pool (default: the CPU count). Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler: run there instead of on a local pool.
+        ``out_dir``, ``model`` and the logs must be at the same paths on the workers.
+    viz : bool
+        Also write a Rerun recording per ride.
+    export : bool, optional
+        Export to the analysts' datasets; default (None): when ``axlebox.export`` provides
+        ``export_ride`` (the report says when it did not).
+    segment_m : float
+        Track-segment length of the export.
+    retries : int
+        Retries of a ride whose worker was lost.
+    progress : callable, optional
+        ``progress(total)`` returns a context manager giving ``advance(item)``; called once with
+        the number of rides to process, ``advance`` once per ride done.
+
+    Returns
+    -------
+    BatchReport
+        Also written to ``out_dir/report.json``. Failed rides are in the report, not raised.
+
+    Raises
+    ------
+    BatchError
+        When the batch itself cannot run: no logs, unusable output directory, another batch on
+        it, Dask missing or the scheduler unreachable, the dataset-level export step failing.
+    axlebox.errors.ConfigError
+        If the model file is missing or invalid.
+    """
+    from axlebox.process.modelfile import load_model
+
+    if workers is not None and workers < 1:
+        raise BatchError(f"workers must be at least 1, got {workers}")
+    if retries < 0:
+        raise BatchError(f"retries must be at least 0, got {retries}")
+    t0 = time.perf_counter()
+    started = _now()
+    out = Path(out_dir).resolve()
+    model_path = Path(model).resolve()
+    model_file = load_model(model_path)
+    notes: list[str] = []
+    export_ride = export_function()
+    if export is None:
+        export = export_ride is not None
+        if not export:
+            notes.append("export skipped: axlebox.export has no export_ride yet")
+    elif export and export_ride is None:
+        raise BatchError("export requested but axlebox.export has no export_ride")
+    if viz and viz_function() is None:
+        raise BatchError("--viz requested but axlebox.viz has no write_recording")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise BatchError(f"cannot create the output directory {out}: {err}") from err
+    n_workers = workers or os.cpu_count() or 1
+    engine = f"dask {scheduler}" if scheduler else f"process pool, {n_workers} workers"
+    options = {"export": export, "viz": viz, "segment_m": float(segment_m)}
+    with _locked(out):
+        swept = _sweep_temporaries(out)
+        if swept:
+            notes.append(f"removed {swept} temporary files left by an interrupted run")
+        with Manifest(out) as manifest:
+            rides, unreadable = discover(logs, hash_cache=manifest.hash_cache())
+            tasks, skipped = [], []
+            for ride, name in _unique_names(rides):
+                key = ride_key(ride.sha256, model_file.sha256, __version__, options)
+                if manifest.done(key) is not None:
+                    skipped.append(str(ride.path))
+                    continue
+                tasks.append(
+                    RideTask(
+                        source=str(ride.path),
+                        sha256=ride.sha256,
+                        key=key,
+                        vehicle=ride.vehicle,
+                        date=ride.date,
+                        ride_id=name.rsplit("/", 1)[-1],
+                        name=name,
+                        out_dir=str(out),
+                        model_path=str(model_path),
+                        model_sha256=model_file.sha256,
+                        export=export,
+                        viz=viz,
+                        segment_m=float(segment_m),
+                    )
+                )
+            stat = {str(r.path): r for r in rides}
+            results: list[RideResult] = [
+                RideResult("", str(u.path), "", "failed", error=f"OSError: {u.error}")
+                for u in unreadable
+            ]
+            progress_cm = progress(len(tasks)) if progress else contextlib.nullcontext(None)
+            with progress_cm as advance:
+                stream = (
+                    _dask_results(tasks, scheduler, retries)
+                    if scheduler
+                    else _pool_results(tasks, min(n_workers, max(1, len(tasks))), retries)
+                )
+                for res in stream if tasks else ():
+                    ride = stat[res.source]
+                    manifest.record(
+                        ManifestEntry(
+                            key=res.key,
+                            source=res.source,
+                            sha256=ride.sha256,
+                            size=ride.size,
+                            mtime_ns=ride.mtime_ns,
+                            model_sha256=model_file.sha256,
+                            software=__version__,
+                            name=res.name,
+                            status=res.status,
+                            outputs=res.outputs,
+                            error=res.error,
+                            samples=res.samples,
+                            messages=res.messages,
+                            finished=_now(),
+                        )
+                    )
+                    results.append(res)
+                    if advance is not None:
+                        advance(Path(res.source).name + ("" if res.ok else " FAILED"))
+        if export:
+            from axlebox import export as export_stage
+
+            update = getattr(export_stage, "update_passes", None)
+            if callable(update):
+                try:
+                    update(out / DATASETS_DIR)
+                except Exception as err:
+                    raise BatchError(f"updating the passes index failed: {one_line(err)}") from err
+        report = BatchReport(
+            started=started,
+            finished=_now(),
+            wall_s=time.perf_counter() - t0,
+            out_dir=str(out),
+            model=str(model_path),
+            model_sha256=model_file.sha256,
+            software=__version__,
+            engine=engine,
+            workers=None if scheduler else n_workers,
+            results=tuple(sorted(results, key=lambda r: r.source)),
+            skipped=tuple(skipped),
+            notes=tuple(notes),
+        )
+        write_report(report, out / REPORT_NAME)
+    return report

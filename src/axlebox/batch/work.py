@@ -1,0 +1,305 @@
+"""The work of one ride: ingest → forces → reconstruct → write → export (→ viz).
+
+:func:`process_ride` is the one function the batch maps over the files, on a process pool or a
+Dask cluster alike. It never raises for a bad ride: any exception becomes a failed
+:class:`RideResult` with a one-line error, so one corrupt file cannot stop the night.
+
+Outputs (relative to the batch output directory)
+------------------------------------------------
+- ``rides/vehicle=<v>/date=<d>/<ride_id>.parquet`` — the reconstruction table (the ride table
+  with ``recon.*`` columns), written atomically.
+- ``datasets/…`` — the analysts' datasets, by :func:`axlebox.export.export_ride` (atomic,
+  replacing earlier rows of the same ride).
+- ``viz/vehicle=<v>/date=<d>/<ride_id>.rrd`` — with ``viz``, a Rerun recording.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import resource
+import socket
+import time
+import uuid
+import warnings
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+__all__ = [
+    "DATASETS_DIR",
+    "RIDES_DIR",
+    "VIZ_DIR",
+    "RideResult",
+    "RideTask",
+    "export_function",
+    "failed_result",
+    "process_ride",
+    "viz_function",
+]
+
+RIDES_DIR = "rides"
+DATASETS_DIR = "datasets"
+VIZ_DIR = "viz"
+STAGES = ("ingest", "reconstruct", "write", "export", "viz")
+
+
+@dataclass(frozen=True)
+class RideTask:
+    """Everything :func:`process_ride` needs, small and picklable (paths as strings).
+
+    ``name`` is the sanitised ``vehicle=<v>/date=<d>/<ride_id>`` (:class:`.RideFile`);
+    ``out_dir`` and ``model_path`` must be reachable from the worker (a shared filesystem on a
+    cluster).
+    """
+
+    source: str
+    sha256: str
+    key: str
+    vehicle: str
+    date: str
+    ride_id: str
+    name: str
+    out_dir: str
+    model_path: str
+    model_sha256: str
+    export: bool = True
+    viz: bool = False
+    segment_m: float = 200.0
+
+
+@dataclass(frozen=True)
+class RideResult:
+    """What became of one ride.
+
+    Attributes
+    ----------
+    status : {"ok", "failed"}
+    error : str or None
+        One line: ``<ExceptionType>: <message>``.
+    samples : int
+        Rows of the ride table (150 Hz grid).
+    messages : int
+        Sensor messages decoded.
+    outputs : tuple of str
+        Files written, relative to the output directory.
+    timings : mapping of str to float
+        Seconds per stage (``ingest``, ``reconstruct``, ``write``, ``export``, ``viz``) that ran.
+    warnings : tuple of str
+        Warnings raised while processing (e.g. a truncated file that was still read).
+    worker : str
+        ``host:pid`` that did the work; ``peak_rss_mb`` its peak resident memory so far.
+    """
+
+    key: str
+    source: str
+    name: str
+    status: str
+    error: str | None = None
+    samples: int = 0
+    messages: int = 0
+    outputs: tuple[str, ...] = ()
+    timings: Mapping[str, float] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    worker: str = ""
+    peak_rss_mb: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True for a ride that was done."""
+        return self.status == "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready form."""
+        return {
+            "key": self.key,
+            "source": self.source,
+            "name": self.name,
+            "status": self.status,
+            "error": self.error,
+            "samples": self.samples,
+            "messages": self.messages,
+            "outputs": list(self.outputs),
+            "timings": dict(self.timings),
+            "warnings": list(self.warnings),
+            "worker": self.worker,
+            "peak_rss_mb": self.peak_rss_mb,
+        }
+
+
+def one_line(err: BaseException) -> str:
+    """``Type: first line of the message`` (long messages cut at 500 characters)."""
+    text = " ".join(str(err).split()) or repr(err)
+    return f"{type(err).__name__}: {text[:500]}"
+
+
+def _worker() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
+def failed_result(task: RideTask, error: str, **kw: Any) -> RideResult:
+    """A failed result for ``task`` (also used by the runners for lost workers)."""
+    return RideResult(task.key, task.source, task.name, "failed", error=error, **kw)
+
+
+def export_function() -> Callable[..., Any] | None:
+    """``axlebox.export.export_ride`` if the export stage provides it, else None."""
+    try:
+        from axlebox import export
+    except ImportError:
+        return None
+    fn = getattr(export, "export_ride", None)
+    return fn if callable(fn) else None
+
+
+def viz_function() -> Callable[..., Any] | None:
+    """``axlebox.viz.write_recording`` if the viz stage provides it, else None."""
+    try:
+        from axlebox import viz
+    except ImportError:
+        return None
+    fn = getattr(viz, "write_recording", None)
+    return fn if callable(fn) else None
+
+
+_MODELS: dict[tuple[str, str], Any] = {}
+
+
+def _model(path: str, sha256: str) -> Any:
+    """The model file, loaded once per worker process and checked against its hash."""
+    from axlebox.errors import ConfigError
+    from axlebox.process.modelfile import load_model
+
+    hit = _MODELS.get((path, sha256))
+    if hit is None:
+        hit = load_model(path)
+        if hit.sha256 != sha256:
+            raise ConfigError(f"{path}: the model file changed during the batch; rerun the batch")
+        _MODELS[(path, sha256)] = hit
+    return hit
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+
+
+def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
+    """Let ``write`` fill a temporary file next to ``out``, then rename it over ``out``."""
+    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def process_ride(task: RideTask) -> RideResult:
+    """Ingest, reconstruct, write and export one ride; never raises for a bad ride.
+
+    Parameters
+    ----------
+    task : RideTask
+
+    Returns
+    -------
+    RideResult
+        ``status == "ok"`` with outputs and timings, or ``"failed"`` with the one-line error
+        (and the timings of the stages that ran). Outputs written before a failure stay (each
+        is whole: every write is atomic); the manifest does not mark the ride done.
+    """
+    from axlebox.errors import DataError
+    from axlebox.ingest import read_ride, write_ride_table
+    from axlebox.process.reconstruct import reconstruct_ride
+    from axlebox.process.rides import with_measured_forces
+
+    clock = _Clock()
+    out = Path(task.out_dir)
+    outputs: list[str] = []
+    samples = messages = 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            model = _model(task.model_path, task.model_sha256)
+            with clock.stage("ingest"):
+                table = read_ride(task.source)
+            samples = len(table.time)
+            channels = table.meta.get("ingest_report", {}).get("channels", {})
+            messages = int(sum(c.get("samples", 0) for c in channels.values()))
+            if table.meta.get("source", {}).get("sha256") != task.sha256:
+                raise DataError(f"{task.source}: the file changed during the batch; rerun it")
+            # the sanitised identity is the one every output uses (export partitions by it)
+            meta = dict(table.meta)
+            meta.update(vehicle=task.vehicle, ride_id=task.ride_id, batch_date=task.date)
+            table = replace(table, meta=MappingProxyType(meta))
+            with clock.stage("reconstruct"):
+                table = reconstruct_ride(with_measured_forces(table), model)
+            with clock.stage("write"):
+                rel = f"{RIDES_DIR}/{task.name}.parquet"
+                target = out / rel
+                target.parent.mkdir(parents=True, exist_ok=True)
+                write_ride_table(table, target)
+                outputs.append(rel)
+            if task.export:
+                export_ride = export_function()
+                if export_ride is None:
+                    raise RuntimeError("axlebox.export.export_ride is not available")
+                with clock.stage("export"):
+                    written = export_ride(table, out / DATASETS_DIR, segment_m=task.segment_m)
+                outputs.extend(Path(p).resolve().relative_to(out).as_posix() for p in written)
+            if task.viz:
+                write_recording = viz_function()
+                if write_recording is None:
+                    raise RuntimeError("axlebox.viz.write_recording is not available")
+                with clock.stage("viz"):
+                    rel = f"{VIZ_DIR}/{task.name}.rrd"
+                    target = out / rel
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    _write_atomic(lambda p: write_recording(table, p, model=model), target)
+                    outputs.append(rel)
+        except Exception as err:  # failure isolation: every error of one ride is its result
+            return failed_result(
+                task,
+                one_line(err),
+                samples=samples,
+                messages=messages,
+                outputs=tuple(outputs),
+                timings=dict(clock.timings),
+                warnings=tuple(_warning_lines(caught)),
+                worker=_worker(),
+                peak_rss_mb=_peak_rss_mb(),
+            )
+    return RideResult(
+        task.key,
+        task.source,
+        task.name,
+        "ok",
+        samples=samples,
+        messages=messages,
+        outputs=tuple(outputs),
+        timings=dict(clock.timings),
+        warnings=tuple(_warning_lines(caught)),
+        worker=_worker(),
+        peak_rss_mb=_peak_rss_mb(),
+    )
+
+
+def _warning_lines(caught: list[warnings.WarningMessage] | None) -> Iterator[str]:
+    for w in caught or ():
+        yield f"{w.category.__name__}: {' '.join(str(w.message).split())[:500]}"
