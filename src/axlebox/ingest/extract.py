@@ -239,11 +239,13 @@ class _Decoder:
         try:
             ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
         except Exception as err:  # the libraries raise their own types on bad schemas
-            ch.skip = True
-            self.policy.handle(
-                SchemaError(self.path, f"{where}: cannot use schema {_sname(schema)}: {err}")
-            )
-            return
+            if ch.program is None:
+                ch.skip = True
+                self.policy.handle(
+                    SchemaError(self.path, f"{where}: cannot use schema {_sname(schema)}: {err}")
+                )
+                return
+            ch.decoder = None  # the vectorised decoder reads it; no per-message fallback
         if ch.decoder is None and ch.program is None:
             ch.skip = True
             enc = schema.encoding if schema is not None else "none"
