@@ -492,6 +492,64 @@ def demo(out_dir: Path, seed: int) -> None:
     click.echo(f"\ndone in {time.perf_counter() - t0:.0f} s; everything is under {out_dir}/")
 
 
+@cli.command()
+@click.argument("logs", nargs=-1, required=True)
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Model file from `axlebox fit`.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json.",
+)
+@click.option(
+    "--workers", type=click.IntRange(min=1), help="Local worker processes (default: CPU count)."
+)
+@click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
+@click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
+@click.option("--json", "as_json", is_flag=True, help="Print the run report as JSON.")
+def batch(
+    logs: tuple[str, ...],
+    model_file: Path,
+    out_dir: Path,
+    workers: int | None,
+    scheduler: str | None,
+    viz: bool,
+    as_json: bool,
+) -> None:
+    """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
+
+    Resumable: rides already done with the same content, model and software are skipped.
+    Exit codes: 0 every ride done, 1 some rides failed (listed; the rest are done), 2 the batch
+    itself failed (no logs, bad model, output directory, scheduler).
+    """
+    from axlebox.batch import run_batch
+
+    try:
+        report = run_batch(
+            logs,
+            model_file,
+            out_dir,
+            workers=workers,
+            scheduler=scheduler,
+            viz=viz,
+            progress=lambda total: _progress(total, "batch"),
+        )
+    except AxleboxError as err:
+        if click.get_current_context().find_root().params.get("debug"):
+            raise
+        click.echo(f"axlebox: error: {err}", err=True)
+        sys.exit(2)
+    click.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.summary())
+    sys.exit(report.exit_code)
+
+
 class _progress:
     """A rich progress bar on a terminal, plain lines otherwise."""
 
