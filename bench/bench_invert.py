@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import platform
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -246,8 +247,6 @@ def _sim_grid(ride: object) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarr
 
 
 def simulator_table() -> list[tuple[str, str, float, float]]:
-    import warnings
-
     from axlebox.process.invert import score
     from axlebox.process.sysid import arx
     from axlebox.sim import RideSpec, load_vehicle, simulate_ride
@@ -304,7 +303,10 @@ def main() -> None:
     cpu = platform.processor() or platform.machine()
     print(f"# {platform.platform()} · {cpu} · numpy {np.__version__}")
     print("\n| case | samples | best s | M samples/s |\n|---|---:|---:|---:|")
-    for name, n, t in throughput(args.n, args.n_est, args.repeat):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # white-noise "responses": GCV rightly warns; timing only
+        rows = throughput(args.n, args.n_est, args.repeat)
+    for name, n, t in rows:
         print(f"| {name} | {n:,} | {t:.4f} | {n / t / 1e6:.2f} |")
     print("\n| method (2 % noise, 5 Hz input) | Pearson | fit % |\n|---|---:|---:|")
     for name, rho, fit in accuracy():

@@ -216,13 +216,15 @@ def tikhonov_deconvolve(
         best = int(np.argmin(gcv))
         lam_v = float(grid[best])
         top = float(np.max(s[mask]))
-        if best in (0, grid.size - 1) or lam_v > top:
-            # λ above max|H|² halves every bin: GCV has taken the data for noise
+        reg = lam_v * d2[mask]
+        shrink = reg / np.where(s[mask] + reg > 0.0, s[mask] + reg, 1.0)
+        if best in (0, grid.size - 1) or float(np.min(shrink)) > 0.5:
+            # every bin in band at least halved: GCV has taken the data for noise
             warnings.warn(
-                f"GCV chose λ = {lam_v:.3g} (max |H|² in band {top:.3g}): at the edge of its "
-                f"grid or over-smoothing the whole band, an unreliable choice (response "
-                f"content the model does not explain is not white noise); give lam "
-                f"explicitly, e.g. chosen on a validation ride",
+                f"GCV chose λ = {lam_v / top:.3g}·max|H|², at the edge of its grid or "
+                f"halving every bin of the band: an unreliable choice (response content the "
+                f"model does not explain is not white noise); give lam explicitly, e.g. "
+                f"chosen on a validation ride",
                 AxleboxWarning,
                 stacklevel=2,
             )
