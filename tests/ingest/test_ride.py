@@ -338,3 +338,44 @@ def test_multiarrays_become_indexed_signals() -> None:
             sig = f"test.std_msgs.{name}.{i}"
             assert (ride.signals[sig][ride.valid[sig]] == value).all(), sig
         assert f"test.std_msgs.{name}.3" not in ride.signals
+
+
+def test_memory_is_bounded_by_chunks_not_file_size(tmp_path: Path) -> None:
+    """48 MiB of camera-like payload streams through; only the mapped IMU is kept."""
+    import tracemalloc
+
+    from mcap.writer import CompressionType, Writer
+
+    from .conftest import KINDS, _encoder
+
+    msgs = make_messages(2.0, seed=5, topics={"/frame/imu": ("imu", 150.0)})
+    blob = np.random.default_rng(0).bytes(170 * 1024)
+    path = tmp_path / "big.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
+        w.start("ros2", "test")
+        imu = w.register_channel(
+            "/frame/imu",
+            "cdr",
+            w.register_schema(KINDS["imu"][0], "ros2msg", KINDS["imu"][1].encode()),
+        )
+        cam = w.register_channel(
+            "/camera/raw",
+            "cdr",
+            w.register_schema("my_msgs/msg/Blob", "ros2msg", b"uint8[] data\n"),
+        )
+        for i, m in enumerate(msgs):
+            w.add_message(imu, m.log_time, _encoder("imu")(m.body), m.log_time)
+            w.add_message(cam, m.log_time, blob, m.log_time)
+        w.finish()
+    assert path.stat().st_size > 45 * 2**20
+    read_ride(path)  # imports, compiled kernels, decoder classes: not part of the streaming
+    tracemalloc.start()
+    try:
+        ride = read_ride(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert ride.report["unmapped_topics"][0]["topic"] == "/camera/raw"
+    assert len(ride.signals) == 6
+    assert peak < 12 * 2**20, f"peak {peak / 2**20:.1f} MiB"
