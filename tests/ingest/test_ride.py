@@ -364,7 +364,7 @@ def test_memory_is_bounded_by_chunks_not_file_size(tmp_path: Path) -> None:
             "cdr",
             w.register_schema("my_msgs/msg/Blob", "ros2msg", b"uint8[] data\n"),
         )
-        for i, m in enumerate(msgs):
+        for m in msgs:
             w.add_message(imu, m.log_time, _encoder("imu")(m.body), m.log_time)
             w.add_message(cam, m.log_time, blob, m.log_time)
         w.finish()
