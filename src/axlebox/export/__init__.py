@@ -1,1 +1,61 @@
-"""axlebox.export stage."""
+"""axlebox.export: analysts' datasets — partitioned Parquet that DuckDB, Polars and pandas read.
+
+Public functions
+----------------
+- :func:`export_ride` — one ride or reconstruction table → its rows in ``samples/``,
+  ``rides/`` and ``segments/`` (``vehicle=…/date=…/<ride>.parquet``), atomically, replacing
+  the ride's earlier rows; safe to run in parallel processes for different rides.
+- :func:`export_rides` — the same for many tables, then :func:`update_passes`.
+- :func:`update_passes` — per route: passes aligned by cross-correlation of their
+  reconstructed profiles, per-segment mean, spread and trend → ``passes/``, ``alignments/``.
+- :func:`segment_stats`, :func:`align_profiles` — the computations, on plain arrays.
+
+Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, safe names,
+atomic writes), ``samples``, ``rides``, ``segments``, ``passes``, ``write``.
+"""
+
+from axlebox.export.dataset import safe_name
+from axlebox.export.passes import Alignment, align_profiles, update_passes
+from axlebox.export.schema import (
+    ALIGNMENTS_COLUMNS,
+    PASSES_COLUMNS,
+    RIDES_COLUMNS,
+    SAMPLES_HEAD,
+    SCHEMA_VERSION,
+    SEGMENTS_COLUMNS,
+    Column,
+)
+from axlebox.export.segments import (
+    DEFAULT_THRESHOLDS,
+    DX_M,
+    MIN_BAND_COVERAGE,
+    SegmentStats,
+    Thresholds,
+    ride_segments,
+    segment_stats,
+)
+from axlebox.export.write import DATASETS, export_ride, export_rides
+
+__all__ = [
+    "ALIGNMENTS_COLUMNS",
+    "DATASETS",
+    "DEFAULT_THRESHOLDS",
+    "DX_M",
+    "MIN_BAND_COVERAGE",
+    "PASSES_COLUMNS",
+    "RIDES_COLUMNS",
+    "SAMPLES_HEAD",
+    "SCHEMA_VERSION",
+    "SEGMENTS_COLUMNS",
+    "Alignment",
+    "Column",
+    "SegmentStats",
+    "Thresholds",
+    "align_profiles",
+    "export_ride",
+    "export_rides",
+    "ride_segments",
+    "safe_name",
+    "segment_stats",
+    "update_passes",
+]

@@ -1,0 +1,137 @@
+"""Where rows go: safe partition names, atomic writes, one file per ride (replace, never append).
+
+A ride's rows of a dataset are one file, ``<dataset>/vehicle=<v>/date=<YYYY-MM-DD>/<ride>.parquet``.
+Exporting the ride again writes that file anew (temporary file in the same directory, fsync,
+``os.replace``): readers see the old rows or the new ones, never both, never half. Different rides
+write different files, so worker processes can export rides in parallel without locks. Temporary
+files start with a dot, which pyarrow, DuckDB (``*.parquet`` globs) and Polars skip.
+
+Ids come from the files being exported and are not trusted: :func:`safe_name` keeps letters,
+digits, ``.``, ``_`` and ``-``, replaces anything else, never starts with a dot, and appends a
+short hash when it had to change something, so distinct ids stay distinct files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import hashlib
+import os
+import re
+import uuid
+from os import PathLike
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from axlebox.errors import InputError
+
+__all__ = [
+    "ROW_GROUP_ROWS",
+    "date_of",
+    "ride_file",
+    "safe_name",
+    "write_atomic",
+    "write_ride_file",
+]
+
+ROW_GROUP_ROWS = 1_000_000
+_SAFE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}")
+_UNSAFE_CHAR = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def safe_name(value: object, *, what: str) -> str:
+    """A file- and partition-safe form of an id (unchanged when it already is safe).
+
+    Examples
+    --------
+    >>> safe_name("fals-01", what="vehicle")
+    'fals-01'
+    >>> safe_name("../../etc", what="ride id")
+    '_._.._etc-74ccf3c5'
+    """
+    text = "" if value is None else str(value)
+    if not text.strip():
+        raise InputError(f"{what} is empty; cannot name a file after it")
+    if _SAFE.fullmatch(text):
+        return text
+    cleaned = _UNSAFE_CHAR.sub("_", text)[:80]
+    if cleaned.startswith("."):
+        cleaned = "_" + cleaned[1:]
+    digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return f"{cleaned}-{digest}"
+
+
+def date_of(time_ns: int) -> str:
+    """UTC calendar date ``YYYY-MM-DD`` of a time in ns since the epoch."""
+    return dt.datetime.fromtimestamp(int(time_ns) // 1_000_000_000, dt.UTC).strftime("%Y-%m-%d")
+
+
+def _inside(root: Path, path: Path) -> Path:
+    r, p = root.resolve(), path.resolve()
+    if not p.is_relative_to(r):
+        raise InputError(f"refusing to write {path}: it resolves outside the dataset {root}")
+    return path
+
+
+def ride_file(
+    dataset_dir: str | PathLike[str], dataset: str, *, vehicle: str, date: str, ride: str
+) -> Path:
+    """Path of one ride's file: ``<dataset_dir>/<dataset>/vehicle=…/date=…/<ride>.parquet``.
+
+    ``vehicle`` and ``ride`` are passed through :func:`safe_name`; the result is checked to lie
+    inside ``dataset_dir``.
+    """
+    root = Path(dataset_dir)
+    v = safe_name(vehicle, what="vehicle id")
+    r = safe_name(ride, what="ride id")
+    if not re.fullmatch(r"\d{4}-\d{2}-\d{2}", date):
+        raise InputError(f"date must be YYYY-MM-DD, got {date!r}")
+    return _inside(root, root / dataset / f"vehicle={v}" / f"date={date}" / f"{r}.parquet")
+
+
+def write_atomic(table: pa.Table, path: str | PathLike[str]) -> Path:
+    """Write ``table`` as Parquet (zstd, ~1 M rows per row group) atomically; returns the path.
+
+    The directory is created if missing. A temporary ``.<name>.<uuid>.tmp`` next to the target is
+    written, flushed to disk and renamed over the target; on error it is removed.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            pq.write_table(table, f, compression="zstd", row_group_size=ROW_GROUP_ROWS)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    return out
+
+
+def write_ride_file(
+    table: pa.Table,
+    dataset_dir: str | PathLike[str],
+    dataset: str,
+    *,
+    vehicle: str,
+    date: str,
+    ride: str,
+) -> Path:
+    """Write one ride's rows of ``dataset``, replacing that ride's earlier file(s).
+
+    A ride exported before under another date (its start time changed) leaves a file in
+    another ``date=`` partition of the same vehicle: it is removed after the new one is in place.
+    """
+    out = write_atomic(
+        table, ride_file(dataset_dir, dataset, vehicle=vehicle, date=date, ride=ride)
+    )
+    for old in out.parent.parent.glob(f"date=*/{out.name}"):
+        if old != out:
+            with contextlib.suppress(FileNotFoundError):
+                old.unlink()
+    return out

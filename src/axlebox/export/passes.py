@@ -1,0 +1,456 @@
+"""Several passes over one route: align them by distance, then segment statistics across passes.
+
+Alignment
+---------
+A pass's prior route position is ``track_start_m + distance``; odometry puts it off by an
+offset and a slow drift. Both profiles (the reference pass and the pass to align) are put on the
+shared :data:`~axlebox.export.segments.DX_M` grid and band-passed to EN 13848 D1 (short waves
+give a sharp correlation peak). The normalised cross-correlation over the overlap,
+
+    ρ(ℓ) = Σ a(x)·b(x+ℓ) / sqrt(Σ a(x)²·Σ b(x+ℓ)²)     (sums over the overlap at lag ℓ),
+
+is maximised over ``|ℓ| ≤ max_shift_m`` (sub-sample by a parabola through the peak): the pass
+is ``ℓ`` metres ahead of where it thinks it is. Then windows of ``window_m`` along the pass are
+correlated again near ``ℓ``; a straight line fitted through the window lags (weighted by ρ²)
+gives the drift. The corrected position is ``prior + offset_m + drift·distance``. The reference
+is the longest pass (the earliest of equals); a pass whose best ρ is below
+``min_correlation`` keeps its prior (``aligned = false``).
+
+Statistics across passes
+------------------------
+Each pass is segmented on its corrected positions exactly as the ``segments`` dataset does
+(:func:`axlebox.export.segments.profile_segments`); per (signal, band, segment) the passes' σ
+and mean-to-peak give mean, spread (sample standard deviation), extremes and the least-squares
+trend over pass start time (m per day). Passes where the band is not observable add nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from numpy.typing import NDArray
+from scipy.signal import correlate, correlation_lags
+
+from axlebox.errors import DataError, InputError
+from axlebox.export.dataset import safe_name, write_atomic
+from axlebox.export.schema import ALIGNMENTS_COLUMNS, PASSES_COLUMNS, arrow_schema
+from axlebox.export.segments import (
+    DEFAULT_THRESHOLDS,
+    DX_M,
+    IRREGULARITY,
+    band_profile,
+    check_segment_m,
+    position_grid,
+    profile_segments,
+)
+from axlebox.process.invert import EN13848_BANDS
+
+__all__ = ["Alignment", "align_profiles", "update_passes"]
+
+FloatArray = NDArray[np.float64]
+NS_PER_DAY = 86_400e9
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """How one pass maps onto the reference: ``position = prior + offset_m + drift·distance``.
+
+    Attributes
+    ----------
+    offset_m : float
+        Correction at the pass start, m.
+    drift : float
+        Correction per metre run (odometry scale error), dimensionless.
+    correlation : float
+        Normalised cross-correlation at the chosen lag.
+    overlap_m : float
+        Overlap with the reference at that lag, m.
+    aligned : bool
+        False when no lag reached ``min_correlation`` (then offset and drift are 0).
+    """
+
+    offset_m: float
+    drift: float
+    correlation: float
+    overlap_m: float
+    aligned: bool
+
+
+def _ncc(
+    a: FloatArray, ma: FloatArray, b: FloatArray, mb: FloatArray
+) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+    """Lags ℓ (samples), ρ(ℓ) of a(x) against b(x+ℓ), and overlap counts (same-length arrays)."""
+    num = correlate(b * mb, a * ma, mode="full", method="fft")
+    ea = correlate(mb, a * a * ma, mode="full", method="fft")
+    eb = correlate(b * b * mb, ma, mode="full", method="fft")
+    n = correlate(mb, ma, mode="full", method="fft")
+    lags = correlation_lags(b.size, a.size, mode="full")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = num / np.sqrt(np.clip(ea, 0, None) * np.clip(eb, 0, None))
+    return lags, np.where(np.isfinite(rho), rho, -np.inf), np.round(n)
+
+
+def _peak(
+    lags: NDArray[np.int64], rho: FloatArray, allowed: NDArray[np.bool_]
+) -> tuple[float, float, int] | None:
+    if not allowed.any():
+        return None
+    r = np.where(allowed, rho, -np.inf)
+    i = int(np.argmax(r))
+    if not np.isfinite(r[i]):
+        return None
+    shift = 0.0
+    if 0 < i < r.size - 1 and np.isfinite(r[i - 1]) and np.isfinite(r[i + 1]):
+        den = r[i - 1] - 2 * r[i] + r[i + 1]
+        if den < 0:
+            shift = float(np.clip(0.5 * (r[i - 1] - r[i + 1]) / den, -0.5, 0.5))
+    return float(lags[i]) + shift, float(r[i]), i
+
+
+def align_profiles(
+    ref_position: FloatArray,
+    ref_profile: FloatArray,
+    position: FloatArray,
+    profile: FloatArray,
+    *,
+    max_shift_m: float = 50.0,
+    window_m: float = 100.0,
+    min_overlap_m: float = 50.0,
+    min_correlation: float = 0.5,
+    dx: float = DX_M,
+) -> Alignment:
+    """Align a pass's profile to the reference by cross-correlation (module docstring).
+
+    Parameters
+    ----------
+    ref_position, ref_profile : ndarray, shape (n,)
+        The reference pass on its grid (multiples of ``dx``, increasing, uniform), m.
+    position, profile : ndarray, shape (m,)
+        The pass to align, on its prior positions (same kind of grid), m.
+    max_shift_m : float
+        Largest offset searched, m.
+    window_m : float
+        Window length for the drift estimate, m.
+    min_overlap_m : float
+        Shortest overlap a lag needs, m.
+    min_correlation : float
+        Smallest normalised correlation that counts as found.
+    dx : float
+        Grid spacing, m.
+    """
+    for name, v in (("max_shift_m", max_shift_m), ("window_m", window_m)):
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be > 0 m, got {v!r}")
+    xr, zr = np.asarray(ref_position, np.float64), np.asarray(ref_profile, np.float64)
+    xp, zp = np.asarray(position, np.float64), np.asarray(profile, np.float64)
+    if xr.shape != zr.shape or xp.shape != zp.shape or xr.ndim != 1 or xp.ndim != 1:
+        raise InputError("positions and profiles must be matching 1-D arrays")
+    none = Alignment(0.0, 0.0, float("nan"), 0.0, False)
+    if xr.size < 8 or xp.size < 8:
+        return none
+    ir, ip = np.round(xr / dx).astype(np.int64), np.round(xp / dx).astype(np.int64)
+    lo = min(ir[0], ip[0])
+    size = int(max(ir[-1], ip[-1]) - lo + 1)
+    a, ma = np.zeros(size), np.zeros(size)
+    b, mb = np.zeros(size), np.zeros(size)
+    a[ir - lo], ma[ir - lo] = np.nan_to_num(zr), np.isfinite(zr)
+    b[ip - lo], mb[ip - lo] = np.nan_to_num(zp), np.isfinite(zp)
+    lags, rho, n = _ncc(a, ma, b, mb)
+    allowed = (np.abs(lags) * dx <= max_shift_m) & (n * dx >= min_overlap_m)
+    found = _peak(lags, rho, allowed)
+    if found is None or found[1] < min_correlation:
+        corr = float("nan") if found is None else found[1]
+        return Alignment(0.0, 0.0, corr, 0.0, False)
+    lag0, rho0, i0 = found
+    # drift: window lags near lag0, straight line through them
+    d_all = (np.arange(size) + lo) * dx - xp[0]
+    centres, window_lags, weights = [], [], []
+    span = xp[-1] - xp[0]
+    n_win = int(span // window_m)
+    local = max(4.0, 0.02 * span)
+    for w in range(n_win):
+        inside = (d_all >= w * window_m) & (d_all < (w + 1) * window_m)
+        mbw = mb * inside
+        lw, rw, nw = _ncc(a, ma, b, mbw)
+        ok = (np.abs(lw - lag0) * dx <= local) & (nw * dx >= 0.5 * window_m)
+        pk = _peak(lw, rw, ok)
+        if pk is None or pk[1] < min_correlation:
+            continue
+        centres.append((w + 0.5) * window_m)
+        window_lags.append(pk[0] * dx)
+        weights.append(pk[1] ** 2)
+    offset, drift = -lag0 * dx, 0.0
+    if len(centres) >= 3:
+        slope, intercept = np.polyfit(centres, window_lags, 1, w=np.sqrt(weights))
+        offset, drift = -float(intercept), -float(slope)
+    return Alignment(offset, drift, rho0, float(n[i0] * dx), True)
+
+
+# ---------------------------------------------------------------- reading the dataset back
+
+
+@dataclass(frozen=True)
+class _Pass:
+    ride_id: str
+    vehicle_id: str | None
+    start_time: int
+    prior_start_m: float | None
+    coverage: dict[str, float] | None
+    time: NDArray[np.int64]
+    distance: FloatArray
+    speed: FloatArray | None
+    profiles: dict[str, tuple[FloatArray, NDArray[np.bool_]]]
+
+
+def _read_pass(ride: dict[str, Any], samples: Path) -> _Pass | None:
+    try:
+        schema = pq.read_schema(samples)
+    except FileNotFoundError:
+        return None
+    except (pa.ArrowInvalid, OSError) as err:
+        raise DataError(f"{samples}: not a readable Parquet file: {err}") from err
+    names = [n for n in schema.names if IRREGULARITY.fullmatch(n)]
+    if not names:
+        return None
+    cols = ["time", "distance", *names]
+    if "vehicle.speed" in schema.names:
+        cols.append("vehicle.speed")
+    t = pq.read_table(samples, columns=cols)
+    profiles = {}
+    for name in names:
+        col = t.column(name)
+        ok = ~np.asarray(col.is_null().to_numpy(zero_copy_only=False), bool)
+        profiles[name] = (col.to_numpy(zero_copy_only=False).astype(np.float64), ok)
+    speed = None
+    if "vehicle.speed" in cols:
+        s = t.column("vehicle.speed").to_numpy(zero_copy_only=False).astype(np.float64)
+        good = np.isfinite(s)
+        if good.any():
+            i = np.arange(s.size)
+            speed = np.interp(i, i[good], s[good])
+    cov = {k: ride[f"coverage_{k.lower()}"] for k in EN13848_BANDS}
+    return _Pass(
+        ride_id=str(ride["ride_id"]),
+        vehicle_id=ride.get("vehicle_id"),
+        start_time=int(ride["start_time"]),
+        prior_start_m=ride.get("track_start_m"),
+        coverage=None if any(v is None for v in cov.values()) else cov,
+        time=t.column("time").cast(pa.int64()).to_numpy(),
+        distance=t.column("distance").to_numpy(zero_copy_only=False).astype(np.float64),
+        speed=speed,
+        profiles=profiles,
+    )
+
+
+def _rides_by_route(root: Path) -> dict[str, list[tuple[dict[str, Any], Path]]]:
+    rides_dir = root / "rides"
+    if not rides_dir.is_dir():
+        raise InputError(f"{root}: no rides dataset (rides/); export rides before update_passes")
+    routes: dict[str, list[tuple[dict[str, Any], Path]]] = {}
+    for f in sorted(rides_dir.glob("vehicle=*/date=*/*.parquet")):
+        try:
+            rows = pq.read_table(f).to_pylist()
+        except (pa.ArrowInvalid, OSError) as err:
+            raise DataError(f"{f}: not a readable Parquet file: {err}") from err
+        for row in rows:
+            if row.get("route_id") and row.get("reconstructed"):
+                routes.setdefault(str(row["route_id"]), []).append(
+                    (row, root / "samples" / f.relative_to(rides_dir))
+                )
+    return routes
+
+
+def _alignment_profile(p: _Pass, prior: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Mean of the rails' D1 profiles on the pass's grid (NaN where invalid)."""
+    grids = []
+    for values, ok in p.profiles.values():
+        grid, z, gok, _ = position_grid(prior, values, ok)
+        if grid.size < 64:
+            continue
+        try:
+            zb = band_profile(z, dx=DX_M, band=EN13848_BANDS["D1"])
+        except ValueError:
+            continue
+        grids.append((grid, np.where(gok, zb, np.nan)))
+    if not grids:
+        return np.empty(0), np.empty(0)
+    grid = grids[0][0]
+    same = [z for g, z in grids if g.size == grid.size and g[0] == grid[0]]
+    return grid, np.nanmean(np.vstack(same), axis=0) if len(same) > 1 else same[0]
+
+
+def _slope(t_ns: FloatArray, y: FloatArray) -> float | None:
+    if y.size < 2 or np.ptp(t_ns) == 0:
+        return None
+    days = (t_ns - t_ns.min()) / NS_PER_DAY
+    return float(np.polyfit(days, y, 1)[0])
+
+
+def _route_tables(
+    route: str,
+    passes: list[_Pass],
+    *,
+    segment_m: float,
+    max_shift_m: float,
+) -> tuple[pa.Table, pa.Table]:
+    priors = {p.ride_id: p.distance + (p.prior_start_m or 0.0) for p in passes}
+    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
+    ref = max(passes, key=lambda p: (profiles[p.ride_id][0].size, -p.start_time))
+    aligns: dict[str, Alignment] = {}
+    for p in passes:
+        if p is ref:
+            aligns[p.ride_id] = Alignment(0.0, 0.0, 1.0, float(np.ptp(p.distance)), True)
+            continue
+        rg, rz = profiles[ref.ride_id]
+        pg, pz = profiles[p.ride_id]
+        aligns[p.ride_id] = align_profiles(rg, rz, pg, pz, max_shift_m=max_shift_m)
+    # per pass, per (signal, band, segment): std and mean-to-peak on corrected positions
+    acc: dict[tuple[str, str, int], list[tuple[int, float, float, str]]] = {}
+    for p in passes:
+        al = aligns[p.ride_id]
+        d = p.distance - p.distance[0]
+        corrected = priors[p.ride_id] + al.offset_m + al.drift * d
+        for name, (values, ok) in p.profiles.items():
+            cols = profile_segments(
+                corrected,
+                values,
+                ok,
+                time=p.time,
+                speed=p.speed,
+                band_coverage=p.coverage,
+                segment_m=segment_m,
+                thresholds=DEFAULT_THRESHOLDS,
+            )
+            if cols is None:
+                continue
+            bands = cols["band"].to_pylist()
+            idx = cols["segment_index"].to_pylist()
+            std = cols["std_m"].to_pylist()
+            ptp = cols["mean_to_peak_m"].to_pylist()
+            for b, k, s, m in zip(bands, idx, std, ptp, strict=True):
+                entry = acc.setdefault((name, b, k), [])
+                if s is not None:
+                    entry.append((p.start_time, s, m, p.ride_id))
+    band_order = list(EN13848_BANDS)
+    rows = []
+    for (name, band, k), vals in sorted(
+        acc.items(), key=lambda kv: (kv[0][0], band_order.index(kv[0][1]), kv[0][2])
+    ):
+        vals.sort()
+        t = np.array([v[0] for v in vals], np.float64)
+        s = np.array([v[1] for v in vals], np.float64)
+        m = np.array([v[2] for v in vals], np.float64)
+        n = len(vals)
+        rail = IRREGULARITY.fullmatch(name)
+        rows.append(
+            {
+                "signal": name,
+                "rail": rail.group(2) if rail else None,
+                "band": band,
+                "segment_index": k,
+                "start_m": k * segment_m,
+                "end_m": (k + 1) * segment_m,
+                "segment_length_m": segment_m,
+                "passes": n,
+                "std_mean_m": float(s.mean()) if n else None,
+                "std_spread_m": float(s.std(ddof=1)) if n > 1 else None,
+                "std_min_m": float(s.min()) if n else None,
+                "std_max_m": float(s.max()) if n else None,
+                "std_trend_m_per_day": _slope(t, s),
+                "mean_to_peak_mean_m": float(m.mean()) if n else None,
+                "mean_to_peak_max_m": float(m.max()) if n else None,
+                "mean_to_peak_trend_m_per_day": _slope(t, m),
+                "first_time": int(t.min()) if n else None,
+                "last_time": int(t.max()) if n else None,
+                "ride_ids": [v[3] for v in vals],
+            }
+        )
+    about = {"route_id": route, "segment_m": segment_m, "reference_ride_id": ref.ride_id}
+    passes_table = pa.Table.from_pylist(
+        rows, schema=arrow_schema("passes", PASSES_COLUMNS, about=about)
+    )
+    align_rows = [
+        {
+            "ride_id": p.ride_id,
+            "vehicle_id": p.vehicle_id,
+            "start_time": p.start_time,
+            "reference_ride_id": ref.ride_id,
+            "aligned": aligns[p.ride_id].aligned,
+            "offset_m": aligns[p.ride_id].offset_m,
+            "drift": aligns[p.ride_id].drift,
+            "correlation": aligns[p.ride_id].correlation
+            if math.isfinite(aligns[p.ride_id].correlation)
+            else None,
+            "overlap_m": aligns[p.ride_id].overlap_m,
+            "prior_start_m": p.prior_start_m,
+        }
+        for p in sorted(passes, key=lambda p: p.start_time)
+    ]
+    align_table = pa.Table.from_pylist(
+        align_rows, schema=arrow_schema("alignments", ALIGNMENTS_COLUMNS, about=about)
+    )
+    return passes_table, align_table
+
+
+def update_passes(
+    dataset_dir: str | PathLike[str],
+    *,
+    segment_m: float = 200.0,
+    routes: Sequence[str] | None = None,
+    max_shift_m: float = 50.0,
+) -> list[Path]:
+    """Rebuild the multi-pass tables of every route (or of ``routes``) from the dataset.
+
+    Reads ``rides/`` and the reconstructed irregularities in ``samples/`` of each ride with a
+    route id, aligns the passes of each route (module docstring) and writes, atomically,
+    ``passes/route=<r>/passes.parquet`` (per segment: mean, spread, trend across passes) and
+    ``alignments/route=<r>/alignments.parquet`` (per pass: offset, drift, correlation).
+    Run it after the per-ride exports; it replaces the route's earlier files.
+
+    Parameters
+    ----------
+    dataset_dir : path
+        Root written by :func:`axlebox.export.export_ride`.
+    segment_m : float
+        Segment length, m.
+    routes : sequence of str, optional
+        Only these route ids (default all).
+    max_shift_m : float
+        Largest odometry offset searched, m.
+
+    Returns
+    -------
+    list of Path
+        Files written, two per route.
+
+    Raises
+    ------
+    InputError
+        If ``dataset_dir`` has no ``rides/`` dataset or an option is invalid.
+    """
+    L = check_segment_m(segment_m)
+    if not (math.isfinite(max_shift_m) and max_shift_m > 0):
+        raise InputError(f"max_shift_m must be > 0 m, got {max_shift_m!r}")
+    root = Path(dataset_dir)
+    by_route = _rides_by_route(root)
+    wanted = sorted(by_route) if routes is None else [str(r) for r in routes]
+    written: list[Path] = []
+    for route in wanted:
+        passes = [p for row, f in by_route.get(route, []) if (p := _read_pass(row, f))]
+        if not passes:
+            continue
+        passes_table, align_table = _route_tables(
+            route, passes, segment_m=L, max_shift_m=max_shift_m
+        )
+        part = f"route={safe_name(route, what='route id')}"
+        written.append(write_atomic(passes_table, root / "passes" / part / "passes.parquet"))
+        written.append(write_atomic(align_table, root / "alignments" / part / "alignments.parquet"))
+    return written

@@ -1,0 +1,126 @@
+"""Export one ride (or many) into the ``samples``, ``rides`` and ``segments`` datasets."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from axlebox.errors import InputError
+from axlebox.export.dataset import date_of, safe_name, write_ride_file
+from axlebox.export.rides import ride_row
+from axlebox.export.samples import samples_table
+from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
+from axlebox.ingest import RideTable
+
+__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys"]
+
+#: The per-ride datasets, in the order :func:`export_ride` writes them.
+DATASETS = ("samples", "rides", "segments")
+UNKNOWN_VEHICLE = "unknown"
+
+
+def ride_keys(table: RideTable) -> tuple[str, str, str]:
+    """``(vehicle, date, ride)`` partition keys of a ride, made safe for paths.
+
+    The ride id falls back to the source file's stem, the vehicle to ``"unknown"``.
+
+    Raises
+    ------
+    InputError
+        If the table is empty or has neither a ride id nor a source file name.
+    """
+    if not isinstance(table, RideTable):
+        raise InputError(f"export needs a RideTable, got {type(table).__name__}")
+    if len(table) == 0:
+        raise InputError(f"ride {table.meta.get('ride_id', '?')} has no samples to export")
+    ride = (
+        table.meta.get("ride_id")
+        or Path(str((table.meta.get("source") or {}).get("name", ""))).stem
+    )
+    if not ride:
+        raise InputError("ride has neither a ride_id in its metadata nor a source file name")
+    vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
+    date = date_of(int(np.min(table.time)))
+    return (
+        safe_name(vehicle, what="vehicle id"),
+        date,
+        safe_name(ride, what="ride id"),
+    )
+
+
+def export_ride(
+    table: RideTable,
+    dataset_dir: str | PathLike[str],
+    *,
+    segment_m: float = 200.0,
+    thresholds: Mapping[str, Thresholds] | None = None,
+) -> list[Path]:
+    """Write one ride's rows into ``samples/``, ``rides/`` and ``segments/`` under ``dataset_dir``.
+
+    Each dataset gets the file ``<dataset>/vehicle=<v>/date=<YYYY-MM-DD>/<ride>.parquet``,
+    written atomically; exporting the same ride again replaces its rows (never duplicates them).
+    Rides are independent files, so parallel processes may export different rides at once;
+    run :func:`axlebox.export.update_passes` afterwards for the multi-pass tables.
+
+    Parameters
+    ----------
+    table : RideTable
+        A reconstruction table (``recon.*`` columns) or a plain ride table (then ``segments``
+        gets an empty file for the ride, so earlier rows still disappear).
+    dataset_dir : path
+        Root of the datasets (created if missing).
+    segment_m : float
+        Segment length in m (default 200; e.g. 25 for peaks).
+    thresholds : mapping of ``"D1"``/``"D2"``/``"D3"`` to Thresholds, optional
+        Exceedance limits (default :data:`axlebox.export.DEFAULT_THRESHOLDS`).
+
+    Returns
+    -------
+    list of Path
+        The three files written (samples, rides, segments).
+
+    Raises
+    ------
+    InputError
+        On an empty table, a missing ride id, or invalid ``segment_m`` / ``thresholds``.
+    """
+    L = check_segment_m(segment_m)
+    th = check_thresholds(thresholds)
+    vehicle, date, ride = ride_keys(table)
+    tables = {
+        "samples": samples_table(table),
+        "rides": ride_row(table),
+        "segments": ride_segments(table, segment_m=L, thresholds=th),
+    }
+    return [
+        write_ride_file(tables[name], dataset_dir, name, vehicle=vehicle, date=date, ride=ride)
+        for name in DATASETS
+    ]
+
+
+def export_rides(
+    tables: Iterable[RideTable],
+    dataset_dir: str | PathLike[str],
+    *,
+    segment_m: float = 200.0,
+    thresholds: Mapping[str, Thresholds] | None = None,
+    passes: bool = True,
+) -> list[Path]:
+    """:func:`export_ride` for each table, then (``passes=True``) the routes' pass tables.
+
+    Returns every file written, per-ride files first.
+    """
+    from axlebox.export.passes import update_passes
+
+    written: list[Path] = []
+    routes: set[str] = set()
+    for table in tables:
+        written += export_ride(table, dataset_dir, segment_m=segment_m, thresholds=thresholds)
+        if table.meta.get("route_id"):
+            routes.add(str(table.meta["route_id"]))
+    if passes and routes:
+        written += update_passes(dataset_dir, segment_m=segment_m, routes=sorted(routes))
+    return written
