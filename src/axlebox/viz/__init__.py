@@ -1,1 +1,37 @@
-"""axlebox.viz stage."""
+"""axlebox.viz: Rerun recordings of rides, one ``.rrd`` per ride that opens laid out.
+
+Public functions
+----------------
+- :func:`write_recording` — one ride table → ``.rrd`` (time series, validity, spectra, model
+  diagnostics with a model, blueprint), written atomically.
+- :func:`write_recordings` — the same over ride files (Parquet or MCAP) into a directory.
+
+Modules: ``series`` (which signals share a plot, timelines, validity), ``spectra`` (PSD and
+coherence), ``diagnostics`` (Bode, pole–zero, residuals, pole stability, text), ``blueprint``
+(the layout) compute; ``record`` logs. Open a recording with ``rerun ride.rrd``.
+"""
+
+from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
+from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, diagnose_target
+from axlebox.viz.record import APPLICATION_ID, write_recording, write_recordings
+from axlebox.viz.series import Plot, Timelines, parse_signal, plan_plots, timelines
+from axlebox.viz.spectra import SpectrumComparison, plan_spectra
+
+__all__ = [
+    "APPLICATION_ID",
+    "DISTANCE",
+    "TIMESTAMP",
+    "Plot",
+    "SpectrumComparison",
+    "TargetDiagnostics",
+    "Timelines",
+    "build_blueprint",
+    "diagnose_model",
+    "diagnose_target",
+    "parse_signal",
+    "plan_plots",
+    "plan_spectra",
+    "timelines",
+    "write_recording",
+    "write_recordings",
+]

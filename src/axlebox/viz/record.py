@@ -1,0 +1,526 @@
+"""Writing Rerun recordings: one ``.rrd`` per ride, with its blueprint.
+
+One function per stage: :func:`log_series` (time series, whole columns at once),
+:func:`log_validity`, :func:`log_spectra`, :func:`log_diagnostics`, :func:`log_summary`;
+:func:`write_recording` runs them into one explicit :class:`rerun.RecordingStream` per file
+(application id ``axlebox``, recording id = ride id) and renames the finished file into
+place; :func:`write_recordings` maps it over ride files.
+
+Entity paths
+------------
+``/force/<place>/<axis>``, ``/irregularity/<place>/<axis>`` (series: measured,
+reconstructed, truth), ``/acceleration/<place>``, ``/angular_rate/<place>``,
+``/speed/vehicle`` … (series: the axes), one row per sample on the timelines ``timestamp``
+(UTC) and ``distance_mm``; ``/validity/<plot>/<series>`` (state lanes, only for signals with
+gaps); ``/spectra/<plot>/{psd,psd_db,coherence}/<role>`` (bar charts over frequency in Hz);
+``/model/<group>/<place>/<axis>/{bode,pole_zero,residuals,stability,summary}`` and
+``/model/summary``; ``/ride/summary``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import uuid
+from collections.abc import Callable, Iterable, Sequence
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from axlebox.errors import DataError, InputError
+from axlebox.ingest import RideTable
+from axlebox.process.modelfile import ModelFile, load_model
+from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
+from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, model_summary
+from axlebox.viz.series import (
+    ROLE_COLORS,
+    Plot,
+    Timelines,
+    parse_signal,
+    plan_plots,
+    timelines,
+    validity_changes,
+)
+from axlebox.viz.spectra import SpectrumComparison, plan_spectra
+
+__all__ = [
+    "APPLICATION_ID",
+    "log_diagnostics",
+    "log_series",
+    "log_spectra",
+    "log_summary",
+    "log_validity",
+    "recording_id",
+    "series_key",
+    "write_recording",
+    "write_recordings",
+]
+
+#: Rerun application id of every axlebox recording.
+APPLICATION_ID = "axlebox"
+
+_GAP_COLOR = (214, 39, 40)
+_LOOP_COLOR = (127, 127, 127)
+_BOUND_COLOR = (127, 127, 127, 110)
+_STABLE_COLOR = (44, 160, 44)
+_NEW_COLOR = (214, 39, 40)
+
+
+def recording_id(table: RideTable, fallback: str) -> str:
+    """The recording id of a ride: its ride id, else ``fallback`` (e.g. the file stem)."""
+    return table.ride_id or fallback
+
+
+def series_key(signal: str) -> str:
+    """The last entity-path part of a signal's series in its plot (role or axis)."""
+    s = parse_signal(signal)
+    if s.group in ("force", "irregularity"):
+        return s.role
+    key = s.axis or "value"
+    return key if s.role == "measured" else f"{key}_{s.role}"
+
+
+def _index(tl: Timelines, rows: np.ndarray | None = None) -> list[rr.TimeColumn]:
+    stamp = tl.timestamp if rows is None else tl.timestamp[rows]
+    cols = [rr.TimeColumn(TIMESTAMP, timestamp=stamp)]
+    if tl.distance_mm is not None:
+        dist = tl.distance_mm if rows is None else tl.distance_mm[rows]
+        cols.append(rr.TimeColumn(DISTANCE, sequence=dist))
+    return cols
+
+
+def log_series(
+    rec: rr.RecordingStream, table: RideTable, plots: Sequence[Plot], tl: Timelines
+) -> None:
+    """Each plot as one entity: static names and colours, then all its rows in one call.
+
+    Invalid samples are sent as NaN (the viewer breaks the line there), so every plot has
+    exactly ``len(table)`` rows.
+    """
+    index = _index(tl)
+    for p in plots:
+        rec.log(p.entity, rr.SeriesLines(colors=list(p.colors), names=list(p.names)), static=True)
+        if len(p.signals) == 1:
+            values = np.asarray(table.signals[p.signals[0]], dtype=np.float64)
+        else:
+            values = np.column_stack([table.signals[s] for s in p.signals]).astype(
+                np.float64, copy=False
+            )
+        rec.send_columns(p.entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+
+def log_validity(
+    rec: rr.RecordingStream, table: RideTable, plots: Sequence[Plot], tl: Timelines
+) -> int:
+    """A state lane (``valid``/``gap``) per signal with gaps, at its change points only.
+
+    Returns the number of signals with gaps.
+    """
+    config = rr.StateConfiguration(
+        values=["valid", "gap"], labels=["valid", "gap"], colors=[ROLE_COLORS["truth"], _GAP_COLOR]
+    )
+    n = 0
+    for p in plots:
+        for s in p.signals:
+            ok = np.asarray(table.valid[s], dtype=bool)
+            if ok.all():
+                continue
+            idx, state = validity_changes(ok)
+            path = f"/validity{p.entity}/{series_key(s)}"
+            rec.log(path, config, static=True)
+            states = np.where(state, "valid", "gap").tolist()
+            rec.send_columns(
+                path, indexes=_index(tl, idx), columns=rr.StateChange.columns(state=states)
+            )
+            n += 1
+    return n
+
+
+def _bars(
+    rec: rr.RecordingStream,
+    path: str,
+    x: np.ndarray,
+    y: np.ndarray,
+    color: Sequence[int],
+) -> None:
+    width = float(np.median(np.diff(x))) if x.size > 1 else 1.0
+    rec.log(
+        path,
+        rr.BarChart(
+            np.asarray(y, np.float64),
+            abscissa=np.asarray(x, np.float64),
+            widths=np.full(x.size, width, np.float32),
+            color=list(color),
+        ),
+        static=True,
+    )
+
+
+def _alpha(color: Sequence[int], a: int = 170) -> tuple[int, ...]:
+    return (*tuple(color)[:3], a)
+
+
+def log_spectra(rec: rr.RecordingStream, comparisons: Sequence[SpectrumComparison]) -> None:
+    """PSD (linear, dB) per role and coherence per reference, as static bar charts over Hz."""
+    for c in comparisons:
+        for role in ("reconstructed", *c.roles):
+            color = _alpha(ROLE_COLORS[role])
+            _bars(rec, f"{c.entity}/psd/{role}", c.frequency, c.psd[role], color)
+            _bars(rec, f"{c.entity}/psd_db/{role}", c.frequency, c.psd_db[role], color)
+        for role in c.roles:
+            _bars(
+                rec,
+                f"{c.entity}/coherence/{role}",
+                c.frequency,
+                c.coherence[role],
+                _alpha(ROLE_COLORS[role]),
+            )
+
+
+def _xy(z: np.ndarray) -> np.ndarray:
+    z = np.asarray(z, dtype=np.complex128)
+    return np.column_stack([z.real, z.imag]) if z.size else np.zeros((0, 2))
+
+
+def _points(
+    rec: rr.RecordingStream, path: str, z: np.ndarray, color: Sequence[int], label: str, r: float
+) -> None:
+    xy = _xy(z)
+    if xy.shape[0] == 0:
+        return
+    rec.log(
+        path,
+        rr.Points2D(
+            xy, radii=r, colors=list(color), labels=[label] * xy.shape[0], show_labels=False
+        ),
+        static=True,
+    )
+
+
+def _flip(rec: rr.RecordingStream, path: str) -> None:
+    # 2D views draw y downwards; flip so that the imaginary axis / model order points up
+    rec.log(path, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+
+
+def _log_pole_zero(rec: rr.RecordingStream, root: str, d: TargetDiagnostics) -> None:
+    pz = d.pole_zero
+    assert pz is not None
+    plane = f"{root}/plane"
+    _flip(rec, plane)
+    theta = np.linspace(0.0, 2.0 * math.pi, 361)
+    rec.log(
+        f"{plane}/unit_circle",
+        rr.LineStrips2D(
+            [np.column_stack([np.cos(theta), np.sin(theta)])],
+            radii=0.004,
+            colors=[[160, 160, 160]],
+            labels=["|z| = 1"],
+        ),
+        static=True,
+    )
+    everything = np.concatenate([pz.poles, pz.zeros, pz.handled, pz.reflected, [1.0 + 0j]])
+    reach = float(max(1.2, np.max(np.abs(everything)) * 1.1))
+    rec.log(
+        f"{plane}/axes",
+        rr.LineStrips2D(
+            [[[-reach, 0.0], [reach, 0.0]], [[0.0, -reach], [0.0, reach]]],
+            radii=0.002,
+            colors=[[110, 110, 110]],
+            labels=["Re z", "Im z"],
+        ),
+        static=True,
+    )
+    _points(rec, f"{plane}/poles", pz.poles, (214, 39, 40), "model pole ×", 0.03)
+    _points(rec, f"{plane}/zeros", pz.zeros, (31, 119, 180), "model zero ○", 0.03)
+    _points(
+        rec,
+        f"{plane}/handled_zeros",
+        pz.handled,
+        (255, 127, 14),
+        "unstable zero (handled by the inversion)",
+        0.05,
+    )
+    _points(
+        rec,
+        f"{plane}/reflected_zeros",
+        pz.reflected,
+        (44, 160, 44),
+        "reflected zero 1/z̄ (inverse pole)",
+        0.05,
+    )
+    _points(rec, f"{plane}/inverse_poles", pz.inverse_poles, (148, 103, 189), "inverse pole", 0.015)
+
+
+def _log_stability(rec: rr.RecordingStream, root: str, d: TargetDiagnostics) -> None:
+    st = d.stability
+    assert st is not None
+    plane = f"{root}/plane"
+    _flip(rec, plane)
+    for name, mask, color in (
+        ("stable", st.stable, _STABLE_COLOR),
+        ("new", ~st.stable, _NEW_COLOR),
+    ):
+        if not mask.any():
+            continue
+        xy = np.column_stack([st.frequency_hz[mask], st.order[mask].astype(np.float64)])
+        labels = [
+            f"order {o}: {f:.2f} Hz, ζ = {z:.3f}"
+            for o, f, z in zip(st.order[mask], st.frequency_hz[mask], st.zeta[mask], strict=True)
+        ]
+        rec.log(
+            f"{plane}/{name}",
+            rr.Points2D(xy, radii=0.35, colors=list(color), labels=labels, show_labels=False),
+            static=True,
+        )
+    fmax = float(np.max(st.frequency_hz)) if st.frequency_hz.size else 1.0
+    omax = float(np.max(st.order)) if st.order.size else 1.0
+    rec.log(
+        f"{plane}/axes",
+        rr.LineStrips2D(
+            [[[0.0, 0.0], [fmax, 0.0]], [[0.0, 0.0], [0.0, omax]]],
+            radii=0.08,
+            colors=[[110, 110, 110]],
+            labels=["frequency [Hz]", "ARX order n"],
+        ),
+        static=True,
+    )
+    fticks = np.arange(0.0, fmax + 1e-9, 10.0 if fmax > 20 else 1.0)
+    oticks = np.arange(0.0, omax + 1e-9, 5.0)
+    ticks = [(f, -1.0) for f in fticks] + [(-3.0, o) for o in oticks]
+    labels = [f"{f:g} Hz" for f in fticks] + [f"n={o:g}" for o in oticks]
+    rec.log(
+        f"{plane}/ticks",
+        rr.Points2D(ticks, radii=0.1, colors=[[110, 110, 110]], labels=labels, show_labels=True),
+        static=True,
+    )
+
+
+def log_diagnostics(
+    rec: rr.RecordingStream,
+    diagnostics: Sequence[TargetDiagnostics],
+    *,
+    summary: str | None = None,
+) -> None:
+    """Bode (dB, °), pole–zero map, residual autocorrelation, stability diagram, text."""
+    if summary is not None:
+        rec.log("/model/summary", rr.TextDocument(summary, media_type="text/markdown"), static=True)
+    colors = {
+        "model": ROLE_COLORS["measured"],
+        "inverse": ROLE_COLORS["reconstructed"],
+        "loop": _LOOP_COLOR,
+    }
+    for d in diagnostics:
+        rec.log(
+            f"{d.entity}/summary", rr.TextDocument(d.text, media_type="text/markdown"), static=True
+        )
+        if d.bode is not None:
+            for key, color in colors.items():
+                _bars(
+                    rec,
+                    f"{d.entity}/bode/magnitude_db/{key}",
+                    d.bode.frequency,
+                    d.bode.magnitude_db[key],
+                    _alpha(color),
+                )
+                _bars(
+                    rec,
+                    f"{d.entity}/bode/phase_deg/{key}",
+                    d.bode.frequency,
+                    d.bode.phase_deg[key],
+                    _alpha(color),
+                )
+        if d.pole_zero is not None:
+            _log_pole_zero(rec, f"{d.entity}/pole_zero", d)
+        if d.residuals is not None:
+            r = d.residuals
+            lags = r.lags.astype(np.float64)
+            _bars(
+                rec,
+                f"{d.entity}/residuals/autocorrelation",
+                lags,
+                r.autocorr,
+                ROLE_COLORS["measured"],
+            )
+            _bars(
+                rec,
+                f"{d.entity}/residuals/bound_upper",
+                lags,
+                np.full(lags.size, r.bound),
+                _BOUND_COLOR,
+            )
+            _bars(
+                rec,
+                f"{d.entity}/residuals/bound_lower",
+                lags,
+                np.full(lags.size, -r.bound),
+                _BOUND_COLOR,
+            )
+        if d.stability is not None:
+            _log_stability(rec, f"{d.entity}/stability", d)
+
+
+def _ride_text(table: RideTable, plots: Sequence[Plot], gaps: int) -> str:
+    meta = table.meta
+    n = len(table)
+    duration = (int(table.time[-1]) - int(table.time[0])) / 1e9 if n else 0.0
+    start = np.datetime_as_string(table.time[:1].view("datetime64[ns]"), unit="ms")[0] if n else "?"
+    lines = [
+        f"# Ride {table.ride_id or '?'}",
+        "",
+        f"- vehicle **{table.vehicle or '?'}**, route {meta.get('route_id') or '?'}",
+        f"- start {start} UTC, {duration:.1f} s, {n} samples at {table.rate_hz:g} Hz",
+        f"- source `{meta.get('source', {}).get('name', '?')}`",
+        f"- signals: {len(table.signals)} in {len(plots)} plots; {gaps} with gaps "
+        "(red lanes in *Validity*)",
+    ]
+    dist = table.distance[np.isfinite(table.distance)]
+    if dist.size:
+        lines.append(f"- distance {float(dist[-1] - dist[0]):.1f} m (timeline `distance_mm`)")
+    recon = meta.get("reconstruction")
+    if isinstance(recon, dict):
+        obs = recon.get("observable") or {}
+        lines += ["", "## Reconstruction", ""]
+        if obs.get("text"):
+            lines.append(f"- {obs['text']}")
+        lines.append(f"- model sha256 `{recon.get('model_sha256', '?')}`")
+        for name, method in (recon.get("targets") or {}).items():
+            lines.append(f"- `{name}`: {method}")
+    partial = [
+        (s, float(np.mean(table.valid[s]))) for s in table.signals if not np.all(table.valid[s])
+    ]
+    if partial:
+        lines += ["", "## Valid fraction", "", "| signal | valid |", "|---|---|"]
+        lines += [f"| {s} | {100 * f:.2f} % |" for s, f in partial]
+    return "\n".join(lines)
+
+
+def log_summary(rec: rr.RecordingStream, text: str) -> None:
+    """The ride summary as a static Markdown document."""
+    rec.log("/ride/summary", rr.TextDocument(text, media_type="text/markdown"), static=True)
+
+
+def _as_model(model: ModelFile | str | PathLike[str] | None) -> ModelFile | None:
+    if model is None or isinstance(model, ModelFile):
+        return model
+    return load_model(model)
+
+
+def write_recording(
+    table: RideTable,
+    out_path: str | PathLike[str],
+    *,
+    model: ModelFile | str | PathLike[str] | None = None,
+    spectra: bool = True,
+) -> Path:
+    """Write one ride as a Rerun recording (``.rrd``) with its blueprint.
+
+    The file is written under a temporary name next to ``out_path`` and renamed into place
+    once complete, so a reader never sees half a recording.
+
+    Parameters
+    ----------
+    table : RideTable
+        A ride or reconstruction table.
+    out_path : path
+        Target file, ending in ``.rrd``; its directory is created if missing.
+    model : ModelFile or path, optional
+        Adds the model diagnostics (tab *Model*).
+    spectra : bool
+        Compute and log the spectra of reconstructed vs reference signals.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    InputError
+        If ``out_path`` does not end in ``.rrd``.
+    DataError
+        If the table has no samples.
+    ConfigError
+        If ``model`` is a path that is not a model file.
+    """
+    out = Path(out_path)
+    if out.suffix != ".rrd":
+        raise InputError(
+            f"{out}: a Rerun recording must end in .rrd, got {out.suffix or 'no suffix'!r}"
+        )
+    tl = timelines(table)
+    mf = _as_model(model)
+    plots = plan_plots(table)
+    comparisons = plan_spectra(table, plots) if spectra else ()
+    diags = diagnose_model(mf, table) if mf is not None else ()
+    blueprint = build_blueprint(plots, comparisons, diags)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DataError(
+            f"{out.parent}: cannot create the output directory ({err.strerror})"
+        ) from err
+    tmp = out.with_name(f".{out.stem}.{uuid.uuid4().hex[:8]}.rrd.tmp")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(table, out.stem))
+    try:
+        rec.save(tmp, default_blueprint=blueprint)
+        rec.send_recording_name(recording_id(table, out.stem))
+        log_series(rec, table, plots, tl)
+        gaps = log_validity(rec, table, plots, tl)
+        log_spectra(rec, comparisons)
+        if mf is not None:
+            log_diagnostics(rec, diags, summary=model_summary(mf))
+        log_summary(rec, _ride_text(table, plots, gaps))
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, out)
+    except BaseException:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    return out
+
+
+def write_recordings(
+    paths: Iterable[str | PathLike[str]],
+    out_dir: str | PathLike[str],
+    *,
+    model_path: str | PathLike[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+    **ingest_options: Any,
+) -> list[Path]:
+    """:func:`write_recording` for ride files: ``out_dir/<stem>.rrd`` each.
+
+    Parameters
+    ----------
+    paths : iterable of path
+        Ride or reconstruction tables (``.parquet``) or MCAP logs (``.mcap``, ingested on
+        the fly with ``ingest_options``).
+    out_dir : path
+        Output directory (created if missing).
+    model_path : path, optional
+        Model file for the diagnostics (loaded once).
+    progress : callable, optional
+        Called with each file name when done.
+
+    Returns
+    -------
+    list of Path
+        The recordings written, in input order.
+    """
+    from axlebox.process.rides import load_ride
+
+    model = load_model(model_path) if model_path is not None else None
+    out = Path(out_dir)
+    written = []
+    for p in paths:
+        src = Path(p)
+        if not src.is_file():
+            raise DataError(f"{src}: ride file not found")
+        table = load_ride(src, **ingest_options)
+        written.append(write_recording(table, out / f"{src.stem}.rrd", model=model))
+        if progress is not None:
+            progress(src.name)
+    return written
