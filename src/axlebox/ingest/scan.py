@@ -209,10 +209,13 @@ def group_channels(chan: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return ids, starts, order
 
 
-def _decompress(compression: str, data: Any, size: int) -> bytes:
-    """Decompress a chunk whose header declares ``size`` bytes, never producing more."""
+def _decompress(compression: str, data: memoryview, size: int, scanner: Any) -> Any:
+    """Decompress a chunk whose header declares ``size`` bytes, never producing more.
+
+    Uncompressed chunks are returned as the view itself (no copy).
+    """
     if compression == "":
-        return bytes(data)
+        return data
     if compression == "zstd":
         import zstandard
 
@@ -220,7 +223,9 @@ def _decompress(compression: str, data: Any, size: int) -> bytes:
             declared = zstandard.frame_content_size(data)
             if declared not in (-1, size):
                 raise _Malformed(f"zstd frame holds {declared} bytes, chunk header says {size}")
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+            if scanner._zstd is None:
+                scanner._zstd = zstandard.ZstdDecompressor()
+            return scanner._zstd.decompress(data, max_output_size=max(size, 1))
         except zstandard.ZstdError as err:
             raise _Malformed(f"zstd: {err}") from err
     if compression == "lz4":
@@ -266,6 +271,7 @@ class McapScanner:
         self.complete = False
         self.file_size = 0
         self._sha = hashlib.sha256()
+        self._zstd: Any = None  # one decompression context per scan, reused for every chunk
         self.sha256 = ""
         #: channel id -> message count from the summary's Statistics (a hint; may be empty)
         self.channel_counts: dict[int, int] = {}
@@ -477,7 +483,7 @@ class McapScanner:
             return
         data = body[ch.data_start : ch.data_start + ch.data_length]
         try:
-            raw = _decompress(ch.compression, data, ch.uncompressed_size)
+            raw = _decompress(ch.compression, data, ch.uncompressed_size, self)
         except KeyError:
             self.policy.handle(
                 UnknownEncodingError(
