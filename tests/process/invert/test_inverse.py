@@ -151,6 +151,15 @@ def test_higher_order_highpass_and_snapped_near_dc_zeros() -> None:
     assert np.sum(np.isclose(inv.zeros, 1.0)) == 2  # 4 high-pass zeros, 2 cancel integrators
 
 
+def test_preview_inverse_is_the_identity_to_its_tolerance() -> None:
+    inv = invert(B_NMP_CPLX, A, method="preview", preview_tol=1e-8)
+    loop = _g(B_NMP_CPLX) * inv.frequency_response(W)
+    np.testing.assert_allclose(loop, 1.0, atol=1e-6)
+    info = inv.summary()
+    assert info["causal"] and info["fir_taps"] == inv.fir.size and info["unstable_zeros"] == 2
+    assert json.loads(json.dumps(info)) == info
+
+
 def test_preview_refuses_zeros_too_near_the_circle() -> None:
     b = np.array([0.0, 1.0, -1.001])
     with pytest.raises(InputError, match=r"too close to the unit circle.*max_preview = 256"):

@@ -384,6 +384,25 @@ class Inverse:
         anti_roots = _roots_q(self.anti)
         return bool(np.all(np.abs(self.poles) < 1.0) and np.all(np.abs(anti_roots) < 1.0))
 
+    def summary(self) -> dict[str, Any]:
+        """A short, JSON-ready description for reports (``--json``) and logs."""
+        return {
+            "method": self.method,
+            "stable": self.stable,
+            "causal": self.causal,
+            "preview_samples": self.preview,
+            "preview_s": self.preview * self.ts,
+            "td": self.td,
+            "nk": self.nk,
+            "unstable_zeros": len(self.unstable_zeros),
+            "circle_zeros": len(self.circle_zeros),
+            "dc_zeros": len(self.dc_zeros),
+            "highpass_hz": self.highpass_hz,
+            "highpass_order": self.highpass_order,
+            "sections": int(self.sos.shape[0]),
+            "fir_taps": int(self.fir.size) if self.fir.size > 1 else 0,
+        }
+
     def highpass_sos(self) -> FloatArray | None:
         """The high-pass the reconstruction carries (``None`` without one), as SOS.
 
@@ -533,7 +552,8 @@ def invert(
     highpass_hz : float, optional
         Cut-off of the Butterworth high-pass that replaces zeros at/near ``z = 1``, e.g.
         :func:`~axlebox.process.invert.band.highpass_cutoff` ``(v, λ_max)``. Required when
-        ``b`` has a zero at ``z = 1``.
+        ``b`` has a zero at ``z = 1``; it acts only when the model has zeros at DC (zeros
+        whose equivalent frequency is below it), and is then recorded in the inverse.
     highpass_order : int, optional
         Order ``p`` of that high-pass, at least the number ``m`` of zeros at DC. Default
         ``m + 1``: the one extra zero at ``z = 1`` also rejects a constant offset (sensor bias)
