@@ -550,6 +550,37 @@ def batch(
     sys.exit(report.exit_code)
 
 
+@cli.command()
+@_RIDES
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Directory for the Rerun recordings, one <ride>.rrd each (created if missing).",
+)
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Model file from `axlebox fit`: adds the model diagnostics.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_library_errors
+def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json: bool) -> None:
+    """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
+    from axlebox.viz import write_recordings
+
+    with _progress(len(rides), "recording") as advance:
+        written = write_recordings(rides, out_dir, model_path=model_file, progress=advance)
+    pairs = [{"source": str(s), "output": str(o)} for s, o in zip(rides, written, strict=True)]
+    if as_json:
+        click.echo(json.dumps({"recordings": pairs}, indent=2))
+        return
+    for p in pairs:
+        click.echo(f"{p['source']} -> {p['output']}")
+
+
 class _progress:
     """A rich progress bar on a terminal, plain lines otherwise."""
 

@@ -43,7 +43,9 @@ ComplexArray = NDArray[np.complex128]
 #: At most this many samples of a ride feed the residual test and the stability diagram.
 MAX_DIAGNOSTIC_SAMPLES = 30_000
 #: Model orders of the pole-stability diagram (ARX na = nb = n).
-STABILITY_ORDERS = range(2, 31)
+STABILITY_ORDERS = range(2, 21, 2)
+#: At most this many samples feed each ARX fit of the stability diagram (fits cost N·n²).
+MAX_STABILITY_SAMPLES = 3_000
 
 
 @dataclass(frozen=True)
@@ -175,6 +177,7 @@ def _residuals(model: PolyModel, y: FloatArray, u: FloatArray) -> Residuals | No
 
 def _stability(model: PolyModel, y: FloatArray, u: FloatArray) -> Stability | None:
     nk = model.delays[0]
+    y, u = y[:MAX_STABILITY_SAMPLES], u[:MAX_STABILITY_SAMPLES]
     models, orders = [], []
     for n in STABILITY_ORDERS:
         if 4 * (2 * n) >= y.size:

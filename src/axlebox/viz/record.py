@@ -425,7 +425,7 @@ def write_recording(
     table : RideTable
         A ride or reconstruction table.
     out_path : path
-        Target file, ending in ``.rrd``; its directory is created if missing.
+        Target file (conventionally ``<ride>.rrd``); its directory is created if missing.
     model : ModelFile or path, optional
         Adds the model diagnostics (tab *Model*).
     spectra : bool
@@ -439,17 +439,15 @@ def write_recording(
     Raises
     ------
     InputError
-        If ``out_path`` does not end in ``.rrd``.
+        If ``out_path`` is a directory.
     DataError
         If the table has no samples.
     ConfigError
         If ``model`` is a path that is not a model file.
     """
     out = Path(out_path)
-    if out.suffix != ".rrd":
-        raise InputError(
-            f"{out}: a Rerun recording must end in .rrd, got {out.suffix or 'no suffix'!r}"
-        )
+    if out.is_dir():
+        raise InputError(f"{out}: is a directory; give the .rrd file to write")
     tl = timelines(table)
     mf = _as_model(model)
     plots = plan_plots(table)
