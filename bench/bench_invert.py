@@ -293,13 +293,45 @@ def simulator_table() -> list[tuple[str, str, float, float]]:
     return rows
 
 
+def highpass_variants() -> list[tuple[str, bool, float]]:
+    """Irregularity, SISO reflect: identify on raw vs high-passed input; causal vs zero-phase."""
+    from scipy.signal import sosfiltfilt as zero_phase
+
+    from axlebox.process.invert import score
+    from axlebox.process.sysid import arx
+    from axlebox.sim import RideSpec, load_vehicle, simulate_ride
+
+    veh = load_vehicle()
+    ident = _sim_grid(simulate_ride(RideSpec("id", duration_s=120, speed_mps=20.0, seed=1), veh))
+    valid = _sim_grid(simulate_ride(RideSpec("va", duration_s=60, speed_mps=16.0, seed=2), veh))
+    hp = butter(2, 0.3, btype="highpass", fs=FS, output="sos")
+    u = ident[2] - ident[2].mean()
+    truth = zero_phase(hp, valid[2] - valid[2].mean())
+    y = ident[0]["axlebox_fl.z"] - ident[0]["axlebox_fl.z"].mean()
+    yv = valid[0]["axlebox_fl.z"] - valid[0]["axlebox_fl.z"].mean()
+    rows = []
+    for label, ui in (("raw", u), ("high-passed", zero_phase(hp, u))):
+        for na, nb in ((3, 10), (8, 8)):
+            b, a = arx(y, ui, na, nb, 0, Ts=1 / FS).to_ba()
+            inv = invert(b, a, method="reflect", ts=1 / FS, highpass_hz=0.3)
+            for zp in (False, True):
+                est = reconstruct(inv, yv, zero_phase=zp)
+                rho = score(truth, est, fs=FS, band_m=(3.0, 25.0), speed=16.0, trim=600).pearson
+                rows.append((f"ARX({na}, {nb}, 0) on {label} irregularity", zp, rho))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=4_000_000)
     ap.add_argument("--n-est", type=int, default=300_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--sim", action="store_true", help="also the simulator first look")
+    ap.add_argument("--sim-only", action="store_true", help="only the simulator tables")
     args = ap.parse_args()
+    if args.sim_only:
+        _print_sim()
+        return
     cpu = platform.processor() or platform.machine()
     print(f"# {platform.platform()} · {cpu} · numpy {np.__version__}")
     print("\n| case | samples | best s | M samples/s |\n|---|---:|---:|---:|")
@@ -320,12 +352,18 @@ def main() -> None:
         cells = f"{rep.snr_db:.1f} | {rep.rms_error:.3g} | {rep.bound:.3g} | {rep.within_bound}"
         print(f"| {fmt} | {cells} |")
     if args.sim:
-        print(
-            "\n| input (validation ride, 16 m/s) | method | Pearson D1 3–25 m | Pearson 0.5–30 Hz |"
-        )
-        print("|---|---|---:|---:|")
-        for target, name, band, wide in simulator_table():
-            print(f"| {target} | {name} | {band:.3f} | {wide:.3f} |")
+        _print_sim()
+
+
+def _print_sim() -> None:
+    head = "| input (validation ride, 16 m/s) | method | Pearson D1 3–25 m | Pearson 0.5–30 Hz |"
+    print("\n" + head + "\n|---|---|---:|---:|")
+    for target, name, band, wide in simulator_table():
+        print(f"| {target} | {name} | {band:.3f} | {wide:.3f} |")
+    head = "| irregularity, reflect, highpass_hz 0.3 | zero_phase | Pearson D1 vs HP'd truth |"
+    print("\n" + head + "\n|---|---|---:|")
+    for label, zp, rho in highpass_variants():
+        print(f"| {label} | {zp} | {rho:.3f} |")
 
 
 if __name__ == "__main__":
