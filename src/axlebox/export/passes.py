@@ -257,7 +257,9 @@ def _rides_by_route(root: Path) -> dict[str, list[tuple[dict[str, Any], Path]]]:
     routes: dict[str, list[tuple[dict[str, Any], Path]]] = {}
     for f in sorted(rides_dir.glob("vehicle=*/date=*/*.parquet")):
         try:
-            rows = pq.read_table(f).to_pylist()
+            t = pq.read_table(f)
+            i = t.schema.get_field_index("start_time")
+            rows = t.set_column(i, "start_time", t.column(i).cast(pa.int64())).to_pylist()
         except (pa.ArrowInvalid, OSError) as err:
             raise DataError(f"{f}: not a readable Parquet file: {err}") from err
         for row in rows:
@@ -283,8 +285,10 @@ def _alignment_profile(p: _Pass, prior: FloatArray) -> tuple[FloatArray, FloatAr
     if not grids:
         return np.empty(0), np.empty(0)
     grid = grids[0][0]
-    same = [z for g, z in grids if g.size == grid.size and g[0] == grid[0]]
-    return grid, np.nanmean(np.vstack(same), axis=0) if len(same) > 1 else same[0]
+    same = np.vstack([z for g, z in grids if g.size == grid.size and g[0] == grid[0]])
+    count = np.isfinite(same).sum(axis=0)
+    total = np.nansum(same, axis=0)
+    return grid, np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 def _slope(t_ns: FloatArray, y: FloatArray) -> float | None:
@@ -292,6 +296,56 @@ def _slope(t_ns: FloatArray, y: FloatArray) -> float | None:
         return None
     days = (t_ns - t_ns.min()) / NS_PER_DAY
     return float(np.polyfit(days, y, 1)[0])
+
+
+def _extent(x: FloatArray) -> tuple[float, float]:
+    finite = x[np.isfinite(x)]
+    return (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
+
+
+def _align_all(
+    passes: list[_Pass], priors: dict[str, FloatArray], *, max_shift_m: float, tries: int = 3
+) -> tuple[_Pass, dict[str, Alignment], dict[str, str]]:
+    """Align every pass: to the reference first, else to an aligned pass it overlaps (chain)."""
+    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
+    ref = max(passes, key=lambda p: (profiles[p.ride_id][0].size, -p.start_time))
+    aligns = {ref.ride_id: Alignment(0.0, 0.0, 1.0, float(np.ptp(ref.distance)), True)}
+    against = {ref.ride_id: ref.ride_id}
+    placed = {ref.ride_id: (profiles[ref.ride_id], _extent(priors[ref.ride_id]))}
+    pending = [p for p in passes if p is not ref]
+    first_try: dict[str, Alignment] = {}
+    progress = True
+    while pending and progress:
+        progress = False
+        for p in list(pending):
+            lo, hi = _extent(priors[p.ride_id])
+            overlap = {
+                rid: min(hi, e[1]) - max(lo, e[0]) + 2 * max_shift_m
+                for rid, (_, e) in placed.items()
+            }
+            candidates = sorted(
+                (rid for rid in overlap if overlap[rid] > 0), key=lambda r: overlap[r]
+            )
+            best: tuple[str, Alignment] | None = None
+            for rid in [*candidates[::-1][:tries]]:
+                (rg, rz), _ = placed[rid]
+                al = align_profiles(rg, rz, *profiles[p.ride_id], max_shift_m=max_shift_m)
+                first_try.setdefault(p.ride_id, al)
+                if al.aligned and (best is None or al.correlation > best[1].correlation):
+                    best = (rid, al)
+            if best is None:
+                continue
+            rid, al = best
+            aligns[p.ride_id], against[p.ride_id] = al, rid
+            d = p.distance - p.distance[0]
+            corrected = priors[p.ride_id] + al.offset_m + al.drift * d
+            placed[p.ride_id] = (_alignment_profile(p, corrected), _extent(corrected))
+            pending.remove(p)
+            progress = True
+    for p in pending:
+        aligns[p.ride_id] = first_try.get(p.ride_id, Alignment(0.0, 0.0, float("nan"), 0.0, False))
+        against[p.ride_id] = ref.ride_id
+    return ref, aligns, against
 
 
 def _route_tables(
@@ -302,16 +356,7 @@ def _route_tables(
     max_shift_m: float,
 ) -> tuple[pa.Table, pa.Table]:
     priors = {p.ride_id: p.distance + (p.prior_start_m or 0.0) for p in passes}
-    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
-    ref = max(passes, key=lambda p: (profiles[p.ride_id][0].size, -p.start_time))
-    aligns: dict[str, Alignment] = {}
-    for p in passes:
-        if p is ref:
-            aligns[p.ride_id] = Alignment(0.0, 0.0, 1.0, float(np.ptp(p.distance)), True)
-            continue
-        rg, rz = profiles[ref.ride_id]
-        pg, pz = profiles[p.ride_id]
-        aligns[p.ride_id] = align_profiles(rg, rz, pg, pz, max_shift_m=max_shift_m)
+    ref, aligns, against = _align_all(passes, priors, max_shift_m=max_shift_m)
     # per pass, per (signal, band, segment): std and mean-to-peak on corrected positions
     acc: dict[tuple[str, str, int], list[tuple[int, float, float, str]]] = {}
     for p in passes:
@@ -345,7 +390,8 @@ def _route_tables(
         acc.items(), key=lambda kv: (kv[0][0], band_order.index(kv[0][1]), kv[0][2])
     ):
         vals.sort()
-        t = np.array([v[0] for v in vals], np.float64)
+        times = [v[0] for v in vals]
+        t = np.array(times, np.float64)
         s = np.array([v[1] for v in vals], np.float64)
         m = np.array([v[2] for v in vals], np.float64)
         n = len(vals)
@@ -368,8 +414,8 @@ def _route_tables(
                 "mean_to_peak_mean_m": float(m.mean()) if n else None,
                 "mean_to_peak_max_m": float(m.max()) if n else None,
                 "mean_to_peak_trend_m_per_day": _slope(t, m),
-                "first_time": int(t.min()) if n else None,
-                "last_time": int(t.max()) if n else None,
+                "first_time": min(times) if n else None,
+                "last_time": max(times) if n else None,
                 "ride_ids": [v[3] for v in vals],
             }
         )
@@ -382,7 +428,7 @@ def _route_tables(
             "ride_id": p.ride_id,
             "vehicle_id": p.vehicle_id,
             "start_time": p.start_time,
-            "reference_ride_id": ref.ride_id,
+            "reference_ride_id": against[p.ride_id],
             "aligned": aligns[p.ride_id].aligned,
             "offset_m": aligns[p.ride_id].offset_m,
             "drift": aligns[p.ride_id].drift,

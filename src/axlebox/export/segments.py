@@ -10,8 +10,10 @@ Steps, per ``recon.<wheelset>_<rail>.irr.z`` column of a reconstruction table:
    progress) are dropped; invalid samples are bridged for filtering and left out of statistics.
 2. **Bands.** Zero-phase Butterworth band-pass (``axlebox.process.invert.bandpass``, order 4
    run forward and backward) to each EN 13848 band, wavelengths ``λ`` → spatial frequencies
-   ``1/λ`` in cycles per metre: D1 3–25 m, D2 25–70 m, D3 70–150 m. Samples closer than the
-   band's longest wavelength to either end of the profile are left out (filter transients).
+   ``1/λ`` in cycles per metre: D1 3–25 m, D2 25–70 m, D3 70–150 m. Samples closer than
+   :data:`EDGE_WAVELENGTHS` (2) times the band's longest wavelength to either end of the
+   profile are left out: the filter's end transients (on random profiles, the pointwise error
+   there is still ~2 % of the band's σ in D1 and ~10 % in D2 and D3).
 3. **Segments** of fixed length ``L`` (default 200 m) on the route: segment ``k`` covers
    ``[k·L, (k+1)·L)``. Over its usable samples ``z``: standard deviation
    ``σ = sqrt(mean((z − z̄)²))`` and mean-to-peak ``max |z − z̄|``. Segments with less than
@@ -44,6 +46,7 @@ from axlebox.process.invert import EN13848_BANDS, bandpass
 __all__ = [
     "DEFAULT_THRESHOLDS",
     "DX_M",
+    "EDGE_WAVELENGTHS",
     "IRREGULARITY",
     "MIN_BAND_COVERAGE",
     "MIN_SEGMENT_COVERAGE",
@@ -63,6 +66,7 @@ BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
 DX_M = 0.25
+EDGE_WAVELENGTHS = 2.0
 MIN_BAND_COVERAGE = 0.95
 MIN_SEGMENT_COVERAGE = 0.5
 #: Reconstructed vertical irregularity columns: ``recon.<wheelset>_<rail>.irr.z``.
@@ -307,7 +311,8 @@ def profile_segments(
     for band, (lo, hi) in EN13848_BANDS.items():
         cov = None if band_coverage is None else band_coverage.get(band)
         observable = cov is not None and cov >= MIN_BAND_COVERAGE
-        usable = ok & (grid - grid[0] >= hi) & (grid[-1] - grid >= hi)
+        edge = EDGE_WAVELENGTHS * hi
+        usable = ok & (grid - grid[0] >= edge) & (grid[-1] - grid >= edge)
         if observable and usable.any():
             try:
                 zb = band_profile(z, dx=dx, band=(lo, hi))
