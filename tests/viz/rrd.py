@@ -1,0 +1,82 @@
+"""Read a recording back with Rerun's own reader (``rerun.chunk.RrdReader``) for the tests."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+from rerun.chunk import RrdReader
+
+
+@dataclass
+class Entity:
+    """What one entity holds: static components and the temporal rows (concatenated)."""
+
+    static: dict[str, Any] = field(default_factory=dict)
+    temporal: list[pa.RecordBatch] = field(default_factory=list)
+
+    def table(self) -> pa.Table:
+        return pa.Table.from_batches(self.temporal)
+
+    @property
+    def rows(self) -> int:
+        return sum(b.num_rows for b in self.temporal)
+
+    @property
+    def timelines(self) -> set[str]:
+        names = set()
+        for b in self.temporal:
+            for f in b.schema:
+                if (f.metadata or {}).get(b"rerun:kind") == b"index":
+                    names.add(f.name)
+        return names
+
+
+def read(path: Path) -> tuple[dict[str, Any], dict[str, Entity]]:
+    """(store info, entity path → Entity) of the recording in ``path``."""
+    reader = RrdReader(path)
+    (rec,) = reader.recordings()
+    info = {
+        "application_id": rec.application_id,
+        "recording_id": rec.recording_id,
+        "blueprints": len(reader.blueprints()),
+    }
+    entities: dict[str, Entity] = {}
+    for chunk in reader.stream():
+        ent = entities.setdefault(chunk.entity_path, Entity())
+        rb = chunk.to_record_batch()
+        if chunk.is_static:
+            for name in rb.schema.names:
+                if name != "rerun.controls.RowId":
+                    ent.static[name] = rb.column(name)[0].as_py()
+        else:
+            ent.temporal.append(rb)
+    return info, entities
+
+
+def scalars(ent: Entity) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(timestamp ns, values (rows, series), distance_mm or None), sorted by time."""
+    t = ent.table()
+    stamp = t.column("timestamp").cast(pa.int64()).to_numpy()
+    lists = t.column("Scalars:scalars").combine_chunks()
+    width = len(lists[0].as_py())
+    values = lists.flatten().to_numpy(zero_copy_only=False).reshape(-1, width)
+    dist = t.column("distance_mm").to_numpy() if "distance_mm" in t.column_names else None
+    order = np.argsort(stamp, kind="stable")
+    return stamp[order], values[order], None if dist is None else dist[order]
+
+
+def tensor(value: Any) -> np.ndarray:
+    """The numbers of a static TensorData component read back as Python (BarChart values)."""
+    (item,) = value
+    buf = item["buffer"]
+    return np.asarray(buf[1] if isinstance(buf, tuple) else buf, dtype=np.float64)
+
+
+def text(ent: Entity) -> str:
+    """The text of a static TextDocument."""
+    (value,) = ent.static["TextDocument:text"]
+    return str(value)
