@@ -36,8 +36,6 @@ from scipy.signal import butter, lfilter, sosfiltfilt
 from axlebox.process.invert import (
     akf_estimate,
     apply_inverse,
-    fir_miso_apply,
-    fir_miso_fit,
     fit_percent,
     fixed_point_filter,
     gdm_estimate,
@@ -48,6 +46,7 @@ from axlebox.process.invert import (
     reconstruct,
     tikhonov_deconvolve,
 )
+from axlebox.process.miso import FeatureSpec, MisoInverse, fit_miso
 
 FS = 150.0
 A = np.convolve([1.0, -1.5, 0.7], [1.0, -0.9, 0.3])
@@ -60,6 +59,18 @@ CHANNELS = [
     (np.array([0.0, 1.0, 0.5]), np.array([1.0, -1.5, 0.7])),
     (np.array([1.0, -0.3]), np.array([1.0, -1.2, 0.5])),
 ]
+
+
+def fir_miso_fit(y: np.ndarray, u: np.ndarray, *, lags: int = 40) -> MisoInverse:
+    """The naive two-sided FIR inverse over every channel (axlebox.process.miso, acc only)."""
+    chans = {f"c{i}": y[:, i] for i in range(y.shape[1])}
+    spec = FeatureSpec(tuple(chans), kinds=("acc",), lags=lags)
+    return fit_miso([(chans, np.full(u.size, 20.0), u)], spec, ridge=1e-6, fs=150.0)
+
+
+def fir_miso_apply(fir: MisoInverse, y: np.ndarray) -> np.ndarray:
+    chans = {f"c{i}": y[:, i] for i in range(y.shape[1])}
+    return fir.apply(chans, np.full(y.shape[0], 20.0), fs=150.0)
 
 
 def _best(fn: Callable[[], object], repeat: int) -> float:
@@ -160,7 +171,7 @@ def throughput(n: int, n_est: int, repeat: int) -> list[tuple[str, int, float]]:
     u15 = rng.standard_normal(n_fir)
     rows.append(
         (
-            "fir_miso_fit, 15 channels, lags ±40, GCV",
+            "FIR MISO fit (axlebox.process.miso), 15 channels, ±40",
             n_fir,
             _best(lambda: fir_miso_fit(y15, u15, lags=40), 1),
         )
@@ -168,7 +179,7 @@ def throughput(n: int, n_est: int, repeat: int) -> list[tuple[str, int, float]]:
     fir = fir_miso_fit(y15, u15, lags=40)
     rows.append(
         (
-            "fir_miso_apply, 15 channels, lags ±40",
+            "FIR MISO apply, 15 channels, ±40",
             n_fir,
             _best(lambda: fir_miso_apply(fir, y15), repeat),
         )

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from axlebox.errors import AxleboxWarning, ConfigError, InputError
+from axlebox.errors import AxleboxWarning, InputError
 from axlebox.process.invert import (
-    FirInverse,
     akf_estimate,
-    fir_miso_apply,
-    fir_miso_fit,
     gdm_estimate,
     invert,
     realise,
@@ -136,32 +131,6 @@ def test_akf_filter_and_smoother() -> None:
     assert _rho(u, smoothed.u) > 0.995 > _rho(u, filt.u)
 
 
-def test_fir_miso_recovers_an_input_from_three_channels() -> None:
-    u_id, u_val = smooth(20000, 31, f_hz=15.0), smooth(10000, 32, f_hz=15.0)
-    fit = fir_miso_fit(_responses(u_id, 33, 0.05), u_id, lags=30)
-    u_hat = fir_miso_apply(fit, _responses(u_val, 34, 0.05))
-    assert fit.weights.shape == (61, 3) and fit.lags == (-30, 30)
-    assert _rho(u_val, u_hat) > 0.99
-    back = FirInverse.from_dict(json.loads(json.dumps(fit.to_dict())))
-    np.testing.assert_array_equal(fir_miso_apply(back, _responses(u_val, 34, 0.05)), u_hat)
-
-
-def test_fir_apply_is_the_lagged_regression() -> None:
-    rng = np.random.default_rng(35)
-    y, u = rng.standard_normal((400, 2)), rng.standard_normal(400)
-    fit = fir_miso_fit(y, u, lags=(-2, 1), ridge=0.1)
-    x = (y - fit.y_mean) / fit.y_scale
-    expect = np.full(400, fit.u_mean)
-    for j, lag in enumerate(range(-2, 2)):
-        shifted = np.zeros_like(x)
-        if lag >= 0:
-            shifted[lag:] = x[: 400 - lag]
-        else:
-            shifted[:lag] = x[-lag:]
-        expect += shifted @ fit.weights[j]
-    np.testing.assert_allclose(fir_miso_apply(fit, y), expect, atol=1e-12)
-
-
 @pytest.mark.parametrize(
     ("call", "exc", "match"),
     [
@@ -183,12 +152,6 @@ def test_fir_apply_is_the_lagged_regression() -> None:
             InputError,
             "q_input",
         ),
-        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(9)), InputError, "10 samples"),
-        (lambda: fir_miso_fit(np.ones((100, 1)), np.zeros(100), lags=3), InputError, "constant"),
-        (lambda: fir_miso_fit(np.eye(20), np.zeros(20), lags=3), InputError, "more than"),
-        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(10), lags=(1, 2)), InputError, "l0 ≤ 0"),
-        (lambda: fir_miso_fit(np.zeros((10, 1)), np.zeros(10), lags=-1), InputError, "≥ 0"),
-        (lambda: FirInverse.from_dict({"schema": "x"}), ConfigError, "schema"),
     ],
 )
 def test_bad_estimator_inputs(call, exc, match: str) -> None:

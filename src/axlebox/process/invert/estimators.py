@@ -5,14 +5,14 @@
   inverse (every accelerometer at once);
 * :func:`gdm_estimate` — Gillijns–De Moor joint input–state estimation;
 * :func:`akf_estimate` — augmented Kalman filter with a random-walk input (+ RTS smoother);
-* :func:`fir_miso_fit` / :func:`fir_miso_apply` — directly identified two-sided FIR inverse
-  from many channels (the "floor" to beat).
+
+The directly identified multi-channel inverses (the naive two-sided FIR floor and the default
+with integrated features) live in :mod:`axlebox.process.miso`.
 
 Each takes plain arrays: models as ``(b, a)`` pairs in q⁻¹, signals ``(n_samples,)`` or
 ``(n_samples, n_ch)``.
 """
 
-from axlebox.process.invert.fir import FirInverse, fir_miso_apply, fir_miso_fit
 from axlebox.process.invert.statespace import (
     StateSpace,
     StateSpaceEstimate,
@@ -23,13 +23,10 @@ from axlebox.process.invert.statespace import (
 from axlebox.process.invert.tikhonov import TikhonovResult, tikhonov_deconvolve
 
 __all__ = [
-    "FirInverse",
     "StateSpace",
     "StateSpaceEstimate",
     "TikhonovResult",
     "akf_estimate",
-    "fir_miso_apply",
-    "fir_miso_fit",
     "gdm_estimate",
     "realise",
     "tikhonov_deconvolve",
