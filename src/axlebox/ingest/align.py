@@ -116,8 +116,45 @@ def choose_times(
     return log, "log_time"
 
 
+@numba.njit(cache=True, nogil=True)
+def _far_and_disorder(t, offset, med, margin):  # type: ignore[no-untyped-def]
+    """Samples whose offset is further than ``margin`` from ``med``; times older than the one
+    before them."""
+    far = 0
+    disorder = 0
+    for i in range(t.shape[0]):
+        if abs(offset[i] - med) > margin:
+            far += 1
+        if i and t[i] < t[i - 1]:
+            disorder += 1
+    return far, disorder
+
+
+@numba.njit(cache=True, nogil=True)
+def _interval_stats(dts, period, offset, jump):  # type: ignore[no-untyped-def]
+    """Dropped samples and jitter from the intervals; clock jumps from the offsets."""
+    dropped = 0
+    jitter = 0.0
+    if period > 0:
+        for i in range(dts.shape[0]):
+            dt = dts[i]
+            steps = np.rint(dt / period)
+            if steps > 1:
+                dropped += np.int64(steps) - 1
+            if 0.5 * period < dt < 1.5 * period:
+                jitter = max(jitter, abs(dt - period))
+    jumps = 0
+    for i in range(1, offset.shape[0]):
+        if abs(offset[i] - offset[i - 1]) > jump:
+            jumps += 1
+    return dropped, jitter, jumps
+
+
 def timing(t: np.ndarray, reference: np.ndarray, source: str) -> tuple[np.ndarray, ChannelTiming]:
-    """Sort ``t`` (stable), drop repeated times and report; returns (kept indices, timing)."""
+    """Sort ``t`` (stable), drop outliers and repeated times, and report.
+
+    Returns ``(order, timing)``: ``t[order]`` are the kept sample times, increasing.
+    """
     n = int(t.shape[0])
     if n == 0:
         return np.zeros(0, np.int64), ChannelTiming(source, 0, 0, 0, 0, 0, 0, 0.0, 0.0, 0, 0)
@@ -125,42 +162,46 @@ def timing(t: np.ndarray, reference: np.ndarray, source: str) -> tuple[np.ndarra
     # isolated wild stamps (a bit flip, a glitching clock) would stretch the grid over hours:
     # a few samples whose offset to the recorder's clock is far from the channel's usual offset
     # are dropped and counted (many such samples are a clock step, kept and reported as jumps)
-    keep = np.arange(n)
-    far = np.abs(offset - np.median(offset)) > OUTLIER_MARGIN_S * 1e9 if n > 2 else None
+    med = float(np.median(offset)) if n > 2 else 0.0
+    margin = OUTLIER_MARGIN_S * 1e9
+    far, out_of_order = _far_and_disorder(t, offset, med, margin if n > 2 else np.inf)
+    keep: np.ndarray | None = None
     outliers = 0
-    if far is not None and 0 < int(far.sum()) <= max(1, OUTLIER_FRACTION * n):
-        outliers = int(far.sum())
-        keep = np.flatnonzero(~far)
-    tk = t[keep] if outliers else t
-    raw_dt = np.diff(tk)
-    out_of_order = int((raw_dt < 0).sum())
-    order = keep[np.argsort(tk, kind="stable")] if out_of_order else keep
-    ts = t[order]
-    dup = np.diff(ts) == 0
-    if dup.any():
+    if 0 < far <= max(1, OUTLIER_FRACTION * n):
+        outliers = int(far)
+        keep = np.flatnonzero(np.abs(offset - med) <= margin)
+        offset = offset[keep]
+        tk = t[keep]
+        out_of_order = int((np.diff(tk) < 0).sum())
+    else:
+        tk = t
+    if out_of_order:
+        sort = np.argsort(tk, kind="stable")
+        order = sort if keep is None else keep[sort]
+        ts = t[order]
+    else:
+        order = np.arange(n) if keep is None else keep
+        ts = tk
+    dts = np.diff(ts)
+    dup = dts == 0
+    n_dup = int(dup.sum())
+    if n_dup:
         order = order[np.concatenate(([True], ~dup))]
         ts = t[order]
-    dts = np.diff(ts).astype(np.float64)
+        dts = np.diff(ts)
     period = float(np.median(dts)) if dts.size else 0.0
-    dropped = 0
-    jitter = 0.0
-    if period > 0:
-        steps = np.rint(dts / period)
-        dropped = int(np.maximum(steps - 1, 0).sum())
-        near = (dts > 0.5 * period) & (dts < 1.5 * period)
-        if near.any():
-            jitter = float(np.abs(dts[near] - period).max()) * 1e-9
-    off_k = offset[keep] if outliers else offset
-    jumps = int((np.abs(np.diff(off_k)) > CLOCK_JUMP_S * 1e9).sum()) if off_k.size > 1 else 0
+    dropped, jitter, jumps = _interval_stats(
+        dts.astype(np.float64), period, offset, CLOCK_JUMP_S * 1e9
+    )
     return order, ChannelTiming(
         source,
         n,
         outliers,
-        dropped,
-        int(dup.sum()),
-        out_of_order,
-        jumps,
-        jitter,
+        int(dropped),
+        n_dup,
+        int(out_of_order),
+        int(jumps),
+        float(jitter) * 1e-9,
         period * 1e-9,
         int(ts[0]),
         int(ts[-1]),

@@ -153,7 +153,7 @@ def _assemble(
         t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
         reference = ch.log_time if used != "log_time" else ch.publish_time
         order, tim = timing(t, reference, used)
-        in_order = order.shape[0] == t.shape[0] and bool((order[1:] > order[:-1]).all())
+        in_order = not (tim.outliers or tim.out_of_order or tim.duplicates)  # order = arange
         ts = t if in_order else t[order]
         specs = []
         for spec in _expand(ch.topic_map.signals, ch.fields):
