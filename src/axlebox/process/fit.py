@@ -22,7 +22,7 @@ Methods (``METHODS``):
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxError, InputError
 from axlebox.ingest import RideTable
-from axlebox.process.invert import invert, pearson
+from axlebox.process.invert import filter_like, invert, pearson
 from axlebox.process.invert import reconstruct as invert_reconstruct
 from axlebox.process.miso import FeatureSpec, feature_matrix, normal_equations
 from axlebox.process.rides import filled, ride_speed
@@ -155,23 +155,6 @@ def _reference(
     return u, ok
 
 
-def _score(
-    recon: Callable[[RideTable], FloatArray],
-    name: str,
-    tables: Sequence[RideTable],
-    highpass_hz: float,
-    edge: int,
-) -> float:
-    scores = []
-    for t in tables:
-        u, ok = _reference(t, name, highpass_hz)
-        r = recon(t)
-        keep = ok.copy()
-        keep[:edge] = keep[len(keep) - edge :] = False
-        scores.append(pearson(u[keep], r[keep]))
-    return float(np.mean(scores))
-
-
 def _fit_multichannel(
     names: Sequence[str],
     method: str,
@@ -226,20 +209,23 @@ def _fit_siso(
     output: str,
     opts: FitOptions,
     log: list[Candidate],
-) -> Target:
+) -> tuple[float, Target]:
+    """Best inverted SISO model and its validation Pearson (vs the band-limited truth)."""
     fs = ident[0].rate_hz
+    # identified on the raw input: its zeros near z = 1 then become the inverse's high-pass
+    # (identifying on a high-passed input moves them off the circle, where reflection ruins them)
     ys, us = [], []
     for t in ident:
         y, _ = filled(t, output)
-        u, _ = _reference(t, name, opts.highpass_hz)
+        u, _ = filled(t, name)
         ys.append(y - y.mean())
         us.append(u - u.mean())
     y_id, u_id = np.concatenate(ys), np.concatenate(us)
     val = []
     for t in valid:
         y, _ = filled(t, output)
-        u, ok = _reference(t, name, opts.highpass_hz)
-        val.append((y - y.mean(), u, ok))
+        u, ok = filled(t, name)
+        val.append((y - y.mean(), u - u.mean(), ok))
 
     def invert_model(model: PolyModel) -> Any:
         b, a = model.to_ba()
@@ -248,7 +234,10 @@ def _fit_siso(
     def criterion(model: PolyModel) -> float:
         try:
             inv = invert_model(model)
-            rs = [pearson(u[ok], invert_reconstruct(inv, y)[ok]) for y, u, ok in val]
+            # compared with the true input band-limited the way the inverse band-limits
+            rs = [
+                pearson(filter_like(inv, u)[ok], invert_reconstruct(inv, y)[ok]) for y, u, ok in val
+            ]
         except (AxleboxError, np.linalg.LinAlgError, FloatingPointError):
             return np.inf
         value = float(np.mean(rs))
@@ -280,7 +269,7 @@ def _fit_siso(
     if best is None:
         raise InputError(f"no SISO model of {name!r} from {output!r} could be inverted")
     model = best[1]
-    return Target(
+    target = Target(
         name=name,
         method="siso",
         inverse=invert_model(model),
@@ -289,6 +278,7 @@ def _fit_siso(
         highpass_hz=opts.highpass_hz,
         validation={"structure": best[2]},
     )
+    return best[0], target
 
 
 def _pem_grid(structure: str, opts: FitOptions) -> dict[str, range]:
@@ -346,8 +336,7 @@ def fit_targets(
             found = {}
             for i, name in enumerate(targets):
                 out = outputs[i] if outputs is not None else siso_output(name)
-                cand = _fit_siso(name, ident, valid, out, opts, log)
-                found[name] = (_score(cand.reconstruct, name, valid, opts.highpass_hz, 0), cand)
+                found[name] = _fit_siso(name, ident, valid, out, opts, log)
         else:
             found = _fit_multichannel(targets, method, ident, valid, chans, opts, log)
         for name, (r, cand) in found.items():
