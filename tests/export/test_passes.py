@@ -1,0 +1,182 @@
+"""Several passes over one route: alignment recovers known odometry errors; statistics across
+passes (mean, spread, trend)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from axlebox.errors import InputError
+from axlebox.export import (
+    ALIGNMENTS_COLUMNS,
+    PASSES_COLUMNS,
+    align_profiles,
+    export_ride,
+    export_rides,
+    update_passes,
+)
+from axlebox.export.samples import track_start
+from axlebox.export.segments import band_profile, position_grid
+
+from .conftest import T0, make_ride, random_profile
+
+DAY = 86_400 * 1_000_000_000
+
+
+def d1_profile(table):
+    pos = table.distance + track_start(table)
+    name = "recon.ws1_left.irr.z"
+    grid, z, _, _ = position_grid(pos, table.signals[name], table.valid[name])
+    return grid, band_profile(z, dx=0.25, band=(3.0, 25.0))
+
+
+@pytest.mark.parametrize("error_m", [-31.7, -4.1, 0.0, 2.35, 12.0, 44.9])
+def test_alignment_recovers_a_known_offset(error_m):
+    z = random_profile(1)
+    ref = make_ride(z, true_start_m=0.0, duration_s=60.0)
+    other = make_ride(z, true_start_m=400.0, start_error_m=error_m, duration_s=30.0)
+    al = align_profiles(*d1_profile(ref), *d1_profile(other))
+    assert al.aligned and al.correlation > 0.95
+    assert al.offset_m == pytest.approx(-error_m, abs=0.05)
+    assert abs(al.drift) < 1e-3
+
+
+def test_alignment_recovers_offset_and_drift():
+    z = random_profile(1)
+    ref = make_ride(z, true_start_m=0.0, duration_s=120.0)
+    other = make_ride(
+        z, true_start_m=300.0, start_error_m=8.0, odometry_scale=1.003, duration_s=90.0
+    )
+    al = align_profiles(*d1_profile(ref), *d1_profile(other))
+    assert al.aligned
+    # position = prior + offset + drift * d  with  prior = start + 8 + 1.003 * d_true
+    assert al.offset_m == pytest.approx(-8.0, abs=0.1)
+    assert al.drift == pytest.approx(1 / 1.003 - 1, abs=2e-4)
+
+
+def test_offsets_beyond_the_search_or_other_track_are_not_aligned():
+    ref = make_ride(random_profile(1), duration_s=60.0)
+    far = make_ride(random_profile(1), true_start_m=400.0, start_error_m=80.0, duration_s=30.0)
+    assert not align_profiles(*d1_profile(ref), *d1_profile(far), max_shift_m=50.0).aligned
+    other = make_ride(random_profile(9), true_start_m=400.0, duration_s=30.0)
+    al = align_profiles(*d1_profile(ref), *d1_profile(other))
+    assert not al.aligned and al.offset_m == 0.0 and al.correlation < 0.5
+
+
+@pytest.fixture(scope="module")
+def route(tmp_path_factory):
+    """Five passes over route-a, one a day, the track getting worse by 10 % a day; odometry
+    start errors known; one pass overlaps only another short pass (chained alignment)."""
+    root = tmp_path_factory.mktemp("passes")
+    base = random_profile(2)
+    specs = [  # (true start, start error, duration)
+        (0.0, 0.0, 100.0),  # 0-2000 m: the reference
+        (300.0, 6.5, 50.0),
+        (900.0, -17.25, 40.0),
+        (1700.0, 3.0, 30.0),  # 1700-2300 m
+        (2150.0, -9.0, 20.0),  # 2150-2550: overlaps the reference by < 50 m, pass 3 by 150 m
+    ]
+    tables = []
+    for k, (start, err, dur) in enumerate(specs):
+
+        def z(x, k=k):
+            return (1 + 0.1 * k) * base(x)
+
+        tables.append(
+            make_ride(
+                z,
+                ride_id=f"veh-1-r{k:03d}",
+                true_start_m=start,
+                start_error_m=err,
+                duration_s=dur,
+                start_ns=T0 + k * DAY,
+            )
+        )
+    tables.append(make_ride(base, ride_id="veh-1-other", route_id="route-b", duration_s=10.0))
+    written = export_rides(tables, root)
+    return root, specs, written
+
+
+def test_export_rides_writes_rides_then_pass_tables(route):
+    root, _, written = route
+    assert len(written) == 6 * 3 + 2 * 2
+    assert written[-4:] == [
+        root / "passes/route=route-a/passes.parquet",
+        root / "alignments/route=route-a/alignments.parquet",
+        root / "passes/route=route-b/passes.parquet",
+        root / "alignments/route=route-b/alignments.parquet",
+    ]
+
+
+def test_update_passes_recovers_the_known_start_errors(route):
+    root, specs, _ = route
+    al = pd.read_parquet(root / "alignments").sort_values("ride_id")
+    al = al[al.route == "route-a"]
+    assert list(pd.read_parquet(root / "alignments/route=route-a").columns) == [
+        c.name for c in ALIGNMENTS_COLUMNS
+    ]
+    assert al.aligned.all()
+    np.testing.assert_allclose(al.offset_m, [-e for _, e, _ in specs], atol=0.05)
+    assert al.reference_ride_id.tolist()[:4] == ["veh-1-r000"] * 4
+    assert al.reference_ride_id.iloc[4] == "veh-1-r003"  # chained through the overlapping pass
+
+
+def test_passes_give_mean_spread_and_trend_per_segment(route):
+    root, _, _ = route
+    df = pd.read_parquet(root / "passes/route=route-a/passes.parquet")
+    assert list(df.columns) == [c.name for c in PASSES_COLUMNS]
+    d1 = df[(df.band == "D1") & (df.signal == "recon.ws1_left.irr.z")].set_index("segment_index")
+    seg = pd.read_parquet(root / "segments", filters=[("ride_id", "=", "veh-1-r000")])
+    ref = seg[(seg.band == "D1") & (seg.signal == "recon.ws1_left.irr.z")].set_index(
+        "segment_index"
+    )
+    # segment 2 (400-600 m) is seen by passes 0 and 1: amplitudes 1.0 and 1.1, one day apart
+    row = d1.loc[2]
+    assert row.passes == 2 and row.ride_ids.tolist() == ["veh-1-r000", "veh-1-r001"]
+    s0 = ref.loc[2, "std_m"]
+    assert row.std_min_m == pytest.approx(s0, rel=1e-3)
+    assert row.std_max_m == pytest.approx(1.1 * s0, rel=2e-3)
+    assert row.std_mean_m == pytest.approx(1.05 * s0, rel=2e-3)
+    assert row.std_spread_m == pytest.approx(0.1 * s0 / np.sqrt(2), rel=0.03)
+    assert row.std_trend_m_per_day == pytest.approx(0.1 * s0, rel=0.03)
+    # a segment only the reference sees has no spread and no trend
+    only = d1[d1.passes == 1]
+    assert len(only) and only.std_spread_m.isna().all() and only.std_trend_m_per_day.isna().all()
+    assert (d1.end_m - d1.start_m == 200.0).all()
+
+
+def test_update_passes_replaces_its_files_and_selects_routes(route, tmp_path):
+    root, _, _ = route
+    before = pd.read_parquet(root / "passes/route=route-a/passes.parquet")
+    assert update_passes(root, routes=["route-a"]) == [
+        root / "passes/route=route-a/passes.parquet",
+        root / "alignments/route=route-a/alignments.parquet",
+    ]
+    after = pd.read_parquet(root / "passes/route=route-a/passes.parquet")
+    pd.testing.assert_frame_equal(before, after)
+    assert update_passes(root, routes=["no-such-route"]) == []
+    assert update_passes(root, segment_m=500.0, routes=["route-b"])[0].exists()
+    assert (pd.read_parquet(root / "passes/route=route-b").segment_length_m == 500.0).all()
+
+
+def test_rides_without_route_or_reconstruction_are_not_passes(tmp_path):
+    export_ride(make_ride(random_profile(0), route_id=None, duration_s=5.0), tmp_path)
+    assert update_passes(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"segment_m": -5}, "segment_m must be a finite length of at least 1 m, got -5"),
+        ({"max_shift_m": 0.0}, "max_shift_m must be > 0 m, got 0.0"),
+    ],
+)
+def test_update_passes_bad_options(route, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        update_passes(route[0], **kwargs)
+
+
+def test_update_passes_needs_a_dataset(tmp_path):
+    with pytest.raises(InputError, match=r"no rides dataset \(rides/\); export rides before"):
+        update_passes(tmp_path / "nothing")
