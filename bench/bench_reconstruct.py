@@ -36,11 +36,13 @@ METHODS = {
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer/shorter rides, no OE")
+    ap.add_argument("--only", default="", help="run the methods whose label contains this")
     args = ap.parse_args()
     n_train, d_train, n_test, d_test = (6, 12.0, 2, 30.0) if args.quick else (8, 20.0, 4, 60.0)
     methods = dict(METHODS)
     if args.quick:
         methods.pop("siso oe")
+    methods = {k: v for k, v in methods.items() if args.only in k}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         train = list(
