@@ -581,6 +581,80 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
         click.echo(f"{p['source']} -> {p['output']}")
 
 
+@cli.command("export")
+@_RIDES
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Dataset root: samples/, rides/, segments/, passes/, alignments/ (created if missing).",
+)
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Model file from `axlebox fit`: reconstruct every ride with it first.",
+)
+@click.option(
+    "--segment-m",
+    type=click.FloatRange(min=1.0),
+    default=200.0,
+    show_default=True,
+    help="Track-segment length in m (e.g. 25 for peaks).",
+)
+@click.option("--no-passes", is_flag=True, help="Skip the multi-pass tables of the routes.")
+@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_library_errors
+def export_(
+    rides: tuple[Path, ...],
+    out_dir: Path,
+    model_file: Path | None,
+    segment_m: float,
+    no_passes: bool,
+    as_json: bool,
+) -> None:
+    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets."""
+    from axlebox.export import export_files
+
+    with _progress(len(rides), "exporting") as advance:
+        done, passes = export_files(
+            rides,
+            out_dir,
+            model=model_file,
+            segment_m=segment_m,
+            passes=not no_passes,
+            progress=advance,
+        )
+    summary = {
+        "dataset": str(out_dir),
+        "rides": [
+            {
+                "source": str(d.source),
+                "ride_id": d.ride_id,
+                "route_id": d.route_id,
+                "samples": d.samples,
+                "reconstructed": d.reconstructed,
+                "files": [str(f) for f in d.files],
+            }
+            for d in done
+        ],
+        "passes": [str(p) for p in passes],
+    }
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    for d in done:
+        click.echo(f"{d.source} -> {d.ride_id}: {d.samples} samples")
+        if not d.reconstructed:
+            click.echo(
+                f"axlebox: warning: {d.source}: no reconstruction (give --model); "
+                "its segments are empty",
+                err=True,
+            )
+    click.echo(f"wrote {len(done)} rides and {len(passes)} pass files to {out_dir}")
+
+
 class _progress:
     """A rich progress bar on a terminal, plain lines otherwise."""
 

@@ -8,13 +8,16 @@ Public functions
 - :func:`export_rides` — the same for many tables, then :func:`update_passes`.
 - :func:`update_passes` — per route: passes aligned by cross-correlation of their
   reconstructed profiles, per-segment mean, spread and trend → ``passes/``, ``alignments/``.
+- :func:`export_files` — what ``axlebox export`` does: tables or MCAP files (reconstructed
+  with a model file when given) → :func:`export_ride` each, then :func:`update_passes`.
 - :func:`segment_stats`, :func:`align_profiles` — the computations, on plain arrays.
 
 Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, safe names,
-atomic writes), ``samples``, ``rides``, ``segments``, ``passes``, ``write``.
+atomic writes), ``samples``, ``rides``, ``segments``, ``passes``, ``write``, ``files``.
 """
 
 from axlebox.export.dataset import safe_name
+from axlebox.export.files import ExportedRide, export_files
 from axlebox.export.passes import Alignment, align_profiles, update_passes
 from axlebox.export.schema import (
     ALIGNMENTS_COLUMNS,
@@ -49,9 +52,11 @@ __all__ = [
     "SEGMENTS_COLUMNS",
     "Alignment",
     "Column",
+    "ExportedRide",
     "SegmentStats",
     "Thresholds",
     "align_profiles",
+    "export_files",
     "export_ride",
     "export_rides",
     "ride_segments",
