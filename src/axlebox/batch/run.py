@@ -26,6 +26,7 @@ from contextlib import AbstractContextManager
 from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
@@ -138,32 +139,37 @@ def _pool_results(tasks: Sequence[RideTask], workers: int, retries: int) -> Iter
         pending.sort()
 
 
-def _dask_results(tasks: Sequence[RideTask], address: str, retries: int) -> Iterator[RideResult]:
+def _dask_client(address: str, timeout_s: float) -> Any:
+    """A client of the scheduler at ``address`` (Dask imported only here)."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError as err:
         raise BatchError(
             "--scheduler needs Dask: pip install 'axlebox[dask]' (dask[distributed])"
         ) from err
     try:
-        client = Client(address, timeout="30s", set_as_default=False)
+        return Client(address, timeout=f"{timeout_s}s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as err:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {one_line(err)}") from err
-    with client:
-        futures = {
-            client.submit(
-                process_ride, t, key=f"axlebox-ride-{t.key[:16]}-{i}", pure=False, retries=retries
-            ): t
-            for i, t in enumerate(tasks)
-        }
-        for fut in as_completed(futures):
-            task = futures[fut]
-            try:
-                yield fut.result()
-            except Exception as err:  # KilledWorker, or the task could not run at all
-                yield failed_result(task, f"WorkerLost: {one_line(err)}")
-            finally:
-                fut.release()
+
+
+def _dask_results(tasks: Sequence[RideTask], client: Any, retries: int) -> Iterator[RideResult]:
+    from distributed import as_completed
+
+    futures = {
+        client.submit(
+            process_ride, t, key=f"axlebox-ride-{t.key[:16]}-{i}", pure=False, retries=retries
+        ): t
+        for i, t in enumerate(tasks)
+    }
+    for fut in as_completed(list(futures), loop=client.loop):
+        task = futures[fut]
+        try:
+            yield fut.result()
+        except Exception as err:  # KilledWorker, or the task could not run at all
+            yield failed_result(task, f"WorkerLost: {one_line(err)}")
+        finally:
+            fut.release()
 
 
 def run_batch(
@@ -177,6 +183,7 @@ def run_batch(
     export: bool | None = None,
     segment_m: float = 200.0,
     retries: int = 2,
+    connect_timeout_s: float = 30.0,
     progress: Progress | None = None,
 ) -> BatchReport:
     """Run the nightly batch over ``logs`` with ``model``; outputs, manifest and report in
@@ -205,6 +212,8 @@ def run_batch(
         Track-segment length of the export.
     retries : int
         Retries of a ride whose worker was lost.
+    connect_timeout_s : float
+        How long to try to reach the Dask scheduler.
     progress : callable, optional
         ``progress(total)`` returns a context manager giving ``advance(item)``; called once with
         the number of rides to process, ``advance`` once per ride done.
@@ -243,14 +252,18 @@ def run_batch(
         raise BatchError("export requested but axlebox.export has no export_ride")
     if viz and viz_function() is None:
         raise BatchError("--viz requested but axlebox.viz has no write_recording")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise BatchError(f"cannot create the output directory {out}: {err}") from err
     n_workers = workers or os.cpu_count() or 1
     engine = f"dask {scheduler}" if scheduler else f"process pool, {n_workers} workers"
     options = {"export": export, "viz": viz, "segment_m": float(segment_m)}
-    with _locked(out):
+    with contextlib.ExitStack() as stack:
+        client = (
+            stack.enter_context(_dask_client(scheduler, connect_timeout_s)) if scheduler else None
+        )
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise BatchError(f"cannot create the output directory {out}: {err}") from err
+        stack.enter_context(_locked(out))
         swept = _sweep_temporaries(out)
         if swept:
             notes.append(f"removed {swept} temporary files left by an interrupted run")
@@ -287,8 +300,8 @@ def run_batch(
             progress_cm = progress(len(tasks)) if progress else contextlib.nullcontext(None)
             with progress_cm as advance:
                 stream = (
-                    _dask_results(tasks, scheduler, retries)
-                    if scheduler
+                    _dask_results(tasks, client, retries)
+                    if client is not None
                     else _pool_results(tasks, min(n_workers, max(1, len(tasks))), retries)
                 )
                 for res in stream if tasks else ():
@@ -318,11 +331,18 @@ def run_batch(
             from axlebox import export as export_stage
 
             update = getattr(export_stage, "update_passes", None)
-            if callable(update):
+            if callable(update) and (out / DATASETS_DIR / "rides").is_dir():
+                t_passes = time.perf_counter()
                 try:
-                    update(out / DATASETS_DIR)
+                    passes = update(out / DATASETS_DIR, segment_m=float(segment_m))
                 except Exception as err:
-                    raise BatchError(f"updating the passes index failed: {one_line(err)}") from err
+                    raise BatchError(
+                        f"updating the multi-pass tables failed: {one_line(err)}"
+                    ) from err
+                notes.append(
+                    f"multi-pass tables: {len(passes)} files in "
+                    f"{time.perf_counter() - t_passes:.1f} s"
+                )
         report = BatchReport(
             started=started,
             finished=_now(),

@@ -1,0 +1,58 @@
+"""``axlebox batch`` through click's runner: exit codes, messages, then the result."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from axlebox.batch import BatchReport  # noqa: F401  (the API the verb calls)
+from axlebox.cli import cli
+from tests.batch.conftest import RIDES
+
+
+def _run(*args: object) -> tuple[int, str, str]:
+    res = CliRunner().invoke(cli, ["batch", *map(str, args)])
+    return res.exit_code, res.stdout, res.stderr
+
+
+def test_some_failed_exit_1_then_rerun(logs: Path, fleet: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, stdout, stderr = _run(logs, "--model", fleet["model"], "--out", out, "--workers", "2")
+    assert code == 1, stderr
+    assert stdout.startswith(f"batch: {RIDES} ok, 2 failed, 0 skipped (of {RIDES + 2})")
+    assert "FAILED " in stdout and "junk.mcap: NotMcapError: " in stdout
+    assert f"batch {RIDES + 2}/{RIDES + 2} " in stderr  # plain progress lines off a terminal
+    assert "junk.mcap FAILED" in stderr
+    code, stdout, _ = _run(logs, "--model", fleet["model"], "--out", out, "--json")
+    assert code == 1
+    report = json.loads(stdout)
+    assert report["rides"] == {"ok": 0, "failed": 2, "skipped": RIDES, "total": RIDES + 2}
+    assert report["exit_code"] == 1
+
+
+def test_all_ok_exit_0(fleet: dict[str, Path], tmp_path: Path) -> None:
+    one = sorted(fleet["rides"].glob("*.mcap"))[0]
+    code, stdout, stderr = _run(one, "--model", fleet["model"], "--out", tmp_path / "o")
+    assert code == 0, stderr
+    assert stdout.startswith("batch: 1 ok, 0 failed, 0 skipped (of 1)")
+    assert (tmp_path / "o" / "report.json").is_file()
+
+
+def test_batch_failures_exit_2(fleet: dict[str, Path], tmp_path: Path) -> None:
+    code, _, stderr = _run(tmp_path / "none", "--model", fleet["model"], "--out", tmp_path / "o")
+    assert code == 2
+    assert stderr == f"axlebox: error: {tmp_path / 'none'}: no such file or directory\n"
+    code, _, stderr = _run(fleet["rides"], "--model", tmp_path / "m.json", "--out", tmp_path / "o")
+    assert code == 2
+    assert stderr == f"axlebox: error: {tmp_path / 'm.json'}: model file not found\n"
+
+
+def test_usage_errors_exit_2(fleet: dict[str, Path], tmp_path: Path) -> None:
+    code, _, stderr = _run(
+        fleet["rides"], "--model", fleet["model"], "--out", tmp_path, "--workers", "0"
+    )
+    assert code == 2 and "--workers" in stderr
+    code, _, stderr = _run("--model", fleet["model"], "--out", tmp_path)
+    assert code == 2 and "Missing argument 'LOGS...'" in stderr

@@ -1,0 +1,78 @@
+"""Discovery: files, directories, globs; identities from metadata or path; sanitising."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from axlebox.batch import BatchError, discover, find_logs, ride_identity, safe_id
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("fals-01", "fals-01"),
+        ("../../etc/passwd", "etc_passwd"),
+        ("/abs/path", "abs_path"),
+        ("..", "unknown"),
+        (".", "unknown"),
+        ("", "unknown"),
+        (None, "unknown"),
+        (".hidden", "hidden"),
+        ("a b\\c=d\x00e", "a_b_c_d_e"),
+        ("x" * 300, "x" * 120),
+    ],
+)
+def test_safe_id(text: object, expected: str) -> None:
+    assert safe_id(text) == expected
+
+
+def test_find_logs_dirs_globs_files(logs: Path) -> None:
+    day = logs / "day"
+    everything = find_logs([logs])
+    assert len(everything) == 6 and everything == sorted(everything)
+    assert all(p.is_absolute() for p in everything)
+    assert find_logs([str(day / "*.mcap")]) == sorted(p.resolve() for p in day.glob("*.mcap"))
+    assert len(find_logs([str(logs / "**" / "*.mcap")])) == 6
+    one = next(iter(day.glob("*.mcap")))
+    assert find_logs([one, logs]) == everything  # each file once
+
+
+@pytest.mark.parametrize(
+    ("inputs", "match"),
+    [
+        (["nowhere"], "nowhere: no such file or directory"),
+        (["nowhere/*.mcap"], "no .mcap files found in nowhere/"),
+        ([], "no .mcap files found"),
+    ],
+)
+def test_find_logs_errors(
+    inputs: list[str], match: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(BatchError, match=match):
+        find_logs(inputs)
+
+
+def test_identity_from_metadata_and_path(logs: Path, tmp_path: Path) -> None:
+    good = sorted((logs / "day").glob("fals-01-r*.mcap"))[0]
+    assert ride_identity(good) == ("fals-01", "2026-01-01", "fals-01-r000")
+    odd = tmp_path / "vehicle=wag on 7" / "2026-03-04" / "my ride.mcap"
+    odd.parent.mkdir(parents=True)
+    odd.write_bytes(b"not mcap")
+    assert ride_identity(odd) == ("wag_on_7", "2026-03-04", "my_ride")
+    flat = tmp_path / "20260305" / "x.mcap"
+    flat.parent.mkdir()
+    flat.write_bytes(b"")
+    assert ride_identity(flat) == ("unknown", "2026-03-05", "x")
+
+
+def test_discover_uses_the_hash_cache(logs: Path) -> None:
+    rides, bad = discover([logs])
+    assert not bad and len(rides) == 6
+    first = rides[0]
+    cache = {str(first.path): (first.size, first.mtime_ns, "f" * 64)}
+    again, _ = discover([logs], hash_cache=cache)
+    assert again[0].sha256 == "f" * 64  # unchanged stat: not read again
+    assert again[1].sha256 == rides[1].sha256

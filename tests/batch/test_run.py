@@ -1,0 +1,238 @@
+"""The batch end to end: failure isolation, resume, model change, kill, Dask, sanitising."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, run_batch
+from axlebox.ingest import read_ride_table
+from tests.batch.conftest import HAS_EXPORT, RIDES
+
+Tree = Callable[[Path], dict[str, bytes]]
+
+
+def _manifest_lines(out: Path) -> list[dict[str, object]]:
+    return [json.loads(line) for line in (out / MANIFEST_NAME).read_text().splitlines()]
+
+
+def test_corrupt_rides_are_reported_and_the_rest_done(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    report = run_batch([logs], fleet["model"], out, workers=2)
+    assert (len(report.ok), len(report.failed), len(report.skipped)) == (RIDES, 2, 0)
+    assert report.exit_code == 1
+    errors = {Path(r.source).name: r.error or "" for r in report.failed}
+    assert errors["junk.mcap"].startswith("NotMcapError: ")
+    assert errors["overwritten.mcap"].startswith(("CrcMismatchError: ", "CorruptRecordError: "))
+    assert all("\n" not in e for e in errors.values())
+    for r in report.ok:
+        assert set(r.timings) >= {"ingest", "reconstruct", "write"}
+        assert r.samples > 0 and r.messages > r.samples
+        table = read_ride_table(out / r.outputs[0])
+        assert any(n.startswith("recon.") for n in table.signals)
+        assert table.meta["reconstruction"]["model_sha256"] == report.model_sha256
+    d = json.loads((out / "report.json").read_text())
+    assert d["rides"] == {"ok": RIDES, "failed": 2, "skipped": 0, "total": RIDES + 2}
+    assert d["exit_code"] == 1 and len(d["failures"]) == 2
+    assert d["samples"] == sum(r.samples for r in report.ok)
+    assert "FAILED" in report.summary() and "junk.mcap" in report.summary()
+    assert len(_manifest_lines(out)) == RIDES + 2
+
+
+def test_rerun_skips_done_rides_and_a_new_model_redoes_them(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, tree: Tree
+) -> None:
+    out = tmp_path / "out"
+    first = run_batch([logs], fleet["model"], out, workers=2)
+    before = tree(out)
+    stamps = {p: (out / p).stat().st_mtime_ns for p in before}
+    again = run_batch([logs], fleet["model"], out, workers=2)
+    assert (len(again.ok), len(again.skipped), len(again.failed)) == (0, RIDES, 2)
+    assert tree(out) == before
+    assert {p: (out / p).stat().st_mtime_ns for p in before} == stamps  # not even rewritten
+    changed = run_batch([logs], fleet["model_b"], out, workers=2)
+    assert (len(changed.ok), len(changed.skipped)) == (RIDES, 0)
+    assert changed.model_sha256 != first.model_sha256
+    for r in changed.ok:
+        meta = read_ride_table(out / r.outputs[0]).meta
+        assert meta["reconstruction"]["model_sha256"] == changed.model_sha256
+    # the manifest holds one line per key after compaction at the next start
+    with Manifest(out) as m:
+        assert len(m.entries) == 2 * RIDES + 2 * 2
+    assert len(_manifest_lines(out)) == 2 * RIDES + 4
+
+
+def test_deleted_output_is_redone(logs: Path, fleet: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    first = run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
+    assert first.exit_code == 0
+    (out / first.ok[0].outputs[0]).unlink()
+    again = run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
+    assert [r.source for r in again.ok] == [first.ok[0].source]
+
+
+def test_kill_then_rerun_equals_a_clean_run(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, tree: Tree
+) -> None:
+    clean = tmp_path / "clean"
+    run_batch([logs], fleet["model"], clean, workers=1)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "axlebox.cli", "batch", str(logs), "--model"]
+    cmd += [str(fleet["model"]), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not list((out / "rides").rglob("*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert proc.poll() is None, "the batch ended before it could be killed"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its pool workers, as a job kill does
+        proc.wait()
+    done_at_kill = sum(1 for e in _manifest_lines(out) if e["status"] == "ok")
+    assert done_at_kill < RIDES
+    # as a kill during an atomic write leaves it (and a torn manifest line)
+    stray = next((out / "rides").rglob("*.parquet")).parent / ".x.parquet.0123abcd.tmp"
+    stray.write_bytes(b"PAR1 partial")
+    with open(out / MANIFEST_NAME, "a") as f:
+        f.write('{"key": "torn')
+    report = run_batch([logs], fleet["model"], out, workers=1)
+    assert len(report.ok) + len(report.skipped) == RIDES
+    assert tree(out) == tree(clean)  # byte for byte, nothing partial, nothing twice
+    leftovers = [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    assert leftovers == []
+    ok = [e for e in _manifest_lines(out) if e["status"] == "ok"]
+    assert len({e["key"] for e in ok}) == len(ok) == RIDES
+
+
+def test_dask_local_cluster_gives_the_same_outputs(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, tree: Tree
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    pool_out = tmp_path / "pool"
+    run_batch([logs], fleet["model"], pool_out, workers=2)
+    dask_out = tmp_path / "dask"
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        report = run_batch([logs], fleet["model"], dask_out, scheduler=cluster.scheduler_address)
+    assert report.engine.startswith("dask ")
+    assert (len(report.ok), len(report.failed)) == (RIDES, 2)
+    assert tree(dask_out) == tree(pool_out)
+
+
+def test_unreachable_scheduler_is_a_batch_error(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    pytest.importorskip("distributed")
+    with pytest.raises(
+        BatchError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:9"
+    ):
+        run_batch(
+            [logs],
+            fleet["model"],
+            tmp_path / "out",
+            scheduler="tcp://127.0.0.1:9",
+            connect_timeout_s=1.0,
+        )
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_identifiers_from_files_cannot_escape(fleet: dict[str, Path], tmp_path: Path) -> None:
+    from axlebox.sim import simulate_fleet
+
+    nested = tmp_path / "logs" / "a" / "b"
+    (path,) = simulate_fleet(nested, rides=1, seed=5, duration_s=3.0, vehicle_id="../../ev il")
+    assert path.resolve().parent == (tmp_path / "logs").resolve()  # the name really climbs
+    out = tmp_path / "deep" / "out"
+    report = run_batch([tmp_path / "logs"], fleet["model"], out, workers=1)
+    assert len(report.ok) == 1
+    written = [p for p in tmp_path.rglob("*") if p.is_file() and "logs" not in p.parts]
+    assert written and all(out.resolve() in p.resolve().parents for p in written)
+    assert report.ok[0].outputs[0] == "rides/vehicle=ev_il/date=2026-01-01/ev_il-r000.parquet"
+    meta = read_ride_table(out / report.ok[0].outputs[0]).meta
+    assert (meta["vehicle"], meta["ride_id"]) == ("ev_il", "ev_il-r000")
+
+
+def test_same_ride_id_from_two_files_gets_two_names(fleet: dict[str, Path], tmp_path: Path) -> None:
+    src = sorted(fleet["rides"].glob("*.mcap"))[0]
+    for d in ("a", "b"):
+        (tmp_path / "logs" / d).mkdir(parents=True)
+    (tmp_path / "logs" / "a" / src.name).write_bytes(src.read_bytes())
+    other = bytearray(src.read_bytes())
+    other[len(other) // 2] ^= 0xFF  # other content (a corrupt chunk), same metadata
+    (tmp_path / "logs" / "b" / src.name).write_bytes(bytes(other))
+    report = run_batch([tmp_path / "logs"], fleet["model"], tmp_path / "out", workers=1)
+    names = sorted(r.name for r in report.results)
+    assert names[0] == "vehicle=fals-01/date=2026-01-01/fals-01-r000"
+    assert names[1].startswith(names[0] + "-") and len(names[1]) == len(names[0]) + 9
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"workers": 0}, "workers must be at least 1, got 0"),
+        ({"retries": -1}, "retries must be at least 0, got -1"),
+    ],
+)
+def test_bad_options(
+    kwargs: dict[str, object], match: str, logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    with pytest.raises(BatchError, match=match):
+        run_batch([logs], fleet["model"], tmp_path / "out", **kwargs)  # type: ignore[arg-type]
+
+
+def test_viz_writes_one_recording_per_ride(fleet: dict[str, Path], tmp_path: Path) -> None:
+    from axlebox.batch.work import viz_function
+
+    if viz_function() is None:
+        pytest.skip("axlebox.viz.write_recording not there yet")
+    one = sorted(fleet["rides"].glob("*.mcap"))[:1]
+    out = tmp_path / "out"
+    report = run_batch(one, fleet["model"], out, workers=1, viz=True)
+    assert report.exit_code == 0, report.summary()
+    (r,) = report.ok
+    assert "viz" in r.timings
+    assert "viz/vehicle=fals-01/date=2026-01-01/fals-01-r000.rrd" in r.outputs
+    assert (out / "viz/vehicle=fals-01/date=2026-01-01/fals-01-r000.rrd").stat().st_size > 0
+
+
+def test_a_second_batch_on_the_same_directory_is_refused(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".axlebox-batch.lock", "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        with pytest.raises(BatchError, match="another batch is running on this directory"):
+            run_batch([logs], fleet["model"], out, workers=1)
+
+
+def test_a_torn_manifest_line_is_ignored(tmp_path: Path) -> None:
+    (tmp_path / MANIFEST_NAME).write_text('{"key": "a", "source": "x"\n{"trunc')
+    m = Manifest(tmp_path)
+    assert m.entries == {} and m.torn_lines == 2
+
+
+@pytest.mark.skipif(not HAS_EXPORT, reason="axlebox.export.export_ride not there yet")
+def test_export_outputs_are_in_the_manifest(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    report = run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=2)
+    assert report.exit_code == 0
+    for r in report.ok:
+        assert any(o.startswith("datasets/") for o in r.outputs)
+        assert all((out / o).is_file() for o in r.outputs)
