@@ -42,17 +42,21 @@ def test_alignment_recovers_a_known_offset(error_m):
     assert abs(al.drift) < 1e-3
 
 
-def test_alignment_recovers_offset_and_drift():
+@pytest.mark.parametrize(
+    ("error_m", "scale", "seconds"), [(8.0, 1.003, 90.0), (-25.0, 0.995, 200.0), (3.0, 1.01, 60.0)]
+)
+def test_alignment_recovers_offset_and_drift(error_m, scale, seconds):
     z = random_profile(1)
-    ref = make_ride(z, true_start_m=0.0, duration_s=120.0)
+    ref = make_ride(z, true_start_m=0.0, duration_s=300.0)  # 6 km
     other = make_ride(
-        z, true_start_m=300.0, start_error_m=8.0, odometry_scale=1.003, duration_s=90.0
+        z, true_start_m=300.0, start_error_m=error_m, odometry_scale=scale, duration_s=seconds
     )
     al = align_profiles(*d1_profile(ref), *d1_profile(other))
-    assert al.aligned
-    # position = prior + offset + drift * d  with  prior = start + 8 + 1.003 * d_true
-    assert al.offset_m == pytest.approx(-8.0, abs=0.1)
-    assert al.drift == pytest.approx(1 / 1.003 - 1, abs=2e-4)
+    assert al.aligned and al.correlation > 0.99
+    # position = prior + offset + drift * d  with  prior = start + error + scale * d_true;
+    # 200 s at 0.5 %: 20 m of drift by the end, tracked window by window
+    assert al.offset_m == pytest.approx(-error_m, abs=0.05)
+    assert al.drift == pytest.approx(1 / scale - 1, abs=2e-5)
 
 
 def test_offsets_beyond_the_search_or_other_track_are_not_aligned():

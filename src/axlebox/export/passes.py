@@ -9,12 +9,16 @@ give a sharp correlation peak). The normalised cross-correlation over the overla
 
     ρ(ℓ) = Σ a(x)·b(x+ℓ) / sqrt(Σ a(x)²·Σ b(x+ℓ)²)     (sums over the overlap at lag ℓ),
 
-is maximised over ``|ℓ| ≤ max_shift_m`` (sub-sample by a parabola through the peak): the pass
-is ``ℓ`` metres ahead of where it thinks it is. Then windows of ``window_m`` along the pass are
-correlated again near ``ℓ``; a straight line fitted through the window lags (weighted by ρ²)
-gives the drift. The corrected position is ``prior + offset_m + drift·distance``. The reference
-is the longest pass (the earliest of equals); a pass whose best ρ is below
-``min_correlation`` keeps its prior (``aligned = false``).
+is maximised over ``|ℓ| ≤ max_shift_m`` on the pass's first ``head_m`` (1 km) of overlap, where
+drift has not built up yet (sub-sample by a parabola through the peak): the pass is ``ℓ`` metres
+ahead of where it thinks it is. Then windows of ``window_m`` (100 m) along the pass are
+correlated again, each within ``track_m`` (5 m) of the lag its neighbour found, so the search
+follows a drift of any size along a long pass; a straight line through the window lags (weighted
+by ρ) gives offset and drift. The corrected position is ``prior + offset_m + drift·distance``
+(``distance`` from the ride start). The reference is the longest pass (the earliest of equals);
+a pass that does not overlap it enough is aligned to an already aligned pass it overlaps
+(chained); a pass whose best ρ stays below ``min_correlation`` keeps its prior
+(``aligned = false``).
 
 Statistics across passes
 ------------------------
@@ -125,6 +129,8 @@ def align_profiles(
     window_m: float = 100.0,
     min_overlap_m: float = 50.0,
     min_correlation: float = 0.5,
+    head_m: float = 1000.0,
+    track_m: float = 5.0,
     dx: float = DX_M,
 ) -> Alignment:
     """Align a pass's profile to the reference by cross-correlation (module docstring).
@@ -143,6 +149,10 @@ def align_profiles(
         Shortest overlap a lag needs, m.
     min_correlation : float
         Smallest normalised correlation that counts as found.
+    head_m : float
+        Length of the pass's first overlap used for the coarse lag, m.
+    track_m : float
+        Search range of each window around its neighbour's lag, m.
     dx : float
         Grid spacing, m.
     """
@@ -163,35 +173,77 @@ def align_profiles(
     b, mb = np.zeros(size), np.zeros(size)
     a[ir - lo], ma[ir - lo] = np.nan_to_num(zr), np.isfinite(zr)
     b[ip - lo], mb[ip - lo] = np.nan_to_num(zp), np.isfinite(zp)
-    lags, rho, n = _ncc(a, ma, b, mb)
-    allowed = (np.abs(lags) * dx <= max_shift_m) & (n * dx >= min_overlap_m)
+    # coarse lag: the pass's first `head_m` of overlap (drift has not built up there yet)
+    shift = round(max_shift_m / dx)
+    ov0 = max(ir[0], ip[0]) - lo - shift
+    ov1 = min(ir[-1], ip[-1]) - lo + shift
+    if ov1 - ov0 < min_overlap_m / dx:
+        return none
+    head = np.zeros(size)
+    h0 = max(ov0, ip[0] - lo)
+    head[h0 : h0 + round(max(head_m, 2 * min_overlap_m) / dx)] = 1.0
+    lags, rho, n = _ncc(a, ma, b, mb * head)
+    allowed = (np.abs(lags) <= shift) & (n * dx >= min_overlap_m)
     found = _peak(lags, rho, allowed)
     if found is None or found[1] < min_correlation:
-        corr = float("nan") if found is None else found[1]
-        return Alignment(0.0, 0.0, corr, 0.0, False)
-    lag0, rho0, i0 = found
-    # drift: window lags near lag0, straight line through them
-    d_all = (np.arange(size) + lo) * dx - xp[0]
-    centres, window_lags, weights = [], [], []
-    span = xp[-1] - xp[0]
-    n_win = int(span // window_m)
-    local = max(4.0, 0.02 * span)
-    for w in range(n_win):
-        inside = (d_all >= w * window_m) & (d_all < (w + 1) * window_m)
-        mbw = mb * inside
-        lw, rw, nw = _ncc(a, ma, b, mbw)
-        ok = (np.abs(lw - lag0) * dx <= local) & (nw * dx >= 0.5 * window_m)
+        return Alignment(0.0, 0.0, float("nan") if found is None else found[1], 0.0, False)
+    lag0 = found[0]
+    # fine lags: windows along the pass, each searched near the lag its neighbour found
+    win = max(8, round(window_m / dx))
+    k = max(4, round(track_m / dx))
+    starts = np.arange(ip[0] - lo, ip[-1] - lo + 1 - win // 2, win)
+    first = int(np.clip((h0 - (ip[0] - lo)) // win, 0, max(starts.size - 1, 0)))
+    found_w: dict[int, tuple[float, float]] = {}
+
+    def window(w: int, guess: float) -> tuple[float, float] | None:
+        s0 = int(starts[w])
+        s1 = min(s0 + win, size)
+        g = round(guess)
+        r0, r1 = max(0, min(s0, s0 - g - k)), min(size, max(s1, s1 - g + k))
+        mbw = np.zeros(r1 - r0)
+        mbw[s0 - r0 : s1 - r0] = mb[s0:s1]
+        lw, rw, nw = _ncc(a[r0:r1], ma[r0:r1], b[r0:r1], mbw)
+        ok = (np.abs(lw - guess) <= k) & (nw >= 0.5 * win)
         pk = _peak(lw, rw, ok)
         if pk is None or pk[1] < min_correlation:
-            continue
-        centres.append((w + 0.5) * window_m)
-        window_lags.append(pk[0] * dx)
-        weights.append(pk[1] ** 2)
+            return None
+        return pk[0], pk[1]
+
+    for order in (range(first, starts.size), range(first - 1, -1, -1)):
+        guess = lag0
+        for w in order:
+            got = window(w, guess)
+            if got is None:
+                continue
+            found_w[w] = got
+            guess = got[0]
+    d_win = (starts - (ip[0] - lo) + win / 2) * dx
+    keys = sorted(found_w)
     offset, drift = -lag0 * dx, 0.0
-    if len(centres) >= 3:
-        slope, intercept = np.polyfit(centres, window_lags, 1, w=np.sqrt(weights))
+    if len(keys) >= 3:
+        lag_w = np.array([found_w[w][0] for w in keys]) * dx
+        weight = np.array([found_w[w][1] for w in keys])
+        slope, intercept = np.polyfit(d_win[keys], lag_w, 1, w=weight)
         offset, drift = -float(intercept), -float(slope)
-    return Alignment(offset, drift, rho0, float(n[i0] * dx), True)
+    elif keys:
+        offset = -float(np.mean([found_w[w][0] for w in keys])) * dx
+    # the correlation and overlap of the whole pass once corrected
+    corrected = xp + offset + drift * (xp - xp[0])
+    rho_all, overlap = _corrected_correlation(xr, zr, corrected, zp, dx=dx)
+    return Alignment(offset, drift, rho_all, overlap, True)
+
+
+def _corrected_correlation(
+    xr: FloatArray, zr: FloatArray, xc: FloatArray, zp: FloatArray, *, dx: float
+) -> tuple[float, float]:
+    inside = (xc >= xr[0]) & (xc <= xr[-1]) & np.isfinite(zp)
+    if inside.sum() < 2:
+        return float("nan"), 0.0
+    ref = np.interp(xc[inside], xr, np.nan_to_num(zr))
+    ok = np.isfinite(np.interp(xc[inside], xr, zr))
+    u, v = ref[ok], zp[inside][ok]
+    den = float(np.sqrt(np.sum(u * u) * np.sum(v * v)))
+    return (float(np.sum(u * v)) / den if den > 0 else float("nan")), float(ok.sum() * dx)
 
 
 # ---------------------------------------------------------------- reading the dataset back
