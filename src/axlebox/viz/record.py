@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from axlebox.errors import DataError, InputError
@@ -92,6 +93,22 @@ def _index(tl: Timelines, rows: np.ndarray | None = None) -> list[rr.TimeColumn]
     return cols
 
 
+def _scalar_rows(table: RideTable, signals: Sequence[str], n: int) -> rr.ComponentColumn:
+    """``Scalars:scalars`` with one row of ``len(signals)`` values per sample.
+
+    Built from one interleaved float64 buffer and explicit offsets: the same column as
+    ``rr.Scalars.columns(scalars=values_2d)`` without its extra flattening copy and cumsum.
+    """
+    k = len(signals)
+    flat = np.empty((n, k), dtype=np.float64)
+    for i, s in enumerate(signals):
+        flat[:, i] = table.signals[s]
+    # an Arrow array of the right type is taken as is (no conversion, no copy)
+    batch = rr.components.ScalarBatch(pa.array(flat.reshape(-1), type=pa.float64()))
+    offsets = np.arange(0, n * k + 1, k, dtype=np.int32)
+    return rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)
+
+
 def log_series(
     rec: rr.RecordingStream, table: RideTable, plots: Sequence[Plot], tl: Timelines
 ) -> None:
@@ -101,15 +118,10 @@ def log_series(
     exactly ``len(table)`` rows.
     """
     index = _index(tl)
+    n = len(table)
     for p in plots:
         rec.log(p.entity, rr.SeriesLines(colors=list(p.colors), names=list(p.names)), static=True)
-        if len(p.signals) == 1:
-            values = np.asarray(table.signals[p.signals[0]], dtype=np.float64)
-        else:
-            values = np.column_stack([table.signals[s] for s in p.signals]).astype(
-                np.float64, copy=False
-            )
-        rec.send_columns(p.entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+        rec.send_columns(p.entity, indexes=index, columns=[_scalar_rows(table, p.signals, n)])
 
 
 def log_validity(
