@@ -236,3 +236,24 @@ def test_export_outputs_are_in_the_manifest(
     for r in report.ok:
         assert any(o.startswith("datasets/") for o in r.outputs)
         assert all((out / o).is_file() for o in r.outputs)
+
+
+@pytest.mark.skipif(not HAS_EXPORT, reason="axlebox.export.export_ride not there yet")
+def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import axlebox.export
+
+    def broken(*args: object, **kwargs: object) -> list[Path]:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(axlebox.export, "update_passes", broken)
+    out = tmp_path / "out"
+    with pytest.raises(
+        BatchError, match="updating the multi-pass tables failed: OSError: disk full"
+    ):
+        run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
+    report = json.loads((out / "report.json").read_text())
+    assert report["rides"]["ok"] == RIDES
+    assert report["exit_code"] == 2 and report["error"].startswith("updating the multi-pass")
+    assert sum(1 for e in _manifest_lines(out) if e["status"] == "ok") == RIDES

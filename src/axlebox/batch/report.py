@@ -19,7 +19,9 @@ class BatchReport:
     """One run of the batch.
 
     ``results`` holds the rides processed in this run (ok or failed, in source order);
-    ``skipped`` the sources already done with the same content, model, software and options.
+    ``skipped`` the sources already done with the same content, model, software and options;
+    ``error`` what made the batch itself fail after the rides (then :func:`.run_batch` raises
+    it, after writing this report).
     """
 
     started: str
@@ -34,6 +36,7 @@ class BatchReport:
     results: tuple[RideResult, ...]
     skipped: tuple[str, ...]
     notes: tuple[str, ...] = ()
+    error: str | None = None
 
     @property
     def ok(self) -> tuple[RideResult, ...]:
@@ -47,8 +50,8 @@ class BatchReport:
 
     @property
     def exit_code(self) -> int:
-        """0 when no ride failed, 1 when some did (2, the batch itself failing, is raised)."""
-        return 1 if self.failed else 0
+        """0 when every ride was done, 1 when some failed, 2 when the batch itself failed."""
+        return 2 if self.error else 1 if self.failed else 0
 
     def stage_seconds(self) -> dict[str, float]:
         """Seconds per stage, summed over the rides of this run (worker time, not wall time)."""
@@ -91,6 +94,7 @@ class BatchReport:
             "peak_rss_mb": round(max((r.peak_rss_mb for r in self.results), default=0.0), 1),
             "failures": [{"source": r.source, "error": r.error} for r in self.failed],
             "notes": list(self.notes),
+            "error": self.error,
             "exit_code": self.exit_code,
             "results": [r.to_dict() for r in self.results],
             "skipped": list(self.skipped),
@@ -112,6 +116,8 @@ class BatchReport:
             lines.append(f"  worker time per stage: {stages}")
         lines.extend(f"  FAILED {f['source']}: {f['error']}" for f in d["failures"])
         lines.extend(f"  note: {note}" for note in self.notes)
+        if self.error:
+            lines.append(f"  BATCH FAILED: {self.error}")
         lines.append(f"  report: {Path(self.out_dir) / 'report.json'}")
         return "\n".join(lines)
 

@@ -255,6 +255,7 @@ def run_batch(
     n_workers = workers or os.cpu_count() or 1
     engine = f"dask {scheduler}" if scheduler else f"process pool, {n_workers} workers"
     options = {"export": export, "viz": viz, "segment_m": float(segment_m)}
+    failure: BatchError | None = None
     with contextlib.ExitStack() as stack:
         client = (
             stack.enter_context(_dask_client(scheduler, connect_timeout_s)) if scheduler else None
@@ -335,14 +336,13 @@ def run_batch(
                 t_passes = time.perf_counter()
                 try:
                     passes = update(out / DATASETS_DIR, segment_m=float(segment_m))
-                except Exception as err:
-                    raise BatchError(
-                        f"updating the multi-pass tables failed: {one_line(err)}"
-                    ) from err
-                notes.append(
-                    f"multi-pass tables: {len(passes)} files in "
-                    f"{time.perf_counter() - t_passes:.1f} s"
-                )
+                    notes.append(
+                        f"multi-pass tables: {len(passes)} files in "
+                        f"{time.perf_counter() - t_passes:.1f} s"
+                    )
+                except Exception as err:  # the rides stay done; the report says what failed
+                    failure = BatchError(f"updating the multi-pass tables failed: {one_line(err)}")
+                    failure.__cause__ = err
         report = BatchReport(
             started=started,
             finished=_now(),
@@ -356,6 +356,9 @@ def run_batch(
             results=tuple(sorted(results, key=lambda r: r.source)),
             skipped=tuple(skipped),
             notes=tuple(notes),
+            error=None if failure is None else str(failure),
         )
         write_report(report, out / REPORT_NAME)
+    if failure is not None:
+        raise failure
     return report
