@@ -299,3 +299,52 @@ def test_bad_tables_are_refused(tmp_path, make, match):
     with pytest.raises(InputError, match=match):
         export_ride(make(make_ride(random_profile(0), duration_s=2.0)), tmp_path)
     assert not list(tmp_path.rglob("*.parquet"))
+
+
+def test_a_ride_without_id_is_named_after_its_source_file(tmp_path):
+    table = _without_ids(make_ride(random_profile(0), duration_s=5.0))
+    meta = {**table.meta, "source": {"name": "log-17.mcap"}}
+    table = dataclasses.replace(table, meta=types.MappingProxyType(meta))
+    files = export_ride(table, tmp_path)
+    assert [f.name for f in files] == ["log-17.parquet"] * 3
+    assert pd.read_parquet(tmp_path / "rides").ride_id.tolist() == ["log-17"]
+    assert set(pd.read_parquet(tmp_path / "segments").ride_id) == {"log-17"}
+
+
+def test_a_ride_without_speed_has_no_distance_and_no_segments(tmp_path):
+    table = make_ride(random_profile(0), duration_s=5.0)
+    signals = {k: v for k, v in table.signals.items() if k != "vehicle.speed"}
+    valid = {k: v for k, v in table.valid.items() if k != "vehicle.speed"}
+    table = dataclasses.replace(
+        table,
+        distance=np.full(len(table), np.nan),
+        signals=types.MappingProxyType(signals),
+        valid=types.MappingProxyType(valid),
+    )
+    export_ride(table, tmp_path)
+    r = pd.read_parquet(tmp_path / "rides").iloc[0]
+    assert pd.isna(r.distance_m) and pd.isna(r.speed_mean_mps) and pd.isna(r.track_end_m)
+    s = pd.read_parquet(tmp_path / "samples")
+    assert s.distance.isna().all() and s.track_position.isna().all()
+    assert len(pd.read_parquet(tmp_path / "segments")) == 0
+
+
+def test_samples_of_rides_with_different_signals_read_together(tmp_path):
+    z = random_profile(0)
+    full = make_ride(z, ride_id="a", duration_s=4.0)
+    plain = make_ride(z, ride_id="b", duration_s=4.0)
+    plain = dataclasses.replace(
+        plain,
+        signals=types.MappingProxyType({"vehicle.speed": plain.signals["vehicle.speed"]}),
+        valid=types.MappingProxyType({"vehicle.speed": plain.valid["vehicle.speed"]}),
+    )
+    export_ride(full, tmp_path)
+    export_ride(plain, tmp_path)
+    glob = f"{tmp_path.as_posix()}/samples/**/*.parquet"
+    got = duckdb.sql(
+        f"SELECT ride_id, count(\"recon.ws1_left.irr.z\") AS n FROM read_parquet('{glob}', "
+        "union_by_name = true) GROUP BY ride_id ORDER BY ride_id"
+    ).fetchall()
+    assert got == [("a", len(full)), ("b", 0)]
+    df = pl.scan_parquet(glob, missing_columns="insert").collect()
+    assert df.height == 2 * len(full)

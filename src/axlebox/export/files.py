@@ -61,6 +61,23 @@ def export_files(
     options). With ``model``, every ride is reconstructed with that model file first (measured
     forces derived from strain where possible), replacing reconstructions it already had.
 
+    Parameters
+    ----------
+    paths : sequence of path
+        ``.parquet`` tables or ``.mcap`` logs.
+    dataset_dir : path
+        Root of the datasets.
+    model : path, optional
+        Model file from ``axlebox fit``.
+    segment_m : float
+        Segment length, m.
+    thresholds : mapping of band to Thresholds, optional
+        Exceedance limits.
+    passes : bool
+        Rebuild the pass tables of the routes touched.
+    progress : callable, optional
+        Called with each input's file name when it is done.
+
     Returns
     -------
     (list of ExportedRide, list of Path)

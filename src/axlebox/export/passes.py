@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 from scipy.signal import correlate, correlation_lags
@@ -61,6 +62,7 @@ __all__ = ["Alignment", "align_profiles", "update_passes"]
 
 FloatArray = NDArray[np.float64]
 NS_PER_DAY = 86_400e9
+HIVE = ds.partitioning(pa.schema([("vehicle", pa.string()), ("date", pa.string())]), flavor="hive")
 
 
 @dataclass(frozen=True)
@@ -302,24 +304,42 @@ def _read_pass(ride: dict[str, Any], samples: Path) -> _Pass | None:
     )
 
 
-def _rides_by_route(root: Path) -> dict[str, list[tuple[dict[str, Any], Path]]]:
+_RIDE_COLUMNS = [
+    "ride_id",
+    "vehicle_id",
+    "route_id",
+    "start_time",
+    "track_start_m",
+    "reconstructed",
+    "coverage_d1",
+    "coverage_d2",
+    "coverage_d3",
+]
+
+
+def _rides_by_route(
+    root: Path, routes: Sequence[str] | None
+) -> dict[str, list[tuple[dict[str, Any], Path]]]:
+    """The reconstructed rides of each route (one multi-threaded scan of ``rides/``)."""
     rides_dir = root / "rides"
     if not rides_dir.is_dir():
         raise InputError(f"{root}: no rides dataset (rides/); export rides before update_passes")
-    routes: dict[str, list[tuple[dict[str, Any], Path]]] = {}
-    for f in sorted(rides_dir.glob("vehicle=*/date=*/*.parquet")):
-        try:
-            t = pq.read_table(f)
-            i = t.schema.get_field_index("start_time")
-            rows = t.set_column(i, "start_time", t.column(i).cast(pa.int64())).to_pylist()
-        except (pa.ArrowInvalid, OSError) as err:
-            raise DataError(f"{f}: not a readable Parquet file: {err}") from err
-        for row in rows:
-            if row.get("route_id") and row.get("reconstructed"):
-                routes.setdefault(str(row["route_id"]), []).append(
-                    (row, root / "samples" / f.relative_to(rides_dir))
-                )
-    return routes
+    try:
+        dataset = ds.dataset(rides_dir, format="parquet", partitioning=HIVE)
+        keep = ds.field("reconstructed") & ds.field("route_id").is_valid()
+        if routes is not None:
+            keep &= ds.field("route_id").isin([str(r) for r in routes])
+        table = dataset.to_table(columns=[*_RIDE_COLUMNS, "vehicle", "date"], filter=keep)
+    except (pa.ArrowInvalid, OSError) as err:
+        raise DataError(f"{rides_dir}: cannot read the rides dataset: {err}") from err
+    i = table.schema.get_field_index("start_time")
+    table = table.set_column(i, "start_time", table.column(i).cast(pa.int64()))
+    out: dict[str, list[tuple[dict[str, Any], Path]]] = {}
+    for row in sorted(table.to_pylist(), key=lambda r: (r["start_time"], r["ride_id"])):
+        name = f"{safe_name(row['ride_id'], what='ride id')}.parquet"
+        part = root / "samples" / f"vehicle={row['vehicle']}" / f"date={row['date']}"
+        out.setdefault(str(row["route_id"]), []).append((row, part / name))
+    return out
 
 
 def _alignment_profile(p: _Pass, prior: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -538,7 +558,7 @@ def update_passes(
     if not (math.isfinite(max_shift_m) and max_shift_m > 0):
         raise InputError(f"max_shift_m must be > 0 m, got {max_shift_m!r}")
     root = Path(dataset_dir)
-    by_route = _rides_by_route(root)
+    by_route = _rides_by_route(root, routes)
     wanted = sorted(by_route) if routes is None else [str(r) for r in routes]
     written: list[Path] = []
     for route in wanted:

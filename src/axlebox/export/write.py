@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping
 from os import PathLike
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -22,10 +24,18 @@ DATASETS = ("samples", "rides", "segments")
 UNKNOWN_VEHICLE = "unknown"
 
 
+def _ride_id(table: RideTable) -> str:
+    ride = table.meta.get("ride_id")
+    if ride:
+        return str(ride)
+    return Path(str((table.meta.get("source") or {}).get("name", ""))).stem
+
+
 def ride_keys(table: RideTable) -> tuple[str, str, str]:
     """``(vehicle, date, ride)`` partition keys of a ride, made safe for paths.
 
-    The ride id falls back to the source file's stem, the vehicle to ``"unknown"``.
+    The ride id falls back to the source file's stem (then written into the rows as the ride
+    id), the vehicle to ``"unknown"``.
 
     Raises
     ------
@@ -36,10 +46,7 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
         raise InputError(f"export needs a RideTable, got {type(table).__name__}")
     if len(table) == 0:
         raise InputError(f"ride {table.meta.get('ride_id', '?')} has no samples to export")
-    ride = (
-        table.meta.get("ride_id")
-        or Path(str((table.meta.get("source") or {}).get("name", ""))).stem
-    )
+    ride = _ride_id(table)
     if not ride:
         raise InputError("ride has neither a ride_id in its metadata nor a source file name")
     vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
@@ -90,6 +97,9 @@ def export_ride(
     L = check_segment_m(segment_m)
     th = check_thresholds(thresholds)
     vehicle, date, ride = ride_keys(table)
+    if not table.meta.get("ride_id"):
+        meta = {**table.meta, "ride_id": _ride_id(table)}
+        table = dataclasses.replace(table, meta=MappingProxyType(meta))
     tables = {
         "samples": samples_table(table),
         "rides": ride_row(table),
@@ -111,7 +121,23 @@ def export_rides(
 ) -> list[Path]:
     """:func:`export_ride` for each table, then (``passes=True``) the routes' pass tables.
 
-    Returns every file written, per-ride files first.
+    Parameters
+    ----------
+    tables : iterable of RideTable
+        Reconstruction (or ride) tables.
+    dataset_dir : path
+        Root of the datasets.
+    segment_m : float
+        Segment length, m.
+    thresholds : mapping of band to Thresholds, optional
+        Exceedance limits (default :data:`axlebox.export.DEFAULT_THRESHOLDS`).
+    passes : bool
+        Run :func:`axlebox.export.update_passes` for the routes of these tables afterwards.
+
+    Returns
+    -------
+    list of Path
+        Every file written, per-ride files first.
     """
     from axlebox.export.passes import update_passes
 
