@@ -91,6 +91,14 @@ def ride_file(
     return _inside(root, root / dataset / f"vehicle={v}" / f"date={date}" / f"{r}.parquet")
 
 
+def _text_columns(table: pa.Table) -> list[str]:
+    return [
+        f.name
+        for f in table.schema
+        if pa.types.is_string(f.type) or pa.types.is_list(f.type) or pa.types.is_boolean(f.type)
+    ]
+
+
 def write_atomic(table: pa.Table, path: str | PathLike[str]) -> Path:
     """Write ``table`` as Parquet (zstd, ~1 M rows per row group) atomically; returns the path.
 
@@ -102,7 +110,13 @@ def write_atomic(table: pa.Table, path: str | PathLike[str]) -> Path:
     tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
     try:
         with open(tmp, "wb") as f:
-            pq.write_table(table, f, compression="zstd", row_group_size=ROW_GROUP_ROWS)
+            pq.write_table(
+                table,
+                f,
+                compression="zstd",
+                row_group_size=ROW_GROUP_ROWS,
+                use_dictionary=_text_columns(table),  # floats: plain encoding is smaller
+            )
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, out)
