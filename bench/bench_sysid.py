@@ -252,18 +252,11 @@ def bench_armax_true(repeat: int) -> list[Row]:
     if sippy_id is not None:
         t_s, ms = _best_time(lambda: _sippy(d.y, d.u, "ARMAX", ARMAX_orders=[2, 2, 1, 0]), repeat)
         fit_s, pred_s = _sippy_fits(ms, d)
+    note = "true structure"
+    if sippy_id is not None:
+        note += f"; V = {_ax_loss(m, d):.5f} / {_sippy_loss(ms, d):.5f}"
     return [
-        Row(
-            "ARMAX(2,2,1,1), ARMAX data",
-            3000,
-            t_ax,
-            t_s,
-            fit_ax,
-            fit_s,
-            "true structure",
-            pred_ax,
-            pred_s,
-        )
+        Row("ARMAX(2,2,1,1), ARMAX data", 3000, t_ax, t_s, fit_ax, fit_s, note, pred_ax, pred_s)
     ]
 
 
