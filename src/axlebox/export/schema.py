@@ -162,7 +162,7 @@ SEGMENTS_COLUMNS: tuple[Column, ...] = (
     Column("band_coverage", _F, "1", "observable fraction of the band at the ride's speed"),
     Column("observable", _B, "", "band_coverage >= 0.95; else the statistics are null"),
     Column("std_m", _F, "m", "standard deviation of the band-passed profile"),
-    Column("mean_to_peak_m", _F, "m", "max |z - mean| of the band-passed profile"),
+    Column("mean_to_peak_m", _F, "m", "max abs(z - mean) of the band-passed profile"),
     Column("std_limit_m", _F, "m", "threshold for std_m (null: none)"),
     Column("mean_to_peak_limit_m", _F, "m", "threshold for mean_to_peak_m (null: none)"),
     Column("exceeds_std", _B, "", "std_m > std_limit_m (null if either is null)"),
