@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, run_batch
-from axlebox.ingest import read_ride_table
+from axlebox.ingest import file_sha256, read_ride_table
 from tests.batch.conftest import HAS_EXPORT, RIDES
 
 Tree = Callable[[Path], dict[str, bytes]]
@@ -257,3 +257,38 @@ def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
     assert report["rides"]["ok"] == RIDES
     assert report["exit_code"] == 2 and report["error"].startswith("updating the multi-pass")
     assert sum(1 for e in _manifest_lines(out) if e["status"] == "ok") == RIDES
+
+
+def test_a_dying_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path: Path) -> None:
+    from axlebox.batch import RideTask
+    from axlebox.batch.run import _pool_results
+    from axlebox.process.modelfile import load_model
+    from tests.batch.helpers import die_on_killer
+
+    model = load_model(fleet["model"])
+    good = sorted(fleet["rides"].glob("*.mcap"))[:2]
+    killer = tmp_path / "killer.mcap"
+    killer.write_bytes(good[0].read_bytes())
+    tasks = [
+        RideTask(
+            source=str(p),
+            sha256=file_sha256(p),
+            key=f"k{i}",
+            vehicle="v",
+            date="d",
+            ride_id=p.stem,
+            name=f"vehicle=v/date=d/{p.stem}",
+            out_dir=str(tmp_path / "out"),
+            model_path=str(fleet["model"]),
+            model_sha256=model.sha256,
+            export=False,
+        )
+        for i, p in enumerate([good[0], killer, good[1]])
+    ]
+    results = {Path(r.source).name: r for r in _pool_results(tasks, 2, 1, die_on_killer)}
+    assert len(results) == 3
+    assert results["killer.mcap"].error == (
+        "WorkerLost: the worker process died 2 times running this ride alone "
+        "(killed, out of memory or crashed)"
+    )
+    assert results[good[0].name].ok and results[good[1].name].ok

@@ -6,8 +6,9 @@ the optional extra ``axlebox[dask]``). Both run the same function on the same ta
 outputs are the same, file for file.
 
 A worker process that dies (killed, out of memory, a crash in compiled code) breaks the
-process pool: the pool is rebuilt and the rides that were in flight are retried, each at most
-``retries`` times, then recorded as failed. On Dask, the scheduler reschedules the tasks of a
+process pool: the pool is rebuilt and the rides that were in flight are retried, alone in the
+end, so only the ride that kills its worker ``1 + retries`` times is recorded as failed
+(:func:`_pool_results`). On Dask, the scheduler reschedules the tasks of a
 lost worker itself (``distributed.scheduler.allowed-failures``); a task it gives up on
 (``KilledWorker``) is recorded as failed, and ``retries`` is passed on to ``Client.submit``.
 """
@@ -19,6 +20,7 @@ import fcntl
 import multiprocessing
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -103,40 +105,65 @@ def _unique_names(rides: Sequence[RideFile]) -> list[tuple[RideFile, str]]:
     return named
 
 
-def _pool_results(tasks: Sequence[RideTask], workers: int, retries: int) -> Iterator[RideResult]:
-    """Results in completion order; a broken pool is rebuilt and its in-flight rides retried."""
-    attempts = dict.fromkeys(range(len(tasks)), 0)
-    pending = list(range(len(tasks)))
+def _pool_results(
+    tasks: Sequence[RideTask],
+    workers: int,
+    retries: int,
+    work: Callable[[RideTask], RideResult] = process_ride,
+) -> Iterator[RideResult]:
+    """Results in completion order, surviving workers that die.
+
+    A dead worker breaks the whole pool and every unfinished future with it, so the culprit is
+    found in steps: after the first break the pool is rebuilt and fed at most ``workers`` rides
+    at a time; after a break there, each ride that was in flight is run alone in a pool of its
+    own, up to ``1 + retries`` times, and only a ride that kills its worker every time is
+    recorded as failed (``WorkerLost``). Rides that merely shared a pool with it are done.
+    """
     ctx = multiprocessing.get_context("forkserver")  # no fork of a process with threads
     ctx.set_forkserver_preload(["axlebox.batch.work", "axlebox.ingest", "axlebox.process"])
-    while pending:
+    todo = deque(range(len(tasks)))
+    window = len(tasks)  # everything queued until the first break
+    suspects: list[int] = []
+    while todo:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures: dict[Future[RideResult], int] = {
-                pool.submit(process_ride, tasks[i]): i for i in pending
-            }
-            pending = []
-            broken = False
-            remaining = set(futures)
-            while remaining:
-                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+            inflight: dict[Future[RideResult], int] = {}
+            hit: list[int] = []
+            while (todo or inflight) and not hit:
+                while todo and len(inflight) < window:
+                    i = todo.popleft()
+                    inflight[pool.submit(work, tasks[i])] = i
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    i = futures[fut]
+                    i = inflight.pop(fut)
                     try:
                         yield fut.result()
                     except BrokenProcessPool:
-                        broken = True
-                        attempts[i] += 1
-                        if attempts[i] > retries:
-                            yield failed_result(
-                                tasks[i],
-                                f"WorkerLost: the worker process died {attempts[i]} times "
-                                "on this ride (killed, out of memory or crashed)",
-                            )
-                        else:
-                            pending.append(i)
-                if broken:
-                    break
-        pending.sort()
+                        hit.append(i)
+            hit = sorted([*hit, *inflight.values()])
+        if window > workers:  # who was running is unknown: start again, fewer at a time
+            todo.extendleft(reversed(hit))
+            window = workers
+        else:
+            suspects.extend(hit)
+    for i in sorted(suspects):
+        yield _alone(tasks[i], retries, ctx, work)
+
+
+def _alone(
+    task: RideTask, retries: int, ctx: Any, work: Callable[[RideTask], RideResult]
+) -> RideResult:
+    """Run one ride in a pool of its own, up to ``1 + retries`` times."""
+    for _ in range(retries + 1):
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            try:
+                return pool.submit(work, task).result()
+            except BrokenProcessPool:
+                continue
+    return failed_result(
+        task,
+        f"WorkerLost: the worker process died {retries + 1} times running this ride alone "
+        "(killed, out of memory or crashed)",
+    )
 
 
 def _dask_client(address: str, timeout_s: float) -> Any:
