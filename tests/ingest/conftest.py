@@ -8,6 +8,7 @@ that vary from message to message, any compression, chunked or not, with or with
 from __future__ import annotations
 
 import json
+import os
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -19,6 +20,15 @@ import numpy as np
 import pytest
 from mcap.writer import CompressionType, IndexType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
+
+#: Real MCAP files written by other programs: ``../shared/data`` next to the repository, or
+#: ``$AXLEBOX_SHARED_DATA``. Tests that need them are skipped (with the reason) where absent.
+SHARED = Path(
+    os.environ.get("AXLEBOX_SHARED_DATA", Path(__file__).resolve().parents[3] / "shared" / "data")
+)
+requires_shared = pytest.mark.skipif(
+    not (SHARED / "mcap-rosbag2").is_dir(), reason=f"shared data not found at {SHARED}"
+)
 
 SEP = "=" * 80 + "\n"
 TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"

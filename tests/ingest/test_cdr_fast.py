@@ -19,9 +19,17 @@ from axlebox.ingest.decoders import field_getter
 from axlebox.ingest.mapping import Mapping, SignalSpec
 from axlebox.ingest.ros2msg import leaf_fields, parse_ros2msg
 
-from .conftest import KINDS, cdr_be_imu, imu_floats, make_messages, write_ros2
+from .conftest import (
+    KINDS,
+    SHARED,
+    cdr_be_imu,
+    imu_floats,
+    make_messages,
+    requires_shared,
+    write_ros2,
+)
 
-ROSBAGS_RS = Path("/work/shared/data/mcap-rosbags-rs/test_bag_mcap.mcap")
+ROSBAGS_RS = SHARED / "mcap-rosbags-rs" / "test_bag_mcap.mcap"
 
 
 def reference(path: Path) -> dict[str, list[tuple[int, Any]]]:
@@ -93,6 +101,7 @@ def test_every_imu_field_equals_reference(tmp_path: Path) -> None:
     assert assert_equal_to_reference(path, mapping) == len(msgs) * (len(every) - 2)
 
 
+@requires_shared
 def test_rosbags_rs_bag_every_fixed_layout_type() -> None:
     """94 types written by another program: every numeric leaf of each fixed-layout type."""
     ref = reference(ROSBAGS_RS)

@@ -22,9 +22,16 @@ from axlebox.ingest import (
     write_ride_table,
 )
 
-from .conftest import Msg, make_messages, write_json, write_protobuf, write_ros2
+from .conftest import (
+    SHARED,
+    Msg,
+    make_messages,
+    requires_shared,
+    write_json,
+    write_protobuf,
+    write_ros2,
+)
 
-SHARED = Path("/work/shared/data")
 SHARED_FILES = sorted(
     [*(SHARED / "mcap-rosbag2").rglob("*.mcap"), *(SHARED / "mcap-rosbags-rs").rglob("*.mcap")]
 )
@@ -53,10 +60,12 @@ def ride(ros2_ride: Path) -> RideTable:
     return read_ride(ros2_ride)
 
 
+@requires_shared
 def test_shared_data_has_the_files_the_readme_lists() -> None:
     assert len(SHARED_FILES) == 8
 
 
+@requires_shared
 @pytest.mark.parametrize("path", SHARED_FILES, ids=[p.name for p in SHARED_FILES])
 def test_every_shared_bag_reads_without_error(path: Path) -> None:
     ride = read_ride(path, strict=True)
@@ -68,6 +77,7 @@ def test_every_shared_bag_reads_without_error(path: Path) -> None:
         assert len(ride.signals) == 0 and rep["unmapped_topics"]
 
 
+@requires_shared
 def test_shared_bag_counts_match_their_metadata() -> None:
     counts = {
         "cdr_test_0.mcap": 7,
@@ -84,6 +94,7 @@ def test_shared_bag_counts_match_their_metadata() -> None:
             assert sum(u["messages"] for u in rep["unmapped_topics"]) == counts[path.name]
 
 
+@requires_shared
 def test_rosbags_rs_imu_values_as_in_its_readme() -> None:
     ride = read_ride(SHARED / "mcap-rosbags-rs" / "test_bag_mcap.mcap")
     rep = ride.report["channels"]["/test/sensor_msgs/imu"]
@@ -327,6 +338,7 @@ def test_simulator_rides_ingest_in_every_encoding(sim_rides: dict[str, Path]) ->
     assert 5.0 < np.mean(g) < 15.0  # includes gravity
 
 
+@requires_shared
 def test_multiarrays_become_indexed_signals() -> None:
     ride = read_ride(SHARED / "mcap-rosbags-rs" / "test_bag_mcap.mcap")
     for name, want in (
