@@ -14,8 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, run_batch
+from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, RideTask, run_batch
 from axlebox.ingest import file_sha256, read_ride_table
+from axlebox.process.modelfile import load_model
 from tests.batch.conftest import HAS_EXPORT, RIDES
 
 Tree = Callable[[Path], dict[str, bytes]]
@@ -259,32 +260,30 @@ def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
     assert sum(1 for e in _manifest_lines(out) if e["status"] == "ok") == RIDES
 
 
+def _task(path: Path, i: int, fleet: dict[str, Path], tmp_path: Path) -> RideTask:
+    return RideTask(
+        source=str(path),
+        sha256=file_sha256(path),
+        key=f"k{i}",
+        vehicle="v",
+        date="d",
+        ride_id=path.stem,
+        name=f"vehicle=v/date=d/{path.stem}",
+        out_dir=str(tmp_path / "out"),
+        model_path=str(fleet["model"]),
+        model_sha256=load_model(fleet["model"]).sha256,
+        export=False,
+    )
+
+
 def test_a_dying_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path: Path) -> None:
-    from axlebox.batch import RideTask
     from axlebox.batch.run import _pool_results
-    from axlebox.process.modelfile import load_model
     from tests.batch.helpers import die_on_killer
 
-    model = load_model(fleet["model"])
     good = sorted(fleet["rides"].glob("*.mcap"))[:2]
     killer = tmp_path / "killer.mcap"
     killer.write_bytes(good[0].read_bytes())
-    tasks = [
-        RideTask(
-            source=str(p),
-            sha256=file_sha256(p),
-            key=f"k{i}",
-            vehicle="v",
-            date="d",
-            ride_id=p.stem,
-            name=f"vehicle=v/date=d/{p.stem}",
-            out_dir=str(tmp_path / "out"),
-            model_path=str(fleet["model"]),
-            model_sha256=model.sha256,
-            export=False,
-        )
-        for i, p in enumerate([good[0], killer, good[1]])
-    ]
+    tasks = [_task(p, i, fleet, tmp_path) for i, p in enumerate([good[0], killer, good[1]])]
     results = {Path(r.source).name: r for r in _pool_results(tasks, 2, 1, die_on_killer)}
     assert len(results) == 3
     assert results["killer.mcap"].error == (
@@ -292,3 +291,26 @@ def test_a_dying_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path: Pa
         "(killed, out of memory or crashed)"
     )
     assert results[good[0].name].ok and results[good[1].name].ok
+
+
+def test_a_lost_dask_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    from axlebox.batch.run import _dask_results
+    from tests.batch.helpers import die_on_killer
+
+    good = sorted(fleet["rides"].glob("*.mcap"))[0]
+    killer = tmp_path / "killer.mcap"
+    killer.write_bytes(good.read_bytes())
+    tasks = [_task(p, i, fleet, tmp_path) for i, p in enumerate([good, killer])]
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
+        results = {Path(r.source).name: r for r in _dask_results(tasks, client, 0, die_on_killer)}
+    assert results[good.name].ok
+    assert (results["killer.mcap"].error or "").startswith("WorkerLost: KilledWorker: ")

@@ -180,13 +180,18 @@ def _dask_client(address: str, timeout_s: float) -> Any:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {one_line(err)}") from err
 
 
-def _dask_results(tasks: Sequence[RideTask], client: Any, retries: int) -> Iterator[RideResult]:
+def _dask_results(
+    tasks: Sequence[RideTask],
+    client: Any,
+    retries: int,
+    work: Callable[[RideTask], RideResult] = process_ride,
+) -> Iterator[RideResult]:
+    """Results in completion order from the cluster; a ride the scheduler gave up on (its
+    workers died ``distributed.scheduler.allowed-failures`` times) is a failed result."""
     from distributed import as_completed
 
     futures = {
-        client.submit(
-            process_ride, t, key=f"axlebox-ride-{t.key[:16]}-{i}", pure=False, retries=retries
-        ): t
+        client.submit(work, t, key=f"axlebox-ride-{t.key[:16]}-{i}", pure=False, retries=retries): t
         for i, t in enumerate(tasks)
     }
     for fut in as_completed(list(futures), loop=client.loop):
