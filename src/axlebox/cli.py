@@ -525,9 +525,15 @@ def batch(
 ) -> None:
     """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
 
-    Resumable: rides already done with the same content, model and software are skipped.
-    Exit codes: 0 every ride done, 1 some rides failed (listed; the rest are done), 2 the batch
-    itself failed (no logs, bad model, output directory, scheduler).
+    Resumable: rides already done with the same content, model, software and options are
+    skipped; failed rides are tried again. A glob is expanded by axlebox when quoted.
+
+    \b
+    Exit codes:
+      0  every ride done (or skipped as done before)
+      1  some rides failed: listed, with their errors; all others are done
+      2  the batch itself failed: no logs, bad model file, output directory in use or
+         unwritable, Dask scheduler unreachable, the multi-pass tables failing
     """
     from axlebox.batch import run_batch
 

@@ -7,7 +7,6 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
-from axlebox.batch import BatchReport  # noqa: F401  (the API the verb calls)
 from axlebox.cli import cli
 from tests.batch.conftest import RIDES
 
