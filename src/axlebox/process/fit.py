@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxError, InputError
 from axlebox.ingest import RideTable
-from axlebox.process.invert import filter_like, invert, pearson
+from axlebox.process.invert import EN13848_BANDS, bandpass, filter_like, invert, pearson
 from axlebox.process.invert import reconstruct as invert_reconstruct
 from axlebox.process.miso import FeatureSpec, feature_matrix, normal_equations
 from axlebox.process.rides import filled, ride_speed
@@ -225,7 +225,14 @@ def _fit_siso(
     for t in valid:
         y, _ = filled(t, output)
         u, ok = filled(t, name)
-        val.append((y - y.mean(), u - u.mean(), ok))
+        # irregularities are selected inside EN 13848 D1 (in Hz at the ride's mean speed), where
+        # they are scored; long waves dominate a profile's variance but not its accelerations
+        band = None
+        if is_irregularity(name):
+            v = float(np.mean(ride_speed(t)))
+            lo_m, hi_m = EN13848_BANDS["D1"]
+            band = (v / hi_m, min(v / lo_m, 0.45 * fs))
+        val.append((y - y.mean(), u - u.mean(), ok, band))
 
     def invert_model(model: PolyModel) -> Any:
         b, a = model.to_ba()
@@ -235,9 +242,12 @@ def _fit_siso(
         try:
             inv = invert_model(model)
             # compared with the true input band-limited the way the inverse band-limits
-            rs = [
-                pearson(filter_like(inv, u)[ok], invert_reconstruct(inv, y)[ok]) for y, u, ok in val
-            ]
+            rs = []
+            for y, u, ok, band in val:
+                ref, rec = filter_like(inv, u), invert_reconstruct(inv, y)
+                if band is not None:
+                    ref, rec = bandpass(ref, fs=fs, band=band), bandpass(rec, fs=fs, band=band)
+                rs.append(pearson(ref[ok], rec[ok]))
         except (AxleboxError, np.linalg.LinAlgError, FloatingPointError):
             return np.inf
         value = float(np.mean(rs))
