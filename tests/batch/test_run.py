@@ -314,3 +314,23 @@ def test_a_lost_dask_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path
         results = {Path(r.source).name: r for r in _dask_results(tasks, client, 0, die_on_killer)}
     assert results[good.name].ok
     assert (results["killer.mcap"].error or "").startswith("WorkerLost: KilledWorker: ")
+
+
+def test_a_changed_ride_is_redone(fleet: dict[str, Path], tmp_path: Path) -> None:
+    from axlebox.sim import simulate_fleet
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for p in sorted(fleet["rides"].glob("*.mcap"))[:2]:
+        (logs / p.name).write_bytes(p.read_bytes())
+    out = tmp_path / "out"
+    first = run_batch([logs], fleet["model"], out, workers=1)
+    assert len(first.ok) == 2
+    (new,) = simulate_fleet(tmp_path / "new", rides=1, seed=11, duration_s=3.0)
+    target = logs / new.name  # the same ride id, other content
+    before = (out / first.ok[0].outputs[0]).read_bytes()
+    target.write_bytes(new.read_bytes())
+    again = run_batch([logs], fleet["model"], out, workers=1)
+    assert [Path(r.source).name for r in again.ok] == [new.name]
+    assert len(again.skipped) == 1
+    assert (out / again.ok[0].outputs[0]).read_bytes() != before
