@@ -334,3 +334,13 @@ def test_a_changed_ride_is_redone(fleet: dict[str, Path], tmp_path: Path) -> Non
     assert [Path(r.source).name for r in again.ok] == [new.name]
     assert len(again.skipped) == 1
     assert (out / again.ok[0].outputs[0]).read_bytes() != before
+
+
+def test_two_copies_of_one_ride_are_done_once(fleet: dict[str, Path], tmp_path: Path) -> None:
+    src = sorted(fleet["rides"].glob("*.mcap"))[0]
+    for d in ("a", "b"):
+        (tmp_path / "logs" / d).mkdir(parents=True)
+        (tmp_path / "logs" / d / src.name).write_bytes(src.read_bytes())
+    report = run_batch([tmp_path / "logs"], fleet["model"], tmp_path / "out", workers=1)
+    assert [Path(r.source).parent.name for r in report.ok] == ["a"]
+    assert [Path(s).parent.name for s in report.skipped] == ["b"]

@@ -302,12 +302,13 @@ def run_batch(
             notes.append(f"removed {swept} temporary files left by an interrupted run")
         with Manifest(out) as manifest:
             rides, unreadable = discover(logs, hash_cache=manifest.hash_cache())
-            tasks, skipped = [], []
+            tasks, skipped, planned = [], [], set()
             for ride, name in _unique_names(rides):
                 key = ride_key(ride.sha256, model_file.sha256, __version__, options)
-                if manifest.done(key) is not None:
+                if manifest.done(key) is not None or key in planned:  # done, or a second copy
                     skipped.append(str(ride.path))
                     continue
+                planned.add(key)
                 tasks.append(
                     RideTask(
                         source=str(ride.path),
