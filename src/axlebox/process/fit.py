@@ -212,12 +212,13 @@ def _fit_siso(
 ) -> tuple[float, Target]:
     """Best inverted SISO model and its validation Pearson (vs the band-limited truth)."""
     fs = ident[0].rate_hz
-    # identified on the raw input: its zeros near z = 1 then become the inverse's high-pass
-    # (identifying on a high-passed input moves them off the circle, where reflection ruins them)
+    # forces are identified raw; irregularities high-passed like the multi-channel target (their
+    # long waves dominate the variance but barely move the axle box). Measured on
+    # bench_reconstruct, ARX: D1 Pearson 87.0 / 78.9 % this way, 72.2 / 69.5 % on the raw profile.
     ys, us = [], []
     for t in ident:
         y, _ = filled(t, output)
-        u, _ = filled(t, name)
+        u, _ = _reference(t, name, opts.highpass_hz)
         ys.append(y - y.mean())
         us.append(u - u.mean())
     y_id, u_id = np.concatenate(ys), np.concatenate(us)
