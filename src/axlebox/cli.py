@@ -484,10 +484,10 @@ def demo(out_dir: Path, seed: int) -> None:
     """
     import time
 
-    from axlebox.process.demo import run_demo
+    from axlebox.demo import run_full_demo
 
     t0 = time.perf_counter()
-    result = run_demo(out_dir, seed=seed, say=lambda line: click.echo(line, err=True))
+    result = run_full_demo(out_dir, seed=seed, say=lambda line: click.echo(line, err=True))
     click.echo(result.text)
     click.echo(f"\ndone in {time.perf_counter() - t0:.0f} s; everything is under {out_dir}/")
 

@@ -1,0 +1,68 @@
+"""``axlebox demo``: the whole pipeline on a built-in simulated fleet.
+
+:func:`axlebox.process.demo.run_demo` simulates, ingests, fits and reconstructs (the paper's
+experiment); this adds what analysts and engineers get: every ride reconstructed and exported
+to the partitioned datasets (with the multi-pass tables of both lines), and a Rerun recording
+of each test ride with the model's diagnostics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from axlebox.export import export_files
+from axlebox.process.demo import DemoResult, run_demo
+from axlebox.process.pipeline import reconstruct_files
+from axlebox.viz import write_recordings
+
+__all__ = ["FullDemo", "run_full_demo"]
+
+
+@dataclass(frozen=True)
+class FullDemo:
+    """The process demo's result plus the dataset and the recordings."""
+
+    process: DemoResult
+    dataset: Path
+    recordings: tuple[Path, ...]
+    text: str
+
+
+def run_full_demo(
+    out_dir: str | Path,
+    *,
+    seed: int = 0,
+    say: Callable[[str], None] = lambda line: None,
+    **sizes: Any,
+) -> FullDemo:
+    """Run the demo under ``out_dir``: rides/, tables/, model.json, recon/, dataset/, rrd/.
+
+    ``sizes`` (``train_rides``, ``train_duration_s``, ``test_rides``, ``test_duration_s`` of
+    :func:`axlebox.process.demo.run_demo`) shrink the fleet, for tests.
+    """
+    out = Path(out_dir)
+    result = run_demo(out, seed=seed, say=say, **sizes)
+    n_train = len(result.tables) - len(result.reconstructions)
+    say("reconstructing the identification rides too (repeated passes of line 1) ...")
+    train = reconstruct_files(result.tables[:n_train], result.model, out / "recon")
+    say("exporting the datasets (samples, rides, segments, passes) ...")
+    dataset = out / "dataset"
+    export_files([*(d.output for d in train), *result.reconstructions], dataset)
+    say("writing Rerun recordings of the test rides ...")
+    rrd = write_recordings(result.reconstructions, out / "rrd", model_path=result.model)
+    text = "\n".join(
+        [
+            result.text,
+            "",
+            f"ride logs     {out / 'rides'}/*.mcap",
+            f"ride tables   {out / 'tables'}/*.parquet",
+            f"model file    {result.model}",
+            f"reconstructed {out / 'recon'}/*.parquet",
+            f"datasets      {dataset}/{{samples,rides,segments,passes,alignments}}/",
+            f"recordings    {out / 'rrd'}/*.rrd   (open with: rerun {rrd[0]})" if rrd else "",
+        ]
+    )
+    return FullDemo(result, dataset, tuple(rrd), text)
