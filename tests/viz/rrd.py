@@ -80,3 +80,9 @@ def text(ent: Entity) -> str:
     """The text of a static TextDocument."""
     (value,) = ent.static["TextDocument:text"]
     return str(value)
+
+
+def strip(ent: Entity) -> np.ndarray:
+    """The one line strip of a static LineStrips2D, shape (n, 2) (a chart curve: x, y)."""
+    (points,) = ent.static["LineStrips2D:strips"]
+    return np.asarray(points, dtype=np.float64)

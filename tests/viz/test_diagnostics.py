@@ -9,7 +9,7 @@ from axlebox.process.targets import Target
 from axlebox.viz import write_recording
 from axlebox.viz.diagnostics import bode, diagnose_target, pole_zero, target_entity
 from tests.viz.conftest import make_ride
-from tests.viz.rrd import read, tensor, text
+from tests.viz.rrd import read, strip, tensor, text
 
 TS = 1.0 / 150.0
 
@@ -77,8 +77,27 @@ def test_recorded_pole_zero_map(target, tmp_path):
     circle = np.asarray(ents[f"{root}/unit_circle"].static["LineStrips2D:strips"][0])
     assert np.allclose(np.hypot(circle[:, 0], circle[:, 1]), 1.0, atol=1e-6)
     assert ents[root].static["Transform3D:scale"] == [[1.0, -1.0, 1.0]]
-    loop = tensor(ents["/model/force/ws1_left/z/bode/magnitude_db/loop"].static["BarChart:values"])
-    assert np.allclose(loop, 0.0, atol=1e-9)
+    loop = strip(ents["/model/force/ws1_left/z/bode/magnitude_db/data/loop"])
+    assert loop[-1, 0] == pytest.approx(75.0)
+    assert np.allclose(loop[:, 1], 0.0, atol=1e-9)
     auto = ents["/model/force/ws1_left/z/residuals/autocorrelation"].static
     assert tensor(auto["BarChart:abscissa"])[:3].tolist() == [0.0, 1.0, 2.0]
     assert "truth.ws1_left.force.z" in text(ents["/model/summary"])
+
+
+def test_stability_points_are_recorded_in_hz_and_order(target, tmp_path):
+    from axlebox.process.modelfile import ModelFile
+
+    ride = make_ride(3000, gap=None)
+    d = diagnose_target(target, ride)
+    model = ModelFile((target,), 150.0, ("a",), ("b",), ())
+    _, ents = read(write_recording(ride, tmp_path / "s.rrd", model=model))
+    got = []
+    for part in ("stable", "new"):
+        ent = ents.get(f"/model/force/ws1_left/z/stability/data/{part}")
+        if ent is not None:
+            got += [tuple(p) for p in ent.static["Points2D:positions"]]
+    want = list(zip(d.stability.frequency_hz, d.stability.order.astype(float), strict=True))
+    assert len(got) == len(want)
+    # positions are stored as float32
+    assert np.allclose(np.array(sorted(got)), np.array(sorted(want)), rtol=1e-5)

@@ -15,7 +15,7 @@ from axlebox.ingest import read_ride_table
 from axlebox.viz import APPLICATION_ID, plan_plots, write_recording, write_recordings
 from axlebox.viz.record import series_key
 from tests.viz.conftest import make_ride
-from tests.viz.rrd import read, scalars, tensor, text
+from tests.viz.rrd import read, scalars, strip, text
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -50,16 +50,19 @@ def test_synthetic_ride_round_trip(ride, tmp_path):
     # spectra of reconstructed vs measured and vs truth
     base = "/spectra/force/ws1_left/z"
     for part in (
-        "psd/reconstructed",
-        "psd/measured",
-        "psd/truth",
-        "psd_db/truth",
-        "coherence/measured",
-        "coherence/truth",
+        "psd/data/reconstructed",
+        "psd/data/measured",
+        "psd/data/truth",
+        "psd_db/data/truth",
+        "coherence/data/measured",
+        "coherence/data/truth",
     ):
         assert f"{base}/{part}" in entities
-    coh = tensor(entities[f"{base}/coherence/truth"].static["BarChart:values"])
+    curve = strip(entities[f"{base}/coherence/data/truth"])
+    freq, coh = curve[:, 0], curve[:, 1]
+    assert freq[0] == 0.0 and freq[-1] == pytest.approx(75.0)
     assert np.all((coh >= 0) & (coh <= 1 + 1e-12)) and coh[5:40].mean() > 0.5
+    assert entities[f"{base}/coherence/data"].static["Transform3D:scale"][0][1] < 0  # y up
     summary = text(entities["/ride/summary"])
     assert "# Ride syn-r001" in summary and "ws1_left.force.z | 98.33 %" in summary
 
@@ -102,22 +105,22 @@ def test_demo_reconstruction_round_trip(demo, siso_model, tmp_path):
         assert names == [f"{r} ws1_{side}.force.z" for r in ("measured", "reconstructed", "truth")]
         names = entities[f"/irregularity/ws1_{side}/z"].static["SeriesLines:names"]
         assert names == [f"reconstructed ws1_{side}.irr.z", f"truth ws1_{side}.irr.z"]
-        assert f"/spectra/irregularity/ws1_{side}/z/coherence/truth" in entities
+        assert f"/spectra/irregularity/ws1_{side}/z/coherence/data/truth" in entities
     for box in ("fl", "fr", "rl", "rr"):
         assert entities[f"/acceleration/axlebox_{box}"].rows == len(table)
     assert entities["/speed/vehicle"].rows == len(table)
     # the SISO model's diagnostics
     root = "/model/force/ws1_left/z"
     for part in (
-        "bode/magnitude_db/model",
-        "bode/magnitude_db/inverse",
-        "bode/phase_deg/loop",
+        "bode/magnitude_db/data/model",
+        "bode/magnitude_db/data/inverse",
+        "bode/phase_deg/data/loop",
         "pole_zero/plane/unit_circle",
         "pole_zero/plane/poles",
         "pole_zero/plane/zeros",
         "residuals/autocorrelation",
         "residuals/bound_upper",
-        "stability/plane/stable",
+        "stability/data/stable",
         "summary",
     ):
         assert f"{root}/{part}" in entities, part

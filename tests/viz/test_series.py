@@ -112,3 +112,29 @@ def test_plots_of_a_table_without_signals(ride):
         ride, signals=MappingProxyType({}), valid=MappingProxyType({}), units=MappingProxyType({})
     )
     assert plan_plots(empty) == ()
+
+
+def test_nice_ticks_and_chart_frame():
+    from axlebox.viz.charts import BOX, Curve, chart_frame, nice_ticks
+
+    assert nice_ticks(-148.0, 3.0).tolist() == [
+        -140.0,
+        -120.0,
+        -100.0,
+        -80.0,
+        -60.0,
+        -40.0,
+        -20.0,
+        0.0,
+    ]
+    assert nice_ticks(0.0, 1.05).tolist() == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    assert nice_ticks(1.0, 1.0).tolist() == [1.0]
+    f = chart_frame(
+        [Curve("a", np.array([0.0, 75.0]), np.array([-10.0, 10.0]), (1, 2, 3))],
+        y_range=(-10.0, 10.0),
+    )
+    sx, sy = f.scale
+    tx, ty = f.translation
+    # data corners map onto the box, y upwards (Rerun's 2D y points down)
+    assert f.x_range[0] * sx + tx == pytest.approx(0.0)
+    assert 10.0 * -sy + ty == pytest.approx(0.0) and -10.0 * -sy + ty == pytest.approx(BOX[1])

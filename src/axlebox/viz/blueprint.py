@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import rerun.blueprint as rrb
 
+from axlebox.errors import InputError
 from axlebox.viz.diagnostics import TargetDiagnostics
 from axlebox.viz.series import Plot
 from axlebox.viz.spectra import SpectrumComparison
@@ -39,21 +40,24 @@ def _grid(name: str, views: Sequence[rrb.View | rrb.Container], columns: int = 2
 def _spectra_tab(comparisons: Sequence[SpectrumComparison]) -> rrb.Container:
     rows = [
         rrb.Horizontal(
-            rrb.BarChartView(origin=f"{c.entity}/psd", name=f"{c.title}: PSD [1/Hz]"),
-            rrb.BarChartView(origin=f"{c.entity}/psd_db", name=f"{c.title}: PSD [dB]"),
-            rrb.BarChartView(origin=f"{c.entity}/coherence", name=f"{c.title}: coherence"),
+            rrb.Spatial2DView(origin=f"{c.entity}/psd", name=f"{c.title}: PSD [1/Hz]"),
+            rrb.Spatial2DView(origin=f"{c.entity}/psd_db", name=f"{c.title}: PSD [dB]"),
+            rrb.Spatial2DView(origin=f"{c.entity}/coherence", name=f"{c.title}: coherence"),
             name=c.title,
         )
         for c in comparisons
     ]
-    return rrb.Vertical(*rows, name="Spectra")
+    # one comparison per tab: three charts side by side stay readable
+    return rrb.Tabs(*rows, name="Spectra")
 
 
 def _target_views(d: TargetDiagnostics) -> rrb.Container:
     views: list[rrb.View] = []
     if d.bode is not None:
-        views.append(rrb.BarChartView(origin=f"{d.entity}/bode/magnitude_db", name="Bode |G| [dB]"))
-        views.append(rrb.BarChartView(origin=f"{d.entity}/bode/phase_deg", name="Bode ∠G [°]"))
+        views.append(
+            rrb.Spatial2DView(origin=f"{d.entity}/bode/magnitude_db", name="Bode |H| [dB]")
+        )
+        views.append(rrb.Spatial2DView(origin=f"{d.entity}/bode/phase_deg", name="Bode ∠H [°]"))
     if d.pole_zero is not None:
         views.append(rrb.Spatial2DView(origin=f"{d.entity}/pole_zero", name="poles × zeros ○"))
     if d.residuals is not None:
@@ -72,6 +76,8 @@ def build_blueprint(
     plots: Sequence[Plot],
     spectra: Sequence[SpectrumComparison] = (),
     diagnostics: Sequence[TargetDiagnostics] = (),
+    *,
+    active_tab: str | None = None,
 ) -> rrb.Blueprint:
     """The blueprint of a ride recording (module docstring).
 
@@ -82,6 +88,9 @@ def build_blueprint(
     spectra : sequence of SpectrumComparison
     diagnostics : sequence of TargetDiagnostics
         Empty without a model.
+    active_tab : str, optional
+        The tab the viewer opens on (``"Forces"``, ``"Spectra"``, ``"Model"`` …; default
+        the first).
     """
     tabs: list[rrb.Container] = []
     speed = [_series_view(p) for p in plots if p.group == "speed"]
@@ -96,7 +105,8 @@ def build_blueprint(
         if group == "force" and speed:
             views.extend(speed)
             shown.update(p.entity for p in plots if p.group == "speed")
-        tabs.append(rrb.Vertical(*views, name=name))
+        shares = [3.0, *([1.0] * (len(views) - 1))] if len(views) > 1 else None
+        tabs.append(rrb.Vertical(*views, name=name, row_shares=shares))
     motion = [p for p in plots if p.group in _MOTION]
     if motion:
         shown.update(p.entity for p in motion)
@@ -107,8 +117,8 @@ def build_blueprint(
         model_tabs = [_target_views(d) for d in diagnostics]
         tabs.append(
             rrb.Tabs(
-                rrb.TextDocumentView(origin="/model/summary", name="Model file"),
                 *model_tabs,
+                rrb.TextDocumentView(origin="/model/summary", name="Model file"),
                 name="Model",
             )
         )
@@ -123,8 +133,13 @@ def build_blueprint(
     if rest:
         ride.append(_grid("Other signals", rest, columns=3))
     tabs.append(rrb.Vertical(*ride, name="Ride", row_shares=[1, 3] if rest else None))
+    names = [str(t.name) for t in tabs]
+    if active_tab is not None and active_tab not in names:
+        raise InputError(f"active_tab must be one of {names}, got {active_tab!r}")
+    # rerun matches a tab by name only for views: give containers by index
+    active = names.index(active_tab) if active_tab is not None else None
     return rrb.Blueprint(
-        rrb.Tabs(*tabs),
+        rrb.Tabs(*tabs, active_tab=active),
         rrb.TimePanel(timeline=TIMESTAMP),
         rrb.SelectionPanel(expanded=False),
         collapse_panels=False,

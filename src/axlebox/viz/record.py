@@ -35,6 +35,7 @@ from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.modelfile import ModelFile, load_model
 from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
+from axlebox.viz.charts import Curve, log_chart
 from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, model_summary
 from axlebox.viz.series import (
     ROLE_COLORS,
@@ -68,6 +69,7 @@ _LOOP_COLOR = (127, 127, 127)
 _BOUND_COLOR = (127, 127, 127, 110)
 _STABLE_COLOR = (44, 160, 44)
 _NEW_COLOR = (214, 39, 40)
+_BODE_LABELS = {"model": "model G", "inverse": "inverse G*", "loop": "G·G* (0 dB: exact)"}
 
 
 def recording_id(table: RideTable, fallback: str) -> str:
@@ -171,25 +173,26 @@ def _bars(
     )
 
 
-def _alpha(color: Sequence[int], a: int = 170) -> tuple[int, ...]:
-    return (*tuple(color)[:3], a)
-
-
 def log_spectra(rec: rr.RecordingStream, comparisons: Sequence[SpectrumComparison]) -> None:
-    """PSD (linear, dB) per role and coherence per reference, as static bar charts over Hz."""
+    """PSD (linear, dB) per role and coherence per reference, as charts over frequency (Hz)."""
     for c in comparisons:
-        for role in ("reconstructed", *c.roles):
-            color = _alpha(ROLE_COLORS[role])
-            _bars(rec, f"{c.entity}/psd/{role}", c.frequency, c.psd[role], color)
-            _bars(rec, f"{c.entity}/psd_db/{role}", c.frequency, c.psd_db[role], color)
-        for role in c.roles:
-            _bars(
-                rec,
-                f"{c.entity}/coherence/{role}",
-                c.frequency,
-                c.coherence[role],
-                _alpha(ROLE_COLORS[role]),
-            )
+        roles = ("reconstructed", *c.roles)
+        f = c.frequency
+        for part, data, unit in (("psd", c.psd, "PSD [1/Hz]"), ("psd_db", c.psd_db, "PSD [dB]")):
+            curves = [Curve(r, f, data[r], ROLE_COLORS[r]) for r in roles]
+            log_chart(rec, f"{c.entity}/{part}", curves, x_label="frequency [Hz]", y_label=unit)
+        curves = [
+            Curve(r, f, c.coherence[r], ROLE_COLORS[r], label=f"{r} vs reconstructed")
+            for r in c.roles
+        ]
+        log_chart(
+            rec,
+            f"{c.entity}/coherence",
+            curves,
+            x_label="frequency [Hz]",
+            y_label="coherence",
+            y_range=(0.0, 1.05),
+        )
 
 
 def _xy(z: np.ndarray) -> np.ndarray:
@@ -269,44 +272,21 @@ def _log_pole_zero(rec: rr.RecordingStream, root: str, d: TargetDiagnostics) -> 
 def _log_stability(rec: rr.RecordingStream, root: str, d: TargetDiagnostics) -> None:
     st = d.stability
     assert st is not None
-    plane = f"{root}/plane"
-    _flip(rec, plane)
-    for name, mask, color in (
-        ("stable", st.stable, _STABLE_COLOR),
-        ("new", ~st.stable, _NEW_COLOR),
-    ):
-        if not mask.any():
-            continue
-        xy = np.column_stack([st.frequency_hz[mask], st.order[mask].astype(np.float64)])
-        labels = [
-            f"order {o}: {f:.2f} Hz, ζ = {z:.3f}"
-            for o, f, z in zip(st.order[mask], st.frequency_hz[mask], st.zeta[mask], strict=True)
-        ]
-        rec.log(
-            f"{plane}/{name}",
-            rr.Points2D(xy, radii=0.35, colors=list(color), labels=labels, show_labels=False),
-            static=True,
+    order = st.order.astype(np.float64)
+    curves = [
+        Curve(name, st.frequency_hz[mask], order[mask], color, points=True, label=label)
+        for name, mask, color, label in (
+            ("stable", st.stable, _STABLE_COLOR, "pole persists from the previous order"),
+            ("new", ~st.stable, _NEW_COLOR, "new pole"),
         )
-    fmax = float(np.max(st.frequency_hz)) if st.frequency_hz.size else 1.0
-    omax = float(np.max(st.order)) if st.order.size else 1.0
-    rec.log(
-        f"{plane}/axes",
-        rr.LineStrips2D(
-            [[[0.0, 0.0], [fmax, 0.0]], [[0.0, 0.0], [0.0, omax]]],
-            radii=0.08,
-            colors=[[110, 110, 110]],
-            labels=["frequency [Hz]", "ARX order n"],
-        ),
-        static=True,
-    )
-    fticks = np.arange(0.0, fmax + 1e-9, 10.0 if fmax > 20 else 1.0)
-    oticks = np.arange(0.0, omax + 1e-9, 5.0)
-    ticks = [(f, -1.0) for f in fticks] + [(-3.0, o) for o in oticks]
-    labels = [f"{f:g} Hz" for f in fticks] + [f"n={o:g}" for o in oticks]
-    rec.log(
-        f"{plane}/ticks",
-        rr.Points2D(ticks, radii=0.1, colors=[[110, 110, 110]], labels=labels, show_labels=True),
-        static=True,
+    ]
+    log_chart(
+        rec,
+        root,
+        curves,
+        x_label="natural frequency [Hz]",
+        y_label="ARX order n",
+        y_range=(0.0, float(order.max()) + 1.0 if order.size else 1.0),
     )
 
 
@@ -329,20 +309,14 @@ def log_diagnostics(
             f"{d.entity}/summary", rr.TextDocument(d.text, media_type="text/markdown"), static=True
         )
         if d.bode is not None:
-            for key, color in colors.items():
-                _bars(
-                    rec,
-                    f"{d.entity}/bode/magnitude_db/{key}",
-                    d.bode.frequency,
-                    d.bode.magnitude_db[key],
-                    _alpha(color),
-                )
-                _bars(
-                    rec,
-                    f"{d.entity}/bode/phase_deg/{key}",
-                    d.bode.frequency,
-                    d.bode.phase_deg[key],
-                    _alpha(color),
+            f = d.bode.frequency
+            for part, data, unit in (
+                ("magnitude_db", d.bode.magnitude_db, "|H| [dB]"),
+                ("phase_deg", d.bode.phase_deg, "phase [°]"),
+            ):
+                curves = [Curve(k, f, data[k], c, label=_BODE_LABELS[k]) for k, c in colors.items()]
+                log_chart(
+                    rec, f"{d.entity}/bode/{part}", curves, x_label="frequency [Hz]", y_label=unit
                 )
         if d.pole_zero is not None:
             _log_pole_zero(rec, f"{d.entity}/pole_zero", d)
