@@ -92,7 +92,7 @@ def nice_ticks(lo: float, hi: float, *, target: int = 5) -> FloatArray:
     )
     first = math.ceil(lo / step) * step
     ticks = np.arange(first, hi + step * 1e-9, step)
-    return np.round(ticks / step) * step
+    return np.round(ticks, max(0, -math.floor(math.log10(step))))
 
 
 def _range(values: Sequence[FloatArray], fixed: tuple[float, float] | None) -> tuple[float, float]:
