@@ -86,3 +86,23 @@ def strip(ent: Entity) -> np.ndarray:
     """The one line strip of a static LineStrips2D, shape (n, 2) (a chart curve: x, y)."""
     (points,) = ent.static["LineStrips2D:strips"]
     return np.asarray(points, dtype=np.float64)
+
+
+def blueprint_views(path: Path) -> tuple[set[str], dict[str, str]]:
+    """(container and view names, view name → origin) of the recording's blueprint."""
+    reader = RrdReader(path)
+    (bp,) = reader.blueprints()
+    names: set[str] = set()
+    origins: dict[str, str] = {}
+    for chunk in reader.stream(store=bp):
+        rb = chunk.to_record_batch()
+        cols = rb.schema.names
+        display = next((n for n in cols if n.endswith("display_name")), None)
+        if display is None:
+            continue
+        label = [x for row in rb.column(display).to_pylist() for x in (row or [])]
+        names.update(label)
+        if "ViewBlueprint:space_origin" in cols and label:
+            (origin,) = rb.column("ViewBlueprint:space_origin").to_pylist()[0]
+            origins[label[0]] = origin
+    return names, origins

@@ -15,7 +15,7 @@ from axlebox.ingest import read_ride_table
 from axlebox.viz import APPLICATION_ID, plan_plots, write_recording, write_recordings
 from axlebox.viz.record import series_key
 from tests.viz.conftest import make_ride
-from tests.viz.rrd import read, scalars, strip, text
+from tests.viz.rrd import blueprint_views, read, scalars, strip, text
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -186,3 +186,27 @@ def test_bad_ride_files(tmp_path, name, match):
         (tmp_path / name).write_text("hello")
     with pytest.raises(AxleboxError, match=match):
         write_recordings([tmp_path / name], tmp_path / "out")
+
+
+def test_blueprint_lays_the_recording_out(ride, tmp_path):
+    names, origins = blueprint_views(write_recording(ride, tmp_path / "r.rrd"))
+    assert {"Forces", "Accelerations", "Spectra", "Ride"} <= names
+    assert "Model" not in names  # no model given
+    assert origins["force ws1_left z [N]"] == "/force/ws1_left/z"
+    assert origins["speed vehicle [m/s]"] == "/speed/vehicle"
+    assert origins["force ws1_left z: coherence"] == "/spectra/force/ws1_left/z/coherence"
+    assert origins["Validity (gaps in red)"] == "/validity"
+
+
+def test_ride_without_distance_has_the_timestamp_timeline_only(tmp_path):
+    table = dataclasses.replace(make_ride(500, gap=None), distance=np.full(500, np.nan))
+    _, entities = read(write_recording(table, tmp_path / "r.rrd"))
+    ent = entities["/force/ws1_left/z"]
+    assert ent.timelines == {"timestamp"} and ent.rows == 500
+
+
+def test_active_tab_must_exist(ride):
+    from axlebox.viz import build_blueprint, plan_plots
+
+    with pytest.raises(InputError, match=r"active_tab must be one of \['Forces', .*got 'Nope'"):
+        build_blueprint(plan_plots(ride), active_tab="Nope")

@@ -132,7 +132,7 @@ def build_blueprint(
     ]
     if rest:
         ride.append(_grid("Other signals", rest, columns=3))
-    tabs.append(rrb.Vertical(*ride, name="Ride", row_shares=[1, 3] if rest else None))
+    tabs.append(rrb.Vertical(*ride, name="Ride", row_shares=[2, 3] if rest else None))
     names = [str(t.name) for t in tabs]
     if active_tab is not None and active_tab not in names:
         raise InputError(f"active_tab must be one of {names}, got {active_tab!r}")

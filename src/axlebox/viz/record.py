@@ -12,9 +12,12 @@ Entity paths
 reconstructed, truth), ``/acceleration/<place>``, ``/angular_rate/<place>``,
 ``/speed/vehicle`` … (series: the axes), one row per sample on the timelines ``timestamp``
 (UTC) and ``distance_mm``; ``/validity/<plot>/<series>`` (state lanes, only for signals with
-gaps); ``/spectra/<plot>/{psd,psd_db,coherence}/<role>`` (bar charts over frequency in Hz);
-``/model/<group>/<place>/<axis>/{bode,pole_zero,residuals,stability,summary}`` and
-``/model/summary``; ``/ride/summary``.
+gaps); ``/spectra/<plot>/{psd,psd_db,coherence}/data/<role>`` (curves over frequency in Hz,
+see :mod:`axlebox.viz.charts`); ``/model/<group>/<place>/<axis>/`` +
+``bode/{magnitude_db,phase_deg}/data/{model,inverse,loop}``,
+``pole_zero/plane/{unit_circle,axes,poles,zeros,handled_zeros,reflected_zeros,inverse_poles}``,
+``residuals/{autocorrelation,bound_upper,bound_lower}`` (bar charts over lag),
+``stability/data/{stable,new}``, ``summary``; ``/model/summary``; ``/ride/summary``.
 """
 
 from __future__ import annotations
