@@ -51,6 +51,8 @@ IMU_DEF = (
     + "\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
 )
 T0 = 1_750_000_000_000_000_000
+#: float64 fields of sensor_msgs/Imu: orientation 4 + 9, angular velocity 3 + 9, accel 3 + 9
+N_FLOATS = 37
 
 
 def _payloads(stamps: np.ndarray, frame_id: str, values: np.ndarray) -> list[bytes]:
@@ -59,7 +61,7 @@ def _payloads(stamps: np.ndarray, frame_id: str, values: np.ndarray) -> list[byt
     head = 12 + len(name)
     pad = -head % 8
     n = stamps.shape[0]
-    size = 4 + head + pad + 8 * 40
+    size = 4 + head + pad + 8 * N_FLOATS
     buf = np.zeros((n, size), np.uint8)
     buf[:, 1] = 1
     buf[:, 4:8] = (stamps // 1_000_000_000).astype("<i4")[:, None].view(np.uint8)
@@ -67,7 +69,7 @@ def _payloads(stamps: np.ndarray, frame_id: str, values: np.ndarray) -> list[byt
     buf[:, 12:16] = np.frombuffer(np.uint32(len(name)).astype("<u4").tobytes(), np.uint8)
     buf[:, 16 : 16 + len(name)] = np.frombuffer(name, np.uint8)
     start = 4 + head + pad
-    buf[:, start:] = np.ascontiguousarray(values, "<f8").view(np.uint8).reshape(n, 320)
+    buf[:, start:] = np.ascontiguousarray(values, "<f8").view(np.uint8).reshape(n, 8 * N_FLOATS)
     flat = buf.tobytes()
     return [flat[i * size : (i + 1) * size] for i in range(n)]
 
@@ -76,7 +78,7 @@ def make_file(n: int) -> Path:
     """``n`` Imu messages over 4 topics (written once, then reused)."""
     from mcap.writer import CompressionType, Writer
 
-    path = OUT / f"imu_{n}.mcap"
+    path = OUT / f"imu37_{n}.mcap"
     if path.exists():
         return path
     OUT.mkdir(parents=True, exist_ok=True)
@@ -94,7 +96,7 @@ def make_file(n: int) -> Path:
             batches = []
             for j, _ in enumerate(TOPICS):
                 stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(np.int64)
-                vals = np.zeros((k.size, 40))
+                vals = np.zeros((k.size, N_FLOATS))
                 vals[:, 3] = 1.0
                 vals[:, 4] = vals[:, 16] = -1.0  # no orientation, no gyro (axle boxes)
                 vals[:, 25:28] = rng.normal(0, 1, (k.size, 3)) + np.array([0.0, 0.0, 9.81])

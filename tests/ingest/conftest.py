@@ -288,7 +288,7 @@ def cdr_be_imu(stamp: int, frame_id: str, floats: list[float]) -> bytes:
 
 
 def imu_floats(body: dict[str, Any]) -> list[float]:
-    """The 40 float64 of an Imu body dict, in CDR order."""
+    """The 37 float64 of an Imu body dict, in CDR order."""
     o = body["orientation"]
     vals = [o["x"], o["y"], o["z"], o["w"], *body["orientation_covariance"]]
     for part in ("angular_velocity", "linear_acceleration"):

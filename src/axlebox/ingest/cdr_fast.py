@@ -10,7 +10,8 @@ CDR rules followed (as ROS 2 / Fast-CDR and mcap-ros2-support): a 4-byte encapsu
 whose second byte is the kind (0 big endian, 1 little endian; parameter-list kinds are not
 fixed-layout and go to the per-message decoder); every primitive aligned to its own size, counted
 from the end of the encapsulation header (so 8-byte values sit at multiples of 8 from byte 4);
-strings as uint32 length (including the terminating NUL) then the bytes.
+strings as uint32 length (including the terminating NUL) then the bytes. The same kernel reads
+ROS 1 serialization (``plain``: little endian, packed, no encapsulation header).
 
 Each message is bounds-checked; a message that does not fit its declared length gets
 ``status != 0`` and is left to the per-message decoder.
@@ -65,6 +66,7 @@ class CdrProgram:
     read_out: np.ndarray  # (n_seg, max_reads)
     read_dtype: np.ndarray  # (n_seg, max_reads)
     read_size: np.ndarray  # (n_seg, max_reads)
+    plain: bool = False  # ROS 1 serialization: no encapsulation header, no alignment
 
 
 def _steps(defs: MsgDefs, tname: str, prefix: str, depth: int) -> list[tuple[str, str]]:
@@ -90,8 +92,13 @@ def _steps(defs: MsgDefs, tname: str, prefix: str, depth: int) -> list[tuple[str
     return out
 
 
-def compile_program(defs: MsgDefs, root: str, wanted: Sequence[str]) -> CdrProgram | None:
+def compile_program(
+    defs: MsgDefs, root: str, wanted: Sequence[str], *, plain: bool = False
+) -> CdrProgram | None:
     """Build the decoding program of ``root`` for the numeric fields ``wanted``.
+
+    ``plain=True`` compiles for ROS 1 serialization (little endian, packed, no encapsulation
+    header; strings without alignment), the same layout machinery without padding.
 
     Returns None when the type is not fixed-layout (has sequences) or a wanted field is not a
     numeric leaf, i.e. when the per-message decoder must be used.
@@ -131,13 +138,16 @@ def compile_program(defs: MsgDefs, root: str, wanted: Sequence[str]) -> CdrProgr
             j = 0
             for p, t in seg:
                 size = PRIMITIVE_SIZES[t]
-                pos += -pos % size
+                if not plain:
+                    pos += -pos % size
                 if p in col:
                     rel[s, r, j] = pos - r
                     j += 1
                 pos += size
             seg_len[s, r] = pos - r
-    return CdrProgram(root, tuple(wanted), seg_len, rel, n_reads, read_out, read_dtype, read_size)
+    return CdrProgram(
+        root, tuple(wanted), seg_len, rel, n_reads, read_out, read_dtype, read_size, plain
+    )
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -187,7 +197,9 @@ def _load(buf, p, size, le):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, res, at):  # type: ignore[no-untyped-def]
+def _decode(  # type: ignore[no-untyped-def]
+    buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, res, at, plain
+):
     """Decode message ``i`` into column ``at + i`` of ``res`` (every row written; NaN if bad)."""
     n = d_start.shape[0]
     n_out = res.shape[0]
@@ -200,20 +212,25 @@ def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, re
     for i in range(n):
         base = d_start[i]
         length = d_len[i]
-        if length < 4:
-            status[i] = 1
-            res[:, at + i] = np.nan
-            continue
-        enc = buf[base + 1]
-        if enc > 1 or buf[base] != 0:
-            status[i] = 2
-            res[:, at + i] = np.nan
-            continue
-        le = enc == 1
-        pos = 4  # offsets count from the end of the encapsulation header
+        if plain:  # ROS 1: little endian, no header, no padding
+            le = True
+            origin = 0
+        else:
+            if length < 4:
+                status[i] = 1
+                res[:, at + i] = np.nan
+                continue
+            enc = buf[base + 1]
+            if enc > 1 or buf[base] != 0:
+                status[i] = 2
+                res[:, at + i] = np.nan
+                continue
+            le = enc == 1
+            origin = 4  # offsets count from the end of the encapsulation header
+        pos = origin
         ok = True
         for s in range(n_seg):
-            r = (pos - 4) & 7
+            r = (pos - origin) & 7
             seg = seg_len[s, r]
             if pos + seg > length:
                 ok = False
@@ -240,7 +257,8 @@ def _decode(buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, re
                 res[read_out[s, j], at + i] = v
             pos += seg
             if s < n_seg - 1:  # a string: uint32 length (incl. NUL) aligned to 4, then bytes
-                pos += -(pos - 4) % 4
+                if not plain:
+                    pos += -(pos - origin) % 4
                 if pos + 4 > length:
                     ok = False
                     break
@@ -289,6 +307,7 @@ def decode_into(
         program.read_size,
         out,
         at,
+        program.plain,
     )
     return status
 

@@ -215,12 +215,12 @@ class _Decoder:
         ch.wanted = [*STAMP_FIELDS, *(w for w in wanted if w not in STAMP_FIELDS)]
         ch.optional = len(STAMP_FIELDS)
         schema = ch.schema
-        if (
-            self.fast
-            and rec.message_encoding == "cdr"
-            and schema is not None
-            and schema.encoding == "ros2msg"
-        ):
+        ros2 = rec.message_encoding == "cdr" and schema is not None and schema.encoding == "ros2msg"
+        # ROS 1 has no per-message decoder here: its fixed-layout types always go compiled
+        ros1 = (
+            rec.message_encoding == "ros1" and schema is not None and schema.encoding == "ros1msg"
+        )
+        if schema is not None and ((self.fast and ros2) or ros1):
             try:
                 defs = parse_ros2msg(schema.name, schema.data.decode("utf-8"))
             except (ValueError, UnicodeDecodeError) as err:
@@ -235,7 +235,7 @@ class _Decoder:
                 ch.wanted = ch.wanted[ch.optional :]
                 ch.optional = 0
             if not ch.array_fields:
-                ch.program = compile_program(defs, schema.name, ch.wanted)
+                ch.program = compile_program(defs, schema.name, ch.wanted, plain=ros1)
         try:
             ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
         except Exception as err:  # the libraries raise their own types on bad schemas

@@ -1,8 +1,9 @@
-"""Parse ROS 2 ``ros2msg`` schema text (the concatenated ``.msg`` definitions MCAP stores).
+"""Parse ``ros2msg`` (and ``ros1msg``) schema text: the concatenated ``.msg`` definitions.
 
 A schema is the root definition followed by its dependencies, each after a line of ``=`` and a
 ``MSG: pkg/Type`` line. Only what ingest needs is kept: field names, types and array kinds.
-Constants and default values are skipped.
+Constants and default values are skipped. ROS 1's ``time`` and ``duration`` become structs with
+members ``sec`` and ``nanosec`` (as ``builtin_interfaces/Time`` in ROS 2).
 """
 
 from __future__ import annotations
@@ -41,7 +42,11 @@ STRINGS = ("string", "wstring")
 _BUILTIN = {
     "builtin_interfaces/msg/Time": "int32 sec\nuint32 nanosec\n",
     "builtin_interfaces/msg/Duration": "int32 sec\nuint32 nanosec\n",
+    # ROS 1 primitives, as structs with the ROS 2 member names (so header.stamp.sec works)
+    "ros1/msg/time": "uint32 sec\nuint32 nanosec\n",
+    "ros1/msg/duration": "int32 sec\nint32 nanosec\n",
 }
+_ROS1_PRIMITIVES = {"time": "ros1/msg/time", "duration": "ros1/msg/duration"}
 _SEPARATOR = re.compile(r"^=+\s*$")
 _CONSTANT = re.compile(r"^\S+\s+[A-Za-z_]\w*\s*=")
 _TYPE = re.compile(
@@ -73,6 +78,8 @@ def normalize_type(name: str, package: str = "") -> str:
     """``pkg/Type`` → ``pkg/msg/Type``; ``Header`` → ``std_msgs/msg/Header``; primitives kept."""
     if name in PRIMITIVE_SIZES or name in STRINGS:
         return name
+    if name in _ROS1_PRIMITIVES:
+        return _ROS1_PRIMITIVES[name]
     if name == "Header":
         return "std_msgs/msg/Header"
     parts = name.split("/")
