@@ -105,6 +105,23 @@ def _unique_names(rides: Sequence[RideFile]) -> list[tuple[RideFile, str]]:
     return named
 
 
+#: One thread per worker for the numeric libraries' own pools: the batch runs one ride per core,
+#: and BLAS threads spinning beside other workers cost more than they give (as Dask's nanny
+#: does by default). Set while the batch runs, unless already set.
+ONE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _one_thread_env() -> Iterator[None]:
+    added = [k for k in ONE_THREAD_ENV if k not in os.environ]
+    os.environ.update(dict.fromkeys(added, "1"))
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 def _pool_results(
     tasks: Sequence[RideTask],
     workers: int,
@@ -119,6 +136,16 @@ def _pool_results(
     own, up to ``1 + retries`` times, and only a ride that kills its worker every time is
     recorded as failed (``WorkerLost``). Rides that merely shared a pool with it are done.
     """
+    with _one_thread_env():  # the forkserver, and so every worker, starts with it
+        yield from _pool_steps(tasks, workers, retries, work)
+
+
+def _pool_steps(
+    tasks: Sequence[RideTask],
+    workers: int,
+    retries: int,
+    work: Callable[[RideTask], RideResult],
+) -> Iterator[RideResult]:
     ctx = multiprocessing.get_context("forkserver")  # no fork of a process with threads
     ctx.set_forkserver_preload(["axlebox.batch.work", "axlebox.ingest", "axlebox.process"])
     todo = deque(range(len(tasks)))
