@@ -13,6 +13,7 @@ import pytest
 from axlebox.errors import AxleboxError, ConfigError, DataError, InputError
 from axlebox.ingest import read_ride_table
 from axlebox.viz import APPLICATION_ID, plan_plots, write_recording, write_recordings
+from axlebox.viz.bands import with_observable_truth
 from axlebox.viz.record import series_key
 from tests.viz.conftest import make_ride
 from tests.viz.rrd import blueprint_views, read, scalars, strip, text
@@ -99,12 +100,18 @@ def test_demo_reconstruction_round_trip(demo, siso_model, tmp_path):
     assert out == tmp_path / "viz" / f"{recon.stem}.rrd"
     info, entities = read(out)
     assert info["recording_id"] == table.ride_id
-    _check_series(table, entities)
+    _check_series(with_observable_truth(table), entities)
     for side in ("left", "right"):
         names = entities[f"/force/ws1_{side}/z"].static["SeriesLines:names"]
         assert names == [f"{r} ws1_{side}.force.z" for r in ("measured", "reconstructed", "truth")]
         names = entities[f"/irregularity/ws1_{side}/z"].static["SeriesLines:names"]
-        assert names == [f"reconstructed ws1_{side}.irr.z", f"truth ws1_{side}.irr.z"]
+        assert names == [
+            f"reconstructed ws1_{side}.irr.z",
+            f"truth ws1_{side}.irr.z",
+            f"truth in the observable band ws1_{side}.irr.z",
+        ]
+        coh = strip(entities[f"/spectra/irregularity/ws1_{side}/z/coherence/data/truth_band"])
+        assert np.mean(coh[(coh[:, 0] > 1) & (coh[:, 0] < 5), 1]) > 0.9  # D1 at 12.5 m/s
         assert f"/spectra/irregularity/ws1_{side}/z/coherence/data/truth" in entities
     for box in ("fl", "fr", "rl", "rr"):
         assert entities[f"/acceleration/axlebox_{box}"].rows == len(table)

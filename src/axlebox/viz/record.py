@@ -37,6 +37,7 @@ import rerun as rr
 from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.modelfile import ModelFile, load_model
+from axlebox.viz.bands import with_observable_truth
 from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
 from axlebox.viz.charts import Curve, log_chart
 from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, model_summary
@@ -412,7 +413,8 @@ def write_recording(
     Parameters
     ----------
     table : RideTable
-        A ride or reconstruction table.
+        A ride or reconstruction table. True irregularities that have a reconstruction are
+        also drawn band-passed to the ride's observable band (:mod:`axlebox.viz.bands`).
     out_path : path
         Target file (conventionally ``<ride>.rrd``); its directory is created if missing.
     model : ModelFile or path, optional
@@ -438,6 +440,7 @@ def write_recording(
     if out.is_dir():
         raise InputError(f"{out}: is a directory; give the .rrd file to write")
     tl = timelines(table)
+    table = with_observable_truth(table)
     mf = _as_model(model)
     plots = plan_plots(table)
     comparisons = plan_spectra(table, plots) if spectra else ()

@@ -4,8 +4,10 @@ Pure functions over a :class:`~axlebox.ingest.RideTable`; nothing here talks to 
 
 Grouping
 --------
-A signal ``[recon.|truth.]<place>.<quantity>[.<axis>…]`` has a *role*: ``reconstructed``
-(``recon.``), ``truth`` (``truth.``, the simulator's ground truth) or ``measured``.
+A signal ``[recon.|truth.|truth_band.]<place>.<quantity>[.<axis>…]`` has a *role*:
+``reconstructed`` (``recon.``), ``truth`` (``truth.``, the simulator's ground truth),
+``truth_band`` (the truth band-passed to what the ride makes observable, see
+:mod:`axlebox.viz.bands`) or ``measured``.
 
 * forces and irregularities: one plot per place and axis, the roles side by side
   (``/force/ws1_left/z`` = measured, reconstructed, truth), coloured by role;
@@ -29,6 +31,7 @@ from axlebox.ingest import RideTable
 __all__ = [
     "AXIS_COLORS",
     "ROLE_COLORS",
+    "ROLE_LABELS",
     "Plot",
     "SignalName",
     "Timelines",
@@ -38,11 +41,20 @@ __all__ = [
     "validity_changes",
 ]
 
-#: Named role colours (Tableau 10): measured blue, reconstructed orange, truth green.
+#: Named role colours (Tableau 10): measured blue, reconstructed orange, truth green, truth in
+#: the observable band light green.
 ROLE_COLORS: dict[str, tuple[int, int, int]] = {
     "measured": (31, 119, 180),
     "reconstructed": (255, 127, 14),
     "truth": (44, 160, 44),
+    "truth_band": (152, 223, 138),
+}
+#: How a role reads in a legend.
+ROLE_LABELS = {
+    "measured": "measured",
+    "reconstructed": "reconstructed",
+    "truth": "truth",
+    "truth_band": "truth in the observable band",
 }
 
 #: Axis colours for plots that show the axes of one place: x red, y green, z blue.
@@ -53,8 +65,8 @@ AXIS_COLORS: dict[str, tuple[int, int, int]] = {
 }
 _OTHER_COLORS = ((148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34))
 
-_PREFIX_ROLE = {"recon": "reconstructed", "truth": "truth"}
-_ROLE_ORDER = {"measured": 0, "reconstructed": 1, "truth": 2}
+_PREFIX_ROLE = {"recon": "reconstructed", "truth": "truth", "truth_band": "truth_band"}
+_ROLE_ORDER = {"measured": 0, "reconstructed": 1, "truth": 2, "truth_band": 3}
 
 #: Quantity (second name part) → entity-path group; unknown quantities keep their own name.
 QUANTITY_GROUPS: dict[str, str] = {
@@ -190,7 +202,7 @@ def plan_plots(table: RideTable) -> tuple[Plot, ...]:
                 colors.append(ROLE_COLORS[s.role])
             else:
                 colors.append(AXIS_COLORS.get(s.axis, _OTHER_COLORS[i % len(_OTHER_COLORS)]))
-        names = tuple(f"{s.role} {s.base}" for s in sigs)
+        names = tuple(f"{ROLE_LABELS[s.role]} {s.base}" for s in sigs)
         plots.append(
             Plot(
                 entity=entity,

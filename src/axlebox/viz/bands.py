@@ -1,0 +1,73 @@
+"""Like-for-like references: true irregularities in the band a ride makes observable.
+
+A reconstructed irregularity holds only the wavelengths the accelerations carry
+(``meta["reconstruction"]["observable"]``, e.g. 0.21–41.7 m at 12.5 m/s); the simulator's
+true profile holds every wavelength, mostly long ones. Drawn side by side they look
+unrelated. :func:`with_observable_truth` adds the true profile band-passed (zero phase) to
+that band, as ``truth_band.<place>.irr.<axis>``, next to the reconstruction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from axlebox.errors import AxleboxError
+from axlebox.ingest import RideTable
+from axlebox.process.invert import bandpass
+from axlebox.process.rides import SPEED, filled, with_signals
+
+__all__ = ["BAND_PREFIX", "observable_hz", "with_observable_truth"]
+
+#: Prefix of the band-passed true signals.
+BAND_PREFIX = "truth_band."
+
+
+def observable_hz(table: RideTable) -> tuple[float, float] | None:
+    """The ride's observable band in Hz, ``(v/λ_max, v/λ_min)`` at its mean speed, or None.
+
+    ``None`` without the reconstruction's ``observable`` metadata or a valid speed.
+    """
+    recon = table.meta.get("reconstruction")
+    obs = recon.get("observable") if isinstance(recon, Mapping) else None
+    if not isinstance(obs, Mapping) or SPEED not in table.signals:
+        return None
+    try:
+        lam_min, lam_max = float(obs["lambda_min_m"]), float(obs["lambda_max_m"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    speed = table.signals[SPEED][table.valid[SPEED]]
+    if speed.size == 0 or not (lam_max > lam_min > 0):
+        return None
+    v = float(np.mean(speed))
+    if not v > 0:
+        return None
+    return v / lam_max, min(v / lam_min, 0.999 * table.rate_hz / 2.0)
+
+
+def with_observable_truth(table: RideTable) -> RideTable:
+    """The table with ``truth_band.*`` for every true irregularity that has a reconstruction.
+
+    Returns the table itself when there is nothing to add (no observable band, no pairs).
+    """
+    band = observable_hz(table)
+    if band is None:
+        return table
+    extra: dict[str, tuple[Any, Any, str]] = {}
+    for name in table.signals:
+        if not name.startswith("truth.") or ".irr." not in name:
+            continue
+        base = name.removeprefix("truth.")
+        if f"recon.{base}" not in table.signals:
+            continue
+        try:
+            x, ok = filled(table, name)
+            y = bandpass(x, fs=table.rate_hz, band=band)
+        except AxleboxError:
+            continue
+        extra[BAND_PREFIX + base] = (y, ok, table.units.get(name, "m"))
+    if not extra:
+        return table
+    return with_signals(table, extra)
