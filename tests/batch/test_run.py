@@ -125,8 +125,10 @@ def test_dask_local_cluster_gives_the_same_outputs(
     pool_out = tmp_path / "pool"
     run_batch([logs], fleet["model"], pool_out, workers=2)
     dask_out = tmp_path / "dask"
+    # worker processes, like a real cluster's: its nanny starts them with one BLAS thread, as
+    # the pool does; threads of this process would use all cores, and sum in another order
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         report = run_batch([logs], fleet["model"], dask_out, scheduler=cluster.scheduler_address)
     assert report.engine.startswith("dask ")
