@@ -68,16 +68,19 @@ def test_synthetic_ride_round_trip(ride, tmp_path):
     assert "# Ride syn-r001" in summary and "ws1_left.force.z | 98.33 %" in summary
 
 
-def test_rrd_verify_passes(ride, tmp_path):
+def _verify(path):
     if not RERUN.exists() and shutil.which("rerun") is None:
         pytest.skip("no rerun CLI")
-    out = write_recording(ride, tmp_path / "ride.rrd")
     exe = str(RERUN if RERUN.exists() else shutil.which("rerun"))
     res = subprocess.run(
-        [exe, "rrd", "verify", str(out)], capture_output=True, text=True, timeout=120
+        [exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120
     )
     assert res.returncode == 0, res.stderr
     assert "verified without error" in res.stdout + res.stderr
+
+
+def test_rrd_verify_passes(ride, tmp_path):
+    _verify(write_recording(ride, tmp_path / "ride.rrd"))
 
 
 def test_recording_id_falls_back_to_the_file_stem(tmp_path):
@@ -135,6 +138,7 @@ def test_demo_reconstruction_round_trip(demo, siso_model, tmp_path):
     assert "structure: **arx**" in doc and "inverse: **reflect**" in doc
     assert "target | method" in text(entities["/model/summary"])
     assert "observable wavelengths" in text(entities["/ride/summary"])
+    _verify(out)
 
 
 def test_demo_multichannel_model_gives_text_only(demo, tmp_path):
