@@ -15,7 +15,7 @@ lengths 2..22 varying per message) once, then times, each in a fresh process aft
 
 The two slow paths run on the first ``--slow-messages`` messages (a file written by the same
 generator) unless ``--full``; the fast path runs on both files, so the ratios compare like with
-like. Fast rows run ``--repeat`` times (best and median shown). Peak memory is the child's
+like. Fast rows run ``--repeat`` times, slow rows up to 3 (best and median shown). Peak memory is the child's
 peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
 """
 
@@ -222,20 +222,25 @@ def main() -> None:
     ]
     results = []
     for mode, path in rows:
-        runs = [_run(mode, path) for _ in range(args.repeat if mode.startswith("fast") else 1)]
+        repeat = args.repeat if mode.startswith("fast") else min(args.repeat, 3)
+        runs = [_run(mode, path) for _ in range(repeat)]
         best = min(runs, key=lambda r: r["seconds"])
         best["median_s"] = float(np.median([r["seconds"] for r in runs]))
         results.append((mode, path, best))
-    ref = next(r for m, p, r in results if m == "mcap-ros2")["msgs_per_s"]
+    ref_run = next(r for m, p, r in results if m == "mcap-ros2")
+    ref, ref_cpu = ref_run["msgs_per_s"], ref_run["messages"] / ref_run["cpu_s"]
     print(
         "| path | file | messages | best wall s | median wall s | CPU s (best run) "
-        "| msg/s (best wall) | × mcap-ros2 | peak MiB |\n|---|---|--:|--:|--:|--:|--:|--:|--:|"
+        "| msg/s (best wall) | msg/s (CPU) | × mcap-ros2 (wall) | × mcap-ros2 (CPU) "
+        "| peak MiB |\n|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|"
     )
     for mode, path, r in results:
+        cpu_rate = r["messages"] / r["cpu_s"]
         print(
             f"| {mode} | {path.name} | {int(r['messages'])} | {r['seconds']:.3f} "
             f"| {r['median_s']:.3f} | {r['cpu_s']:.3f} | {r['msgs_per_s']:,.0f} "
-            f"| {r['msgs_per_s'] / ref:.1f} | {r['peak_mb']:.1f} |"
+            f"| {cpu_rate:,.0f} | {r['msgs_per_s'] / ref:.1f} | {cpu_rate / ref_cpu:.1f} "
+            f"| {r['peak_mb']:.1f} |"
         )
     print(f"# load average after: {os.getloadavg()[0]:.2f}")
 
