@@ -15,8 +15,8 @@ lengths 2..22 varying per message) once, then times, each in a fresh process aft
 
 The two slow paths run on the first ``--slow-messages`` messages (a file written by the same
 generator) unless ``--full``; the fast path runs on both files, so the ratios compare like with
-like. Fast rows run ``--repeat`` times, slow rows up to 3 (best and median shown). Peak memory is the child's
-peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
+like. Fast rows run ``--repeat`` times, slow rows up to 3 (best and median shown). Peak memory
+is the child's peak RSS (VmHWM, reset after the warm-up) minus its RSS then.
 """
 
 from __future__ import annotations
