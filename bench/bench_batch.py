@@ -120,8 +120,8 @@ def _project(
         f"{core_s / (0.9 * 64) / 3600:.1f} h, W = 128 → {core_s / (0.9 * 128) / 3600:.1f} h, "
         "as long as the shared filesystem delivers "
         f"{bytes_per_ride_s * night_s / 1e6 / (core_s / (0.9 * 64)):.1f} MB/s per 64 cores "
-        "(input) — trivial for any NAS. The multi-pass tables run once at the end, "
-        "on the client."
+        "of input (and about as much again of output). The multi-pass tables run once at "
+        "the end, on the client, and are not in these figures' per-ride part."
     )
     return lines
 
