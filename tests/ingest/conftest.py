@@ -297,6 +297,39 @@ def imu_floats(body: dict[str, Any]) -> list[float]:
     return [float(x) for x in vals]
 
 
+# -- ROS 1 (packed little endian; written by hand, no ROS 1 library is installed) -----------------
+ROS1_IMU = (
+    "Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n"
+    "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
+    "geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n"
+    + SEP
+    + "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+    + SEP
+    + QUAT[:-1]
+    + "\n"
+    + SEP
+    + VEC3
+)
+
+
+def write_ros1_imu(path: Path, msgs: list[Msg]) -> Path:
+    """Imu messages in ROS 1 serialization (schema ``ros1msg``, encoding ``ros1``)."""
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start("ros1", "axlebox-tests")
+        sid = w.register_schema("sensor_msgs/Imu", "ros1msg", ROS1_IMU.encode())
+        chans: dict[str, int] = {}
+        for seq, m in enumerate(msgs):
+            if m.topic not in chans:
+                chans[m.topic] = w.register_channel(m.topic, "ros1", sid)
+            fid = m.body["header"]["frame_id"].encode()
+            data = struct.pack("<III", seq, m.stamp // 10**9, m.stamp % 10**9)
+            data += struct.pack("<I", len(fid)) + fid + struct.pack("<37d", *imu_floats(m.body))
+            w.add_message(chans[m.topic], m.log_time, data, m.log_time)
+        w.finish()
+    return path
+
+
 # -- protobuf -----------------------------------------------------------------------------------
 @cache
 def proto_classes() -> dict[str, Any]:

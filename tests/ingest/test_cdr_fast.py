@@ -26,6 +26,7 @@ from .conftest import (
     imu_floats,
     make_messages,
     requires_shared,
+    write_ros1_imu,
     write_ros2,
 )
 
@@ -188,39 +189,12 @@ def test_decode_batch_bounds_checks_every_message() -> None:
     assert np.isnan(vals).all()
 
 
-ROS1_IMU = (
-    "Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n"
-    "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
-    "geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n"
-    + "=" * 80
-    + "\nMSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
-    + "=" * 80
-    + "\nMSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
-    + "=" * 80
-    + "\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
-)
-
-
 def test_ros1_fixed_layout_messages(tmp_path: Path) -> None:
     """ROS 1 serialization (packed, no encapsulation header) through the same kernel."""
-    import struct
-
     from axlebox.ingest import read_ride
 
     msgs = make_messages(0.5, seed=8, topics={"/frame/imu": ("imu", 150.0)})
-    path = tmp_path / "ros1.mcap"
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start("ros1", "test")
-        cid = w.register_channel(
-            "/frame/imu", "ros1", w.register_schema("sensor_msgs/Imu", "ros1msg", ROS1_IMU.encode())
-        )
-        for seq, m in enumerate(msgs):
-            fid = m.body["header"]["frame_id"].encode()
-            data = struct.pack("<III", seq, m.stamp // 10**9, m.stamp % 10**9)
-            data += struct.pack("<I", len(fid)) + fid + struct.pack("<37d", *imu_floats(m.body))
-            w.add_message(cid, m.log_time, data, m.log_time)
-        w.finish()
+    path = write_ros1_imu(tmp_path / "ros1.mcap", msgs)
     ch = decode_file(path).channels["/frame/imu"]
     assert ch.fast_messages == len(msgs)
     np.testing.assert_array_equal(ch.header_time, [m.stamp for m in msgs])

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from axlebox.errors import AxleboxError
 from axlebox.ingest import read_ride
 
-from .conftest import make_messages, write_ros2
+from .conftest import make_messages, write_ros1_imu, write_ros2
 
 TOPICS = {
     "/frame/imu": ("imu", 150.0),
@@ -35,6 +35,9 @@ def seeds() -> dict[str, bytes]:
         "none": write_ros2(d / "n.mcap", msgs, compression="none", chunk_size=2048).read_bytes(),
         "zstd": write_ros2(d / "z.mcap", msgs, compression="zstd", chunk_size=4096).read_bytes(),
         "lz4": write_ros2(d / "l.mcap", msgs, compression="lz4", chunk_size=4096).read_bytes(),
+        "ros1": write_ros1_imu(
+            d / "r1.mcap", [m for m in msgs if m.topic == "/frame/imu"]
+        ).read_bytes(),
         "flat": write_ros2(
             d / "f.mcap", msgs, compression="none", chunked=False, indexed=False
         ).read_bytes(),
