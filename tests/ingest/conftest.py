@@ -305,8 +305,7 @@ ROS1_IMU = (
     + SEP
     + "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
     + SEP
-    + QUAT[:-1]
-    + "\n"
+    + QUAT
     + SEP
     + VEC3
 )
