@@ -8,6 +8,9 @@ Public functions
 - :func:`decode_file` — the per-channel samples before alignment (for tests and tools).
 - :func:`load_mapping` / :func:`default_mapping` — topic → signal rules.
 
+Encodings: ROS 2 CDR (vectorised for fixed-layout types, mcap-ros2-support otherwise), protobuf
+(mcap-protobuf-support), JSON, and ROS 1 (fixed-layout types only, vectorised).
+
 Modules: ``records`` and ``scan`` (MCAP records, streaming scan), ``ros2msg`` and ``cdr_fast``
 (schema parsing, vectorised CDR), ``decoders`` (per-message fallbacks), ``mapping``, ``align``,
 ``table`` and ``write``, ``ride``, ``errors``, ``policy``.

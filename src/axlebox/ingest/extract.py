@@ -1,9 +1,10 @@
 """Decode the mapped channels of an MCAP file into per-channel arrays (before alignment).
 
 For each channel whose topic the mapping knows, the fields its signals need (and the header
-stamp) are decoded: by :mod:`axlebox.ingest.cdr_fast` for fixed-layout ROS 2 types, a whole chunk
-at a time, otherwise by the per-message decoders of :mod:`axlebox.ingest.decoders`. Topics the
-mapping does not know are counted and listed, not decoded.
+stamp) are decoded: by :mod:`axlebox.ingest.cdr_fast` for fixed-layout ROS 2 (and ROS 1) types,
+a whole chunk at a time, otherwise by the per-message decoders of :mod:`axlebox.ingest.decoders`
+(ROS 2 CDR, protobuf, JSON; ROS 1 only in its fixed-layout types). Topics the mapping does not
+know are counted and listed, not decoded.
 """
 
 from __future__ import annotations
