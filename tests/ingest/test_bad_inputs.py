@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import struct
 import tracemalloc
 from collections.abc import Callable
@@ -320,6 +321,13 @@ def test_missing_file_and_directory(tmp_path: Path) -> None:
         read_ride(tmp_path / "nope.mcap")
     with pytest.raises(DataError, match="is a directory"):
         read_ride(tmp_path)
+    locked = tmp_path / "locked.mcap"
+    locked.write_bytes(b"x")
+    locked.chmod(0)
+    if os.access(locked, os.R_OK):  # running as root: permissions do not apply
+        return
+    with pytest.raises(DataError, match="cannot read the file"):
+        read_ride(locked)
 
 
 def test_clock_far_off_is_refused(tmp_path: Path) -> None:
@@ -334,3 +342,12 @@ def test_clock_far_off_is_refused(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="a clock is wrong; try time_source='log_time'"):
         read_ride(path)
     assert len(read_ride(path, time_source="log_time")) > 0
+
+
+def test_io_errors_become_ingest_errors(small_ride: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("axlebox.ingest.scan.open", refuse, raising=False)
+    with pytest.raises(DataError, match="cannot read the file: Permission denied"):
+        read_ride(small_ride)

@@ -261,7 +261,7 @@ def test_write_is_atomic(tmp_path: Path, ride: RideTable, monkeypatch: pytest.Mo
         raise OSError("disk full")
 
     monkeypatch.setattr(pq, "write_table", boom)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(DataError, match="cannot write the ride table: disk full"):
         write_ride_table(ride, out)
     assert out.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["ride.parquet"]

@@ -517,6 +517,10 @@ def decode_file(
         from axlebox.ingest.errors import IngestError
 
         raise IngestError(p, "is a directory, expected an MCAP file") from err
+    except OSError as err:  # permissions, I/O errors
+        from axlebox.ingest.errors import IngestError
+
+        raise IngestError(p, f"cannot read the file: {err.strerror or err}") from err
     channels, unmapped = dec.channel_data()
     return DecodedFile(
         path=p,

@@ -23,7 +23,8 @@ def write_ride_table(table: RideTable | pa.Table, path: str | PathLike[str]) -> 
     """Write ``table`` to ``path`` as Parquet, atomically (temporary file + rename).
 
     A reader sees either the old file or the whole new one, never a partial file; on error the
-    temporary file is removed. Returns the path written.
+    temporary file is removed and an :class:`~axlebox.ingest.errors.IngestError` names the
+    path and the cause (disk full, permissions). Returns the path written.
     """
     out = Path(path)
     arrow = table.to_arrow() if isinstance(table, RideTable) else table
@@ -36,9 +37,11 @@ def write_ride_table(table: RideTable | pa.Table, path: str | PathLike[str]) -> 
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, out)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(err, OSError):
+            raise IngestError(out, f"cannot write the ride table: {err}") from err
         raise
     return out
 
