@@ -232,6 +232,13 @@ def ingest(
 
     if strict and lenient:
         raise click.UsageError("--strict and --lenient exclude each other")
+    seen: dict[str, Path] = {}
+    for src in rides:
+        if src.stem in seen:
+            raise click.UsageError(
+                f"{seen[src.stem]} and {src} would both write {out_dir / (src.stem + '.parquet')}"
+            )
+        seen[src.stem] = src
     mapping = load_mapping(mapping_file) if mapping_file is not None else None
     summary = []
     with _progress(len(rides), "ingesting") as advance:

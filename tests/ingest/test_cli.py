@@ -162,3 +162,13 @@ def test_help(runner: CliRunner) -> None:
     assert res.exit_code == 0
     for opt in ("--out", "--map", "--rate", "--time-source", "--strict", "--lenient", "--json"):
         assert opt in res.stdout
+
+
+def test_two_inputs_with_one_output_name(
+    runner: CliRunner, tmp_path: Path, small_ride: Path
+) -> None:
+    other = tmp_path / "b" / small_ride.name
+    other.parent.mkdir()
+    other.write_bytes(small_ride.read_bytes())
+    res = runner.invoke(cli, ["ingest", str(small_ride), str(other), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "would both write" in res.stderr
