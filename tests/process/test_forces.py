@@ -107,3 +107,18 @@ def test_forces_from_simulated_strain_match_the_true_contact_forces(ride, side):
 def test_bad_inputs(call, match):
     with pytest.raises(InputError, match=match):
         call()
+
+
+def test_the_ride_carries_its_vehicle(tmp_path):
+    """A wagon with another axle: the forces use the vehicle the ride's metadata names."""
+    import dataclasses
+
+    from axlebox.ingest import read_ride
+    from axlebox.process.rides import vehicle_of
+    from axlebox.sim import write_ride
+
+    heavy = dataclasses.replace(V, axle=dataclasses.replace(V.axle, diameter=0.18))
+    ride = simulate_ride(RideSpec("veh", duration_s=2.0), heavy)
+    table = read_ride(write_ride(ride, tmp_path / "veh.mcap"))
+    assert vehicle_of(table).axle.diameter == 0.18
+    assert vehicle_of(table).to_dict() == heavy.to_dict()

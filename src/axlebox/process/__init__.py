@@ -4,6 +4,8 @@ Subpackages and modules: :mod:`.sysid` (polynomial models and estimators), :mod:
 (inversion, stabilisation, input estimators, scores), :mod:`.miso` (the multi-channel inverse),
 :mod:`.forces` (strain gauges → contact forces), :mod:`.fit` / :mod:`.reconstruct` /
 :mod:`.modelfile` / :mod:`.pipeline` (what ``axlebox fit`` and ``axlebox reconstruct`` do).
+Names equal to a submodule (``invert``, ``reconstruct``) are not re-exported here: they would
+hide the submodule (``from axlebox.process.invert import invert``).
 """
 
 from axlebox.process.forces import WheelForces, bending_moment, wheel_forces
@@ -13,7 +15,6 @@ from axlebox.process.invert import (
     apply_inverse,
     filter_like,
     gdm_estimate,
-    invert,
     observable_band,
     pearson,
     quantization_error,
@@ -66,7 +67,6 @@ __all__ = [
     "filter_like",
     "fit_miso",
     "gdm_estimate",
-    "invert",
     "iv4",
     "observable_band",
     "oe",

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import tomllib
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
@@ -12,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.errors import DataError, InputError
+from axlebox.errors import ConfigError, DataError, InputError
 from axlebox.ingest import RideTable, read_ride, read_ride_table
 from axlebox.process.forces import bending_moment, wheel_forces
 from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
@@ -69,10 +71,17 @@ def ride_speed(table: RideTable) -> FloatArray:
 
 
 def vehicle_of(table: RideTable) -> Vehicle:
-    """The vehicle a ride was recorded on: its stored parameters, else the built-in wagon."""
-    params = table.meta.get("vehicle_params")
-    if isinstance(params, Mapping):
-        return vehicle_from_dict(dict(params), source=f"ride {_ride_name(table)} metadata")
+    """The vehicle a ride was recorded on: the ``axlebox.vehicle`` MCAP metadata it carries
+    (``json`` — what the simulator writes — or ``toml`` key), else the built-in wagon."""
+    where = f"ride {_ride_name(table)} metadata"
+    config = table.meta.get("vehicle_config") or {}
+    try:
+        if isinstance(config, Mapping) and config.get("json"):
+            return vehicle_from_dict(json.loads(str(config["json"])), source=where)
+        if table.meta.get("vehicle_toml"):
+            return vehicle_from_dict(tomllib.loads(str(table.meta["vehicle_toml"])), source=where)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"{where}: unreadable vehicle parameters ({err})") from err
     return load_vehicle()
 
 
