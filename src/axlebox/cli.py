@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -16,7 +17,7 @@ from typing import Any, TypeVar
 import click
 
 from axlebox import __version__
-from axlebox.errors import AxleboxError
+from axlebox.errors import AxleboxError, AxleboxWarning
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -698,8 +699,27 @@ class _progress:
             self._bar.stop()
 
 
+def _warning_line(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """Our warnings as one plain line on stderr (others keep Python's format)."""
+    if issubclass(category, AxleboxWarning):
+        click.echo(f"axlebox: warning: {message}", err=True)
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main() -> None:
     """Console-script entry point."""
+    warnings.showwarning = _warning_line
     cli(prog_name="axlebox")
 
 

@@ -34,7 +34,7 @@ from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass, filter_like, invert, pearson
 from axlebox.process.invert import reconstruct as invert_reconstruct
 from axlebox.process.miso import FeatureSpec, feature_matrix, normal_equations
-from axlebox.process.rides import filled, ride_speed
+from axlebox.process.rides import filled, ride_name, ride_speed
 from axlebox.process.sysid import PolyModel, arx_search, pem_search
 from axlebox.process.targets import Target, is_irregularity, target_highpass
 
@@ -92,11 +92,6 @@ class FitResult:
     candidates: tuple[Candidate, ...] = field(default_factory=tuple)
 
 
-def ride_id(table: RideTable) -> str:
-    """The ride's id (metadata), else its source file name."""
-    return str(table.meta.get("ride_id") or table.meta.get("source", {}).get("name", "ride"))
-
-
 def split_rides(
     tables: Sequence[RideTable],
     *,
@@ -112,11 +107,11 @@ def split_rides(
         )
     if validation:
         wanted = set(validation)
-        valid = [t for t in tables if ride_id(t) in wanted]
-        unknown = wanted - {ride_id(t) for t in valid}
+        valid = [t for t in tables if ride_name(t) in wanted]
+        unknown = wanted - {ride_name(t) for t in valid}
         if unknown:
             raise InputError(f"validation rides not among the inputs: {', '.join(sorted(unknown))}")
-        ident = [t for t in tables if ride_id(t) not in wanted]
+        ident = [t for t in tables if ride_name(t) not in wanted]
     else:
         by_speed = sorted(
             tables, key=lambda t: float(np.nanmean(t.signals.get("vehicle.speed", np.zeros(1))))
@@ -359,12 +354,16 @@ def fit_targets(
         fitted.append(
             dataclasses.replace(
                 cand,
-                validation={**cand.validation, "pearson": r, "rides": [ride_id(t) for t in valid]},
+                validation={
+                    **cand.validation,
+                    "pearson": r,
+                    "rides": [ride_name(t) for t in valid],
+                },
             )
         )
     return FitResult(
         tuple(fitted),
-        tuple(ride_id(t) for t in ident),
-        tuple(ride_id(t) for t in valid),
+        tuple(ride_name(t) for t in ident),
+        tuple(ride_name(t) for t in valid),
         tuple(log),
     )

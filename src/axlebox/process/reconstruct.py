@@ -23,7 +23,7 @@ from axlebox.errors import InputError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.modelfile import ModelFile
-from axlebox.process.rides import filled, ride_speed, with_signals
+from axlebox.process.rides import filled, ride_name, ride_speed, with_signals
 from axlebox.process.targets import is_irregularity
 
 __all__ = [
@@ -67,7 +67,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
         missing = [n for n in needs if n not in table.signals]
         if missing:
             raise InputError(
-                f"ride {table.meta.get('ride_id', '')} lacks {', '.join(missing)} "
+                f"ride {ride_name(table)} lacks {', '.join(missing)} "
                 f"needed to reconstruct {target.name}"
             )
         ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
@@ -116,7 +116,7 @@ def score_ride(
 ) -> list[TargetScore]:
     """Scores of every ``recon.*`` column of a reconstruction table against its reference."""
     out = []
-    ride = str(table.meta.get("ride_id", ""))
+    ride = ride_name(table)
     for name in table.names:
         if not name.startswith(RECON_PREFIX):
             continue

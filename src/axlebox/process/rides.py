@@ -23,6 +23,7 @@ __all__ = [
     "SPEED",
     "filled",
     "load_ride",
+    "ride_name",
     "ride_speed",
     "vehicle_of",
     "with_measured_forces",
@@ -44,7 +45,8 @@ def load_ride(path: str | PathLike[str], **ingest_options: Any) -> RideTable:
     raise DataError(f"{p}: expected a ride table (.parquet) or an MCAP log (.mcap)")
 
 
-def _ride_name(table: RideTable) -> str:
+def ride_name(table: RideTable) -> str:
+    """The ride's id from its metadata, else its source file name (for messages and keys)."""
     return str(table.meta.get("ride_id") or table.meta.get("source", {}).get("name", "ride"))
 
 
@@ -54,11 +56,11 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
     Filters need contiguous samples; scores use only the valid ones.
     """
     if name not in table.signals:
-        raise InputError(f"ride {_ride_name(table)} has no signal {name!r}")
+        raise InputError(f"ride {ride_name(table)} has no signal {name!r}")
     x = np.asarray(table.signals[name], dtype=np.float64)
     ok = np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
     if not ok.any():
-        raise DataError(f"ride {_ride_name(table)}: signal {name!r} has no valid sample")
+        raise DataError(f"ride {ride_name(table)}: signal {name!r} has no valid sample")
     if ok.all():
         return x, ok
     idx = np.arange(x.size)
@@ -73,7 +75,7 @@ def ride_speed(table: RideTable) -> FloatArray:
 def vehicle_of(table: RideTable) -> Vehicle:
     """The vehicle a ride was recorded on: the ``axlebox.vehicle`` MCAP metadata it carries
     (``json`` — what the simulator writes — or ``toml`` key), else the built-in wagon."""
-    where = f"ride {_ride_name(table)} metadata"
+    where = f"ride {ride_name(table)} metadata"
     config = table.meta.get("vehicle_config") or {}
     try:
         if isinstance(config, Mapping) and config.get("json"):
