@@ -43,6 +43,7 @@ def test_reconstruction_tables_hold_the_reconstructed_signals(demo):
     meta = table.meta["reconstruction"]
     assert meta["model_sha256"] == load_model(demo.model).sha256
     assert meta["observable"]["coverage"]["D1"] == pytest.approx(1.0)
+    assert meta["structures"]["ws1_left.force.z"].startswith("miso(lags=±")
 
 
 def test_model_file_round_trip(demo, tmp_path):

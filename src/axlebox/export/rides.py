@@ -102,7 +102,10 @@ def ride_row(table: RideTable) -> pa.Table:
         "valid_fraction_min": min(fractions) if fractions else None,
         "reconstructed": any(k.startswith(RECON_PREFIX) for k in table.signals),
         "model_sha256": rec.get("model_sha256"),
-        "methods": [{"target": k, "method": v} for k, v in (rec.get("targets") or {}).items()]
+        "methods": [
+            {"target": k, "method": v, "structure": (rec.get("structures") or {}).get(k)}
+            for k, v in (rec.get("targets") or {}).items()
+        ]
         or None,
         "lambda_min_m": obs.get("lambda_min_m"),
         "lambda_max_m": obs.get("lambda_max_m"),

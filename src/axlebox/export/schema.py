@@ -91,7 +91,7 @@ SCORE_TYPE = pa.struct(
     ]
 )
 PROBLEM_TYPE = pa.struct([pa.field("kind", _S), pa.field("message", _S)])
-METHOD_TYPE = pa.struct([pa.field("target", _S), pa.field("method", _S)])
+METHOD_TYPE = pa.struct([pa.field("target", _S), pa.field("method", _S), pa.field("structure", _S)])
 
 RIDES_COLUMNS: tuple[Column, ...] = (
     Column("ride_id", _S, "", "ride id as recorded"),
@@ -112,7 +112,7 @@ RIDES_COLUMNS: tuple[Column, ...] = (
     Column("valid_fraction_min", _F, "1", "lowest valid fraction over the signals"),
     Column("reconstructed", _B, "", "whether the ride has recon.* columns"),
     Column("model_sha256", _S, "", "SHA-256 of the model file that reconstructed it"),
-    Column("methods", pa.list_(METHOD_TYPE), "", "reconstruction method per target"),
+    Column("methods", pa.list_(METHOD_TYPE), "", "method and model structure/orders per target"),
     Column("lambda_min_m", _F, "m", "shortest observable wavelength at the ride's speed"),
     Column("lambda_max_m", _F, "m", "longest observable wavelength at the ride's speed"),
     Column("coverage_d1", _F, "1", "observable fraction of EN 13848 D1 (3-25 m, log scale)"),

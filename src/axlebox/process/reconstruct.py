@@ -80,6 +80,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
         "reconstruction": {
             "model_sha256": model.sha256,
             "targets": {t.name: t.method for t in model.targets},
+            "structures": {t.name: t.describe() for t in model.targets},
             "observable": None
             if band is None
             else {

@@ -65,6 +65,17 @@ class Target:
         y, _ = filled(table, self.output)
         return np.asarray(invert_reconstruct(self.inverse, y - y.mean()))
 
+    def describe(self) -> str:
+        """Structure and orders in one line, e.g. ``arx(na=3, nb=10, nk=0), reflect``."""
+        if isinstance(self.inverse, MisoInverse):
+            spec = self.inverse.spec
+            return (
+                f"{self.method}(lags=±{spec.lags}, ridge={self.inverse.ridge:g}, "
+                f"{len(spec.channels)} channels, features {'+'.join(spec.kinds)})"
+            )
+        structure = self.validation.get("structure") or "polynomial model"
+        return f"{structure}, {self.inverse.method} inverse"
+
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "name": self.name,
