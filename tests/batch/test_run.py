@@ -307,7 +307,14 @@ def test_a_lost_dask_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path
     killer.write_bytes(good.read_bytes())
     tasks = [_task(p, i, fleet, tmp_path) for i, p in enumerate([good, killer])]
     with (
-        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        # one task at a time on the worker: a ride queued behind the killer must not be on the
+        # worker when it dies (it would be counted as suspicious too, and fail by chance)
+        dask.config.set(
+            {
+                "distributed.scheduler.allowed-failures": 1,
+                "distributed.scheduler.worker-saturation": 1.0,
+            }
+        ),
         distributed.LocalCluster(
             n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
