@@ -8,7 +8,6 @@ that vary from message to message, any compression, chunked or not, with or with
 from __future__ import annotations
 
 import json
-import os
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -21,11 +20,11 @@ import pytest
 from mcap.writer import CompressionType, IndexType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
-#: Real MCAP files written by other programs: ``../shared/data`` next to the repository, or
-#: ``$AXLEBOX_SHARED_DATA``. Tests that need them are skipped (with the reason) where absent.
-SHARED = Path(
-    os.environ.get("AXLEBOX_SHARED_DATA", Path(__file__).resolve().parents[3] / "shared" / "data")
-)
+from tests.shared_data import SHARED_DATA
+
+#: Real MCAP files written by other programs (tests.shared_data: ``$AXLEBOX_SHARED_DATA`` or
+#: ``../shared/data``). Tests that need them are skipped (with the reason) where absent.
+SHARED = SHARED_DATA
 requires_shared = pytest.mark.skipif(
     not (SHARED / "mcap-rosbag2").is_dir(), reason=f"shared data not found at {SHARED}"
 )

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.signal import lfilter
 
-DATA = Path(__file__).resolve().parents[4] / "shared" / "data"  # ../shared/data from the repo
+from tests.shared_data import SHARED_DATA
+
+DATA = SHARED_DATA
 
 #: True second-order system used throughout: B = q⁻¹(1 + 0.5q⁻¹), F = A = 1 − 1.5q⁻¹ + 0.7q⁻²
 B_TRUE = np.array([0.0, 1.0, 0.5])
