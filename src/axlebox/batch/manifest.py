@@ -15,20 +15,19 @@ software or options).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
-import uuid
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import IO, Any
 
+from axlebox.atomic import atomic_write_text
 from axlebox.batch.errors import BatchError
 
-__all__ = ["MANIFEST_NAME", "Manifest", "ManifestEntry", "atomic_write_text", "ride_key"]
+__all__ = ["MANIFEST_NAME", "Manifest", "ManifestEntry", "ride_key"]
 
 MANIFEST_NAME = "manifest.jsonl"
 
@@ -73,23 +72,6 @@ class ManifestEntry:
         kw = {k: v for k, v in d.items() if k in names}
         kw["outputs"] = tuple(kw.get("outputs", ()))
         return cls(**kw)
-
-
-def atomic_write_text(path: str | PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, fsync, rename)."""
-    out = Path(path)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-    return out
 
 
 class Manifest:

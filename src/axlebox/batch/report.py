@@ -8,7 +8,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from axlebox.batch.manifest import atomic_write_text
+from axlebox.atomic import atomic_write_text
 from axlebox.batch.work import STAGES, RideResult
 
 __all__ = ["BatchReport", "write_report"]

@@ -20,13 +20,14 @@ import os
 import resource
 import socket
 import time
-import uuid
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
+
+from axlebox.atomic import atomic_path
 
 __all__ = [
     "DATASETS_DIR",
@@ -200,14 +201,8 @@ class _Clock:
 
 def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
     """Let ``write`` fill a temporary file next to ``out``, then rename it over ``out``."""
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
-    try:
+    with atomic_path(out) as tmp:
         write(tmp)
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
 
 
 def process_ride(task: RideTask) -> RideResult:

@@ -16,15 +16,14 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import hashlib
-import os
 import re
-import uuid
 from os import PathLike
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from axlebox.atomic import atomic_write
 from axlebox.errors import InputError
 
 __all__ = [
@@ -107,23 +106,14 @@ def write_atomic(table: pa.Table, path: str | PathLike[str]) -> Path:
     """
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            pq.write_table(
-                table,
-                f,
-                compression="zstd",
-                row_group_size=ROW_GROUP_ROWS,
-                use_dictionary=_text_columns(table),  # floats: plain encoding is smaller
-            )
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+    with atomic_write(out) as f:
+        pq.write_table(
+            table,
+            f,
+            compression="zstd",
+            row_group_size=ROW_GROUP_ROWS,
+            use_dictionary=_text_columns(table),  # floats: plain encoding is smaller
+        )
     return out
 
 

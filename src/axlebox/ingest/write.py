@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
-import uuid
 from os import PathLike
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from axlebox.atomic import atomic_write
 from axlebox.ingest.errors import IngestError
 from axlebox.ingest.table import RideTable
 
@@ -28,21 +26,13 @@ def write_ride_table(table: RideTable | pa.Table, path: str | PathLike[str]) -> 
     """
     out = Path(path)
     arrow = table.to_arrow() if isinstance(table, RideTable) else table
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
     try:
-        with open(tmp, "wb") as f:
+        with atomic_write(out) as f:
             pq.write_table(
                 arrow, f, compression="zstd", row_group_size=ROW_GROUP_ROWS, use_dictionary=False
             )
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    except BaseException as err:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        if isinstance(err, OSError):
-            raise IngestError(out, f"cannot write the ride table: {err}") from err
-        raise
+    except OSError as err:
+        raise IngestError(out, f"cannot write the ride table: {err}") from err
     return out
 
 

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
 from axlebox import __version__
+from axlebox.atomic import atomic_write_text
 from axlebox.errors import ConfigError
 from axlebox.process.fit import Candidate, FitResult
 from axlebox.process.targets import Target
@@ -78,16 +77,7 @@ def save_model(model: ModelFile, path: str | PathLike[str]) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(model.to_dict(), indent=1, allow_nan=True) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+    return atomic_write_text(p, text)
 
 
 def load_model(path: str | PathLike[str]) -> ModelFile:

@@ -8,8 +8,6 @@ in log-time order. The write is atomic: a temporary file in the same directory, 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,6 +16,7 @@ from mcap.writer import CompressionType, Writer
 from numpy.typing import NDArray
 
 from axlebox import __version__
+from axlebox.atomic import atomic_write
 from axlebox.errors import InputError
 from axlebox.sim.messages import KINDS, cdr_payloads, json_message, json_schema, proto_class
 from axlebox.sim.ride import SimulatedRide, Topic
@@ -62,17 +61,8 @@ def write_ride(ride: SimulatedRide, path: Path | str, *, encoding: str = "ros2")
         raise InputError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            _write(ride, stream, encoding)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as stream:
+        _write(ride, stream, encoding)
     return path
 
 

@@ -23,8 +23,6 @@ see :mod:`axlebox.viz.charts`); ``/model/<group>/<place>/<axis>/`` +
 from __future__ import annotations
 
 import math
-import os
-import uuid
 from collections.abc import Callable, Iterable, Sequence
 from os import PathLike
 from pathlib import Path
@@ -34,6 +32,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
+from axlebox.atomic import atomic_path
 from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.modelfile import ModelFile, load_model
@@ -452,24 +451,20 @@ def write_recording(
         raise DataError(
             f"{out.parent}: cannot create the output directory ({err.strerror})"
         ) from err
-    tmp = out.with_name(f".{out.stem}.{uuid.uuid4().hex[:8]}.rrd.tmp")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(table, out.stem))
-    try:
-        rec.save(tmp, default_blueprint=blueprint)
-        rec.send_recording_name(recording_id(table, out.stem))
-        log_series(rec, table, plots, tl)
-        gaps = log_validity(rec, table, plots, tl)
-        log_spectra(rec, comparisons)
-        if mf is not None:
-            log_diagnostics(rec, diags, summary=model_summary(mf))
-        log_summary(rec, _ride_text(table, plots, gaps))
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, out)
-    except BaseException:
-        rec.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(out) as tmp:
+        try:
+            rec.save(tmp, default_blueprint=blueprint)
+            rec.send_recording_name(recording_id(table, out.stem))
+            log_series(rec, table, plots, tl)
+            gaps = log_validity(rec, table, plots, tl)
+            log_spectra(rec, comparisons)
+            if mf is not None:
+                log_diagnostics(rec, diags, summary=model_summary(mf))
+            log_summary(rec, _ride_text(table, plots, gaps))
+            rec.flush()
+        finally:
+            rec.disconnect()
     return out
 
 
