@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
@@ -163,13 +164,29 @@ def _encode_proto(
     frame_id: str,
     rows: NDArray[np.float64],
 ) -> list[bytes]:
-    from google.protobuf import json_format
-
-    cls = proto_class(kind)
+    """Serialise n messages by refilling one message object (no dict per message)."""
+    msg = proto_class(kind)()
+    msg.header.frame_id = frame_id
+    scalars: list[tuple[Any, str, int]] = []
+    arrays: dict[str, list[int]] = {}
+    for col, path in enumerate(KINDS[kind].fields):
+        *parents, leaf = path.split(".")
+        node = msg
+        for name in parents:
+            node = getattr(node, name)
+        if leaf.endswith("]"):
+            arrays.setdefault(path[: path.index("[")], []).append(col)
+        else:
+            scalars.append((node, leaf, col))
+    containers = [(getattr(msg, name), cols) for name, cols in arrays.items()]
+    stamp = msg.header.stamp
     out = []
-    for s, ns, r in zip(sec.tolist(), nsec.tolist(), rows, strict=True):
-        msg = cls()
-        json_format.ParseDict(json_message(kind, s, ns, frame_id, r), msg)
+    for s, ns, row in zip(sec.tolist(), nsec.tolist(), rows.tolist(), strict=True):
+        stamp.sec, stamp.nanosec = s, ns
+        for node, leaf, col in scalars:
+            setattr(node, leaf, row[col])
+        for container, cols in containers:
+            container[:] = [row[c] for c in cols]
         out.append(msg.SerializeToString(deterministic=True))
     return out
 
