@@ -29,7 +29,8 @@ def _library_errors(func: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
-        except AxleboxError as err:
+        except (AxleboxError, OSError) as err:
+            # OSError: a disk, a permission or a path the library did not foresee — still one line
             if click.get_current_context().find_root().params.get("debug"):
                 raise
             click.echo(f"axlebox: error: {err}", err=True)
@@ -69,7 +70,13 @@ def cli(debug: bool) -> None:
     help="Directory for the MCAP ride logs (created if missing).",
 )
 @click.option("--rides", type=click.IntRange(min=1), default=8, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True, help="Same seed, same bytes.")
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Same seed, same bytes.",
+)
 @click.option(
     "--duration",
     type=click.FloatRange(min=1.0),
@@ -482,7 +489,7 @@ def reconstruct(rides: tuple[Path, ...], model_file: Path, out_dir: Path, as_jso
     default=Path("demo-output"),
     show_default=True,
 )
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @_library_errors
 def demo(out_dir: Path, seed: int) -> None:
     """The whole pipeline on a built-in simulated fleet, like the paper's experiment.

@@ -76,7 +76,9 @@ def test_normal_equations_equal_least_squares():
     rng = np.random.default_rng(5)
     feats = [feature_matrix(x, v, spec, fs=FS) for x, v in rides]
     us = [rng.normal(size=500) for _ in rides]
-    inv = normal_equations(feats, {"u": us}, spec).solve("u", 0.0)
+    inv = normal_equations(((f, {"u": u}) for f, u in zip(feats, us, strict=True)), spec).solve(
+        "u", 0.0
+    )
     phi = np.vstack(feats) / inv.scale
     y = np.concatenate([u - u.mean() for u in us])
     ref = np.linalg.lstsq(phi, y, rcond=None)[0]
@@ -124,3 +126,11 @@ def test_round_trip_dict():
 def test_bad_inputs(call, match):
     with pytest.raises(InputError, match=match):
         call()
+
+
+def test_memory_light_apply_equals_the_full_lagged_product():
+    x, v = _rides(n_rides=1, n=800, seed=9)[0]
+    v = np.linspace(5.0, 25.0, 800)
+    inv = fit_miso([(x, v, x["c1"] ** 2)], FeatureSpec(("c0", "c1", "c2"), lags=4), fs=FS)
+    full = inv.apply_features(feature_matrix(x, v, inv.spec, fs=FS))
+    np.testing.assert_allclose(inv.apply(x, v, fs=FS), full, rtol=1e-12, atol=1e-9)

@@ -175,9 +175,16 @@ def _fit_multichannel(
     refs_val = {n: [_reference(t, n, opts.highpass_hz) for t in valid] for n in names}
     best: dict[str, tuple[float, Target]] = {}
     for spec in specs:
-        feats = [feature_matrix(chans(t), ride_speed(t), spec, fs=fs) for t in ident]
-        ne = normal_equations(feats, refs_id, spec)
-        del feats
+        ne = normal_equations(
+            (
+                (
+                    feature_matrix(chans(t), ride_speed(t), spec, fs=fs),
+                    {n: refs_id[n][k] for n in names},
+                )
+                for k, t in enumerate(ident)
+            ),
+            spec,
+        )
         val_feats = [feature_matrix(chans(t), ride_speed(t), spec, fs=fs) for t in valid]
         for ridge in opts.ridges:
             for name in names:
@@ -283,6 +290,7 @@ def _fit_siso(
         output=output,
         highpass_hz=opts.highpass_hz,
         validation={"structure": best[2]},
+        offset=float(np.mean([filled(t, name)[0].mean() for t in ident])),
     )
     return best[0], target
 

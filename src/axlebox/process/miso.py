@@ -30,7 +30,7 @@ linear function of relative displacement and velocity, which these features span
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +45,7 @@ __all__ = [
     "FeatureSpec",
     "MisoInverse",
     "NormalEquations",
+    "base_features",
     "feature_matrix",
     "fit_miso",
     "normal_equations",
@@ -121,6 +122,23 @@ def feature_matrix(
     fs
         Sample rate, Hz.
     """
+    base = base_features(channels, speed, spec, fs=fs)
+    n, k = base.shape
+    out = np.zeros((n, k * (2 * spec.lags + 1)))
+    for i, lag in enumerate(range(-spec.lags, spec.lags + 1)):
+        cols = slice(i * k, (i + 1) * k)
+        if lag >= 0:
+            out[: n - lag, cols] = base[lag:]
+        else:
+            out[-lag:, cols] = base[: n + lag]
+    return out
+
+
+def base_features(
+    channels: Mapping[str, ArrayLike], speed: ArrayLike, spec: FeatureSpec, *, fs: float
+) -> FloatArray:
+    """The (n, channels × kinds) features before lagging: column block ``kinds[j]`` holds every
+    channel's feature of that kind. :func:`feature_matrix` is this at every lag."""
     missing = [c for c in spec.channels if c not in channels]
     if missing:
         raise InputError(f"ride lacks the channels {', '.join(missing)} the inverse needs")
@@ -138,18 +156,10 @@ def feature_matrix(
     if {"vel", "disp", "vel_v"} & set(spec.kinds):
         blocks["vel"] = _integrate(x, fs, spec.highpass_hz)
         blocks["disp"] = _integrate(blocks["vel"], fs, spec.highpass_hz)
-        ratio = spec.speed_ref / np.maximum(np.nan_to_num(v, nan=spec.speed_ref), 1.0)
+        speed_abs = np.abs(np.nan_to_num(v, nan=spec.speed_ref))
+        ratio = spec.speed_ref / np.maximum(speed_abs, 1.0)
         blocks["vel_v"] = blocks["vel"] * ratio[:, None]
-    base = np.hstack([blocks[k] for k in spec.kinds])
-    k = base.shape[1]
-    out = np.zeros((n, k * (2 * spec.lags + 1)))
-    for i, lag in enumerate(range(-spec.lags, spec.lags + 1)):
-        cols = slice(i * k, (i + 1) * k)
-        if lag >= 0:
-            out[: n - lag, cols] = base[lag:]
-        else:
-            out[-lag:, cols] = base[: n + lag]
-    return out
+    return np.hstack([blocks[k] for k in spec.kinds])
 
 
 @dataclass(frozen=True)
@@ -166,8 +176,24 @@ class MisoInverse:
     def apply(
         self, channels: Mapping[str, ArrayLike], speed: ArrayLike, *, fs: float
     ) -> FloatArray:
-        """Reconstructed target, shape (n,)."""
-        return self.apply_features(feature_matrix(channels, speed, self.spec, fs=fs))
+        """Reconstructed target, shape (n,).
+
+        Memory stays (n, 2L+1): the base features are weighted once per lag, then shifted and
+        summed — the same numbers as :meth:`apply_features` of the full lagged matrix, which
+        would hold (n, channels × kinds × (2L+1)) (≈ 13 GB for an hour of 18 channels).
+        """
+        base = base_features(channels, speed, self.spec, fs=fs)
+        n, k = base.shape
+        n_lags = 2 * self.spec.lags + 1
+        weights = (self.coef / self.scale).reshape(n_lags, k).T  # (k, n_lags)
+        z = base @ weights  # z[t, i]: lag i's contribution evaluated at time t + lag_i
+        u = np.full(n, self.offset)
+        for i, lag in enumerate(range(-self.spec.lags, self.spec.lags + 1)):
+            if lag >= 0:
+                u[: n - lag] += z[lag:, i]
+            else:
+                u[-lag:] += z[: n + lag, i]
+        return u
 
     def apply_features(self, features: FloatArray) -> FloatArray:
         """Reconstructed target from a precomputed :func:`feature_matrix`."""
@@ -228,44 +254,49 @@ class NormalEquations:
 
 
 def normal_equations(
-    features: Sequence[FloatArray],
-    targets: Mapping[str, Sequence[ArrayLike]],
+    rides: Iterable[tuple[FloatArray, Mapping[str, ArrayLike]]],
     spec: FeatureSpec,
 ) -> NormalEquations:
-    """Accumulate the normal equations ride by ride.
+    """Accumulate the normal equations in one pass, ride by ride (one ride in memory at a time).
 
     Parameters
     ----------
-    features
-        :func:`feature_matrix` of each identification ride.
-    targets
-        Target name → one (n_ride,) array per ride (measured or true input).
+    rides
+        ``(feature_matrix, {target name: (n_ride,) input})`` per identification ride; every ride
+        names the same targets. The raw sums are accumulated and standardised at the end
+        (``Φₙ = Φ·D⁻¹``, ``D = diag(σ)``: ``ΦₙᵀΦₙ = D⁻¹ΦᵀΦD⁻¹``).
     """
-    if not features:
-        raise InputError("no identification rides")
-    n_total = sum(f.shape[0] for f in features)
-    s1 = sum(f.sum(axis=0) for f in features)
-    s2 = sum((f * f).sum(axis=0) for f in features)
-    scale = np.sqrt(np.maximum(s2 / n_total - (s1 / n_total) ** 2, 0.0))
-    scale[scale == 0] = 1.0
     p = spec.n_features
     gram = np.zeros((p, p))
-    rhs = {name: np.zeros(p) for name in targets}
-    means = {}
-    for name, us in targets.items():
-        if len(us) != len(features):
-            raise InputError(f"target {name!r}: {len(us)} rides of data for {len(features)} rides")
-        means[name] = float(sum(np.sum(u) for u in us) / n_total)
-    for k, f in enumerate(features):
-        fn = f / scale
-        gram += fn.T @ fn
-        for name, us in targets.items():
-            u = np.asarray(us[k], dtype=np.float64)
+    rhs: dict[str, FloatArray] = {}
+    sums: dict[str, float] = {}
+    s1 = np.zeros(p)
+    s2 = np.zeros(p)
+    n_total = 0
+    for f, targets in rides:
+        if f.shape[1] != p:
+            raise InputError(f"feature matrix must have {p} columns, got {f.shape[1]}")
+        if rhs and set(targets) != set(rhs):
+            raise InputError(f"every ride must name the same targets, got {sorted(targets)}")
+        gram += f.T @ f
+        s1 += f.sum(axis=0)
+        s2 += (f * f).sum(axis=0)
+        n_total += f.shape[0]
+        for name, values in targets.items():
+            u = np.asarray(values, dtype=np.float64)
             if u.shape != (f.shape[0],):
                 raise InputError(f"target {name!r} must have shape ({f.shape[0]},), got {u.shape}")
             if not np.isfinite(u).all():
                 raise InputError(f"target {name!r} contains NaN or inf")
-            rhs[name] += fn.T @ (u - u.mean())
+            rhs[name] = rhs.get(name, np.zeros(p)) + f.T @ (u - u.mean())
+            sums[name] = sums.get(name, 0.0) + float(u.sum())
+    if n_total == 0:
+        raise InputError("no identification rides")
+    scale = np.sqrt(np.maximum(s2 / n_total - (s1 / n_total) ** 2, 0.0))
+    scale[scale == 0] = 1.0
+    gram /= np.outer(scale, scale)
+    rhs = {name: r / scale for name, r in rhs.items()}
+    means = {name: total / n_total for name, total in sums.items()}
     return NormalEquations(spec, gram, rhs, scale, means, n_total)
 
 
@@ -287,6 +318,9 @@ def fit_miso(
     ridge
         λ in ``min ‖Φθ − u‖² + λ·N·‖θ‖²`` with standardised columns of Φ.
     """
-    feats = [feature_matrix(ch, v, spec, fs=fs) for ch, v, _ in rides]
-    ne = normal_equations(feats, {target: [u for _, _, u in rides]}, spec)
+    if not rides:
+        raise InputError("no identification rides")
+    ne = normal_equations(
+        ((feature_matrix(ch, v, spec, fs=fs), {target: u}) for ch, v, u in rides), spec
+    )
     return ne.solve(target, ridge)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -72,11 +73,22 @@ class ModelFile:
         }
 
 
+def _finite(x: Any) -> Any:
+    """NaN and ±inf (a failed candidate's score) as null: strict JSON, readable everywhere."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x
+
+
 def save_model(model: ModelFile, path: str | PathLike[str]) -> Path:
     """Write the model file atomically (temp file + rename); returns the path."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(model.to_dict(), indent=1, allow_nan=True) + "\n"
+    text = json.dumps(_finite(model.to_dict()), indent=1, allow_nan=False) + "\n"
     return atomic_write_text(p, text)
 
 
@@ -103,7 +115,12 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
     try:
         targets = tuple(Target.from_dict(t, where=str(p)) for t in d["targets"])
         cands = tuple(
-            Candidate(c["target"], c["method"], c["description"], float(c["pearson"]))
+            Candidate(
+                c["target"],
+                c["method"],
+                c["description"],
+                float("nan") if c["pearson"] is None else float(c["pearson"]),
+            )
             for c in d.get("candidates", [])
         )
         return ModelFile(

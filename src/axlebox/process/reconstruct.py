@@ -14,12 +14,13 @@ long waves carry most of a profile's variance and almost no acceleration.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.errors import InputError
+from axlebox.errors import AxleboxWarning, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.modelfile import ModelFile
@@ -70,8 +71,22 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
                 f"ride {ride_name(table)} lacks {', '.join(missing)} "
                 f"needed to reconstruct {target.name}"
             )
-        ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
         unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
+        dead = [n for n in needs if not np.any(table.valid[n])]
+        if dead:  # a sensor that never worked on this ride: the reconstruction is null
+            warnings.warn(
+                f"ride {ride_name(table)}: {', '.join(dead)} has no valid sample; "
+                f"{recon_name(target.name)} is null",
+                AxleboxWarning,
+                stacklevel=2,
+            )
+            extra[recon_name(target.name)] = (
+                np.full(len(table), np.nan),
+                np.zeros(len(table), bool),
+                unit,
+            )
+            continue
+        ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
         extra[recon_name(target.name)] = (target.reconstruct(table), ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
     hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
@@ -126,20 +141,29 @@ def score_ride(
         reference = truth if truth in table.signals else target
         if reference not in table.signals:
             continue
+        if not (np.any(table.valid[name]) and np.any(table.valid[reference])):
+            continue  # nothing to compare
         u, ok_u = filled(table, reference)
         r, ok_r = filled(table, name)
         ok = ok_u & ok_r
+        if not ok.any():
+            continue
         if is_irregularity(target):
             dist = table.distance
-            if not np.isfinite(dist).all():
-                continue
+            coverage = ((table.meta.get("reconstruction") or {}).get("observable") or {}).get(
+                "coverage", {}
+            )
+            if not np.isfinite(dist).all() or coverage.get("D1", 0.0) < 0.95:
+                continue  # no distance, or D1 not observable at this speed: no number
             lo, hi = irregularity_band_m
             dx = lo / 8
             ud = _to_distance(u, dist, dx)
             rd = _to_distance(r, dist, dx)
+            trim = int(hi / dx)
+            if ud.size < 4 * trim:  # shorter than two longest waves each side: no number
+                continue
             band = (1.0 / hi, 1.0 / lo)
             ud, rd = bandpass(ud, fs=1 / dx, band=band), bandpass(rd, fs=1 / dx, band=band)
-            trim = int(hi / dx)
             ud, rd = ud[trim:-trim], rd[trim:-trim]
             out.append(
                 TargetScore(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import tomllib
+import warnings
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.errors import ConfigError, DataError, InputError
+from axlebox.errors import AxleboxWarning, ConfigError, DataError, InputError
 from axlebox.ingest import RideTable, read_ride, read_ride_table
 from axlebox.process.forces import bending_moment, wheel_forces
 from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
@@ -84,6 +85,12 @@ def vehicle_of(table: RideTable) -> Vehicle:
             return vehicle_from_dict(tomllib.loads(str(table.meta["vehicle_toml"])), source=where)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
         raise ConfigError(f"{where}: unreadable vehicle parameters ({err})") from err
+    warnings.warn(
+        f"ride {ride_name(table)} names no vehicle (axlebox.vehicle metadata): measured forces "
+        f"use the built-in Fals wagon's axle and lever arms; pass your vehicle file",
+        AxleboxWarning,
+        stacklevel=2,
+    )
     return load_vehicle()
 
 
@@ -119,13 +126,24 @@ def with_measured_forces(
     Sides without the four strain signals and the axle-box vertical acceleration are skipped;
     a table that already has the force signals keeps them.
     """
-    vehicle = vehicle or vehicle_of(table)
+    if vehicle is None:
+        if not any(n.startswith("ws1_") and ".strain." in n for n in table.signals):
+            return table
+        vehicle = vehicle_of(table)
     e, w = vehicle.axle.youngs_modulus, vehicle.axle.section_modulus
     extra = {}
     for side, box in _BOX.items():
         needed = [f"ws1_{side}.strain.{k}" for k in ("a1", "b1", "a2", "b2")]
         needed.append(f"{box}.acc.z")
         if not all(n in table.signals for n in needed) or f"ws1_{side}.force.z" in table.signals:
+            continue
+        if not all(np.any(table.valid[n]) for n in needed):
+            warnings.warn(
+                f"ride {ride_name(table)}: a ws1_{side} strain bridge or axle-box "
+                f"accelerometer has no valid sample; no measured ws1_{side} forces",
+                AxleboxWarning,
+                stacklevel=2,
+            )
             continue
         arrays = [filled(table, n) for n in needed]
         ok = np.logical_and.reduce([a[1] for a in arrays])

@@ -54,6 +54,7 @@ class Target:
     output: str | None = None
     highpass_hz: float | None = None
     validation: Mapping[str, Any] = field(default_factory=dict)
+    offset: float = 0.0  # siso: the identification mean of the input (the static load)
 
     def reconstruct(self, table: RideTable) -> FloatArray:
         """The reconstructed input over the ride's grid, shape (n,)."""
@@ -63,7 +64,7 @@ class Target:
             return self.inverse.apply(chans, ride_speed(table), fs=fs)
         assert self.output is not None
         y, _ = filled(table, self.output)
-        return np.asarray(invert_reconstruct(self.inverse, y - y.mean()))
+        return np.asarray(invert_reconstruct(self.inverse, y - y.mean())) + self.offset
 
     def describe(self) -> str:
         """Structure and orders in one line, e.g. ``arx(na=3, nb=10, nk=0), reflect``."""
@@ -87,6 +88,7 @@ class Target:
         if self.model is not None:
             out["model"] = self.model.to_dict()
             out["output"] = self.output
+            out["offset"] = self.offset
         return out
 
     @classmethod
@@ -109,6 +111,7 @@ class Target:
                 output=d.get("output"),
                 highpass_hz=d.get("highpass_hz"),
                 validation=dict(d.get("validation", {})),
+                offset=float(d.get("offset", 0.0)),
             )
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, ConfigError):

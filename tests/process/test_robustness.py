@@ -1,0 +1,97 @@
+"""What the reviewer found: dead sensors, strict JSON, SISO static load, bad seeds."""
+
+import dataclasses
+import json
+from types import MappingProxyType
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from axlebox.cli import cli
+from axlebox.errors import AxleboxWarning
+from axlebox.ingest import read_ride_table
+from axlebox.process.fit import Candidate, FitOptions, fit_targets
+from axlebox.process.modelfile import ModelFile, load_model, save_model
+from axlebox.process.reconstruct import reconstruct_ride, score_ride
+from axlebox.process.rides import with_measured_forces
+from axlebox.vehicle import G
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory):
+    from axlebox.process.demo import run_demo
+
+    demo = run_demo(
+        tmp_path_factory.mktemp("rob"),
+        seed=6,
+        train_rides=4,
+        train_duration_s=10.0,
+        test_rides=1,
+        test_duration_s=20.0,
+    )
+    return [with_measured_forces(read_ride_table(p)) for p in demo.tables], demo
+
+
+def _dead(table, name):
+    signals = dict(table.signals)
+    valid = dict(table.valid)
+    signals[name] = np.full(len(table), np.nan)
+    valid[name] = np.zeros(len(table), bool)
+    return dataclasses.replace(
+        table, signals=MappingProxyType(signals), valid=MappingProxyType(valid)
+    )
+
+
+def test_a_dead_accelerometer_gives_a_null_reconstruction_not_an_abort(tables):
+    tabs, demo = tables
+    model = load_model(demo.model)
+    ride = _dead(tabs[-1], "axlebox_fl.acc.z")
+    with pytest.warns(AxleboxWarning, match="axlebox_fl.acc.z has no valid sample"):
+        out = reconstruct_ride(ride, model)
+    assert not out.valid["recon.ws1_left.force.z"].any()
+    assert {s.target for s in score_ride(out)}.isdisjoint({"ws1_left.force.z"})
+
+
+def test_a_dead_strain_bridge_skips_that_side_with_a_warning(tables):
+    _, demo = tables
+    ride = _dead(read_ride_table(demo.tables[0]), "ws1_left.strain.a2")
+    with pytest.warns(AxleboxWarning, match="no measured ws1_left forces"):
+        out = with_measured_forces(ride)
+    assert "ws1_left.force.z" not in out.signals
+    assert "ws1_right.force.z" in out.signals
+
+
+def test_siso_reconstruction_carries_the_static_load(tables):
+    tabs, _ = tables
+    res = fit_targets(
+        tabs[:4],
+        ["truth.ws1_left.force.z"],
+        options=FitOptions(methods=("siso",), structures=("arx",), max_order=4),
+    )
+    model = ModelFile.from_fit(res, rate_hz=150.0)
+    recon = reconstruct_ride(tabs[-1], model).signals["recon.ws1_left.force.z"]
+    assert np.nanmean(recon) == pytest.approx(12800 * G / 4, rel=0.02)
+
+
+def test_model_file_is_strict_json_even_with_failed_candidates(tables, tmp_path):
+    _, demo = tables
+    model = load_model(demo.model)
+    bad = dataclasses.replace(
+        model,
+        candidates=(
+            *model.candidates,
+            Candidate("x", "siso", "bj: failed", float("nan")),
+            Candidate("x", "siso", "oe", float("-inf")),
+        ),
+    )
+    path = save_model(bad, tmp_path / "m.json")
+    json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    again = load_model(path)
+    assert np.isnan(again.candidates[-1].pearson)
+
+
+def test_negative_seed_is_a_usage_error(tmp_path):
+    res = CliRunner().invoke(cli, ["simulate", "--out", str(tmp_path), "--seed", "-1"])
+    assert res.exit_code == 2
+    assert "-1 is not in the range x>=0" in res.output
