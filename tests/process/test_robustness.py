@@ -95,3 +95,20 @@ def test_negative_seed_is_a_usage_error(tmp_path):
     res = CliRunner().invoke(cli, ["simulate", "--out", str(tmp_path), "--seed", "-1"])
     assert res.exit_code == 2
     assert "-1 is not in the range x>=0" in res.output
+
+
+def test_methods_are_compared_the_way_reconstruct_reports(tables):
+    tabs, _ = tables
+    res = fit_targets(
+        tabs[:4],
+        ["ws1_left.force.z"],
+        options=FitOptions(
+            methods=("miso", "siso"), structures=("arx",), max_order=4, lags=(5,), ridges=(1e-4,)
+        ),
+    )
+    (target,) = res.targets
+    assert target.method == "miso"  # the multi-channel inverse wins on validation rides
+    model = ModelFile.from_fit(res, rate_hz=150.0)
+    valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation]
+    reported = np.mean([s.pearson for t in valid for s in score_ride(reconstruct_ride(t, model))])
+    assert target.validation["pearson"] == pytest.approx(reported)

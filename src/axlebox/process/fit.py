@@ -309,6 +309,23 @@ def _pem_grid(structure: str, opts: FitOptions) -> dict[str, range]:
     return grids[structure]
 
 
+def _reported_score(target: Target, valid: Sequence[RideTable], *, rate_hz: float) -> float:
+    """Mean validation Pearson of a target as :func:`~.reconstruct.score_ride` reports it."""
+    # imported here: reconstruct → modelfile → fit would otherwise be a cycle
+    from axlebox.process.modelfile import ModelFile
+    from axlebox.process.reconstruct import reconstruct_ride, score_ride
+
+    model = ModelFile((target,), rate_hz, (), (), ())
+    short = target.name.removeprefix("truth.")
+    scores = [
+        s.pearson
+        for t in valid
+        for s in score_ride(reconstruct_ride(t, model))
+        if s.target == short
+    ]
+    return float(np.mean(scores)) if scores else -np.inf
+
+
 def fit_targets(
     tables: Sequence[RideTable],
     targets: Sequence[str],
@@ -354,6 +371,10 @@ def fit_targets(
         else:
             found = _fit_multichannel(targets, method, ident, valid, chans, opts, log)
         for name, (r, cand) in found.items():
+            if len(opts.methods) > 1:
+                # each method selects its own candidates by its own score; across methods,
+                # compare like `axlebox reconstruct` reports (raw reference, irregularities in D1)
+                r = _reported_score(cand, valid, rate_hz=ident[0].rate_hz)
             if name not in best or r > best[name][0]:
                 best[name] = (r, cand)
     fitted = []
