@@ -112,3 +112,31 @@ def test_methods_are_compared_the_way_reconstruct_reports(tables):
     valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation]
     reported = np.mean([s.pearson for t in valid for s in score_ride(reconstruct_ride(t, model))])
     assert target.validation["pearson"] == pytest.approx(reported)
+
+
+def test_reconstruct_refuses_to_overwrite_its_inputs(tables, tmp_path):
+    _, demo = tables
+    src = demo.tables[-1]
+    res = CliRunner().invoke(
+        cli, ["reconstruct", str(src), "--model", str(demo.model), "--out", str(src.parent)]
+    )
+    assert res.exit_code == 1
+    assert "would overwrite its own ride table" in res.stderr
+    other = tmp_path / "x" / src.name
+    other.parent.mkdir()
+    other.write_bytes(src.read_bytes())
+    res = CliRunner().invoke(
+        cli,
+        [
+            "reconstruct",
+            str(src),
+            str(other),
+            "--model",
+            str(demo.model),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+    )
+    assert res.exit_code == 1
+    assert "would both write" in res.stderr
+    assert not (tmp_path / "o").exists()

@@ -13,6 +13,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from axlebox.errors import InputError
 from axlebox.ingest import RideTable, write_ride_table
 from axlebox.process.fit import FitOptions, fit_targets
 from axlebox.process.modelfile import ModelFile, load_model, save_model
@@ -80,6 +81,20 @@ def reconstruct_files(
     """Reconstruct every ride with the model file; write ``<out_dir>/<stem>.parquet`` each."""
     model = load_model(model_path)
     out = Path(out_dir)
+    stems: dict[str, Path] = {}
+    for p in paths:
+        src = Path(p)
+        if src.stem in stems:
+            raise InputError(
+                f"{src} and {stems[src.stem]} would both write "
+                f"{out / (src.stem + '.parquet')}; reconstruct them separately"
+            )
+        stems[src.stem] = src
+        if (out / f"{src.stem}.parquet").resolve() == src.resolve():
+            raise InputError(
+                f"{src}: the reconstruction would overwrite its own ride table; "
+                f"choose another --out"
+            )
     out.mkdir(parents=True, exist_ok=True)
     done = []
     for p in paths:
