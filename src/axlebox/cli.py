@@ -378,6 +378,13 @@ def fit(
     chosen = methods or ("miso",)
     outs = _split(outputs)
     siso_only = set(chosen) == {"siso"}
+    if outs and "siso" in chosen and not siso_only:
+        raise click.UsageError(
+            "--output means the SISO outputs with --method siso alone and the "
+            "channel set otherwise: fit the two kinds separately"
+        )
+    if (structures or invert_method != "reflect") and "siso" not in chosen:
+        raise click.UsageError("--structure and --invert apply to --method siso only")
     opts = FitOptions(
         methods=tuple(chosen),
         structures=tuple(structures or ("arx", "oe")),

@@ -36,7 +36,7 @@ from axlebox.process.invert import reconstruct as invert_reconstruct
 from axlebox.process.miso import FeatureSpec, feature_matrix, normal_equations
 from axlebox.process.rides import filled, ride_name, ride_speed
 from axlebox.process.sysid import PolyModel, arx_search, pem_search
-from axlebox.process.targets import Target, is_irregularity, target_highpass
+from axlebox.process.targets import Target, is_irregularity, speed_for, target_highpass
 
 __all__ = ["METHODS", "FitOptions", "default_channels", "fit_targets", "siso_output", "split_rides"]
 
@@ -178,14 +178,14 @@ def _fit_multichannel(
         ne = normal_equations(
             (
                 (
-                    feature_matrix(chans(t), ride_speed(t), spec, fs=fs),
+                    feature_matrix(chans(t), speed_for(t, spec), spec, fs=fs),
                     {n: refs_id[n][k] for n in names},
                 )
                 for k, t in enumerate(ident)
             ),
             spec,
         )
-        val_feats = [feature_matrix(chans(t), ride_speed(t), spec, fs=fs) for t in valid]
+        val_feats = [feature_matrix(chans(t), speed_for(t, spec), spec, fs=fs) for t in valid]
         for ridge in opts.ridges:
             for name in names:
                 inv = ne.solve(name, ridge)
@@ -353,6 +353,13 @@ def fit_targets(
     opts = options or FitOptions()
     if not targets:
         raise InputError("name at least one input signal to reconstruct")
+    columns = [t.removeprefix("truth.") for t in targets]
+    clash = sorted({c for c in columns if columns.count(c) > 1})
+    if clash:
+        raise InputError(
+            f"targets would share the reconstruction column recon.{clash[0]}: give "
+            f"either the measured or the true signal, not both"
+        )
     ident, valid = split_rides(tables, validation=validation)
     rates = {t.rate_hz for t in tables}
     if len(rates) != 1:

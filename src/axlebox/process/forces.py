@@ -16,6 +16,11 @@ Sign conventions and statics (outboard journals, as on freight wagons), per side
 
 So ``[P, Y_out]ᵀ = C·[M₁, M₂]ᵀ`` with ``C = [[u₁, 0], [d_w, −r₀]]⁻¹``; a measured calibration
 matrix may replace C.
+
+Approximation: the axle's own mass is lumped with the wheel, so the inertia of the axle between
+the wheel and section 2 is left out of ``M₂`` (the simulator makes the same assumption, so its
+"measured" forces cannot show the error; on a real wheelset it is a few hundred N plus a part
+proportional to a_z — calibrate with a rig matrix when it matters).
 """
 
 from __future__ import annotations

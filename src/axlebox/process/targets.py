@@ -18,13 +18,20 @@ from axlebox.errors import ConfigError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import Inverse
 from axlebox.process.invert import reconstruct as invert_reconstruct
-from axlebox.process.miso import MisoInverse
+from axlebox.process.miso import FeatureSpec, MisoInverse
 from axlebox.process.rides import filled, ride_speed
 from axlebox.process.sysid import PolyModel
 
-__all__ = ["Target", "is_irregularity", "target_highpass"]
+__all__ = ["Target", "is_irregularity", "speed_for", "target_highpass"]
 
 FloatArray = NDArray[np.float64]
+
+
+def speed_for(table: RideTable, spec: FeatureSpec) -> FloatArray:
+    """The ride's speed where the features use it (``vel_v``), else zeros (none needed)."""
+    if "vel_v" in spec.kinds:
+        return ride_speed(table)
+    return np.zeros(len(table))
 
 
 def is_irregularity(name: str) -> bool:
@@ -61,7 +68,7 @@ class Target:
         fs = table.rate_hz
         if isinstance(self.inverse, MisoInverse):
             chans = {c: filled(table, c)[0] for c in self.inverse.spec.channels}
-            return self.inverse.apply(chans, ride_speed(table), fs=fs)
+            return self.inverse.apply(chans, speed_for(table, self.inverse.spec), fs=fs)
         assert self.output is not None
         y, _ = filled(table, self.output)
         return np.asarray(invert_reconstruct(self.inverse, y - y.mean())) + self.offset
