@@ -358,6 +358,12 @@ _RIDES = click.argument(
     metavar="RIDE_ID[,…]",
     help="Rides to validate on (default: every second ride by speed).",
 )
+@click.option(
+    "--vehicle",
+    "vehicle_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 @_library_errors
 def fit(
@@ -369,12 +375,15 @@ def fit(
     structures: tuple[str, ...],
     invert_method: str,
     validation: tuple[str, ...],
+    vehicle_file: Path | None,
     as_json: bool,
 ) -> None:
     """Identify, select and invert models that reconstruct INPUT signals from accelerations."""
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
+    from axlebox.vehicle import load_vehicle
 
+    vehicle = load_vehicle(vehicle_file) if vehicle_file is not None else None
     chosen = methods or ("miso",)
     outs = _split(outputs)
     siso_only = set(chosen) == {"siso"}
@@ -400,6 +409,7 @@ def fit(
             validation=_split(validation) or None,
             options=opts,
             progress=advance,
+            vehicle=vehicle,
         )
     summary = {
         "model": str(out_file),
@@ -447,15 +457,29 @@ def fit(
     required=True,
     help="Directory for the reconstruction tables (Parquet).",
 )
+@click.option(
+    "--vehicle",
+    "vehicle_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print scores as JSON.")
 @_library_errors
-def reconstruct(rides: tuple[Path, ...], model_file: Path, out_dir: Path, as_json: bool) -> None:
+def reconstruct(
+    rides: tuple[Path, ...],
+    model_file: Path,
+    out_dir: Path,
+    vehicle_file: Path | None,
+    as_json: bool,
+) -> None:
     """Reconstruct forces and irregularities of RIDES from their accelerations alone."""
     from axlebox.process.pipeline import reconstruct_files
     from axlebox.process.reconstruct import results_table
+    from axlebox.vehicle import load_vehicle
 
+    vehicle = load_vehicle(vehicle_file) if vehicle_file is not None else None
     with _progress(len(rides), "reconstructing") as advance:
-        done = reconstruct_files(rides, model_file, out_dir, progress=advance)
+        done = reconstruct_files(rides, model_file, out_dir, progress=advance, vehicle=vehicle)
     if as_json:
         click.echo(
             json.dumps(

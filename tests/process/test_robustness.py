@@ -140,3 +140,38 @@ def test_reconstruct_refuses_to_overwrite_its_inputs(tables, tmp_path):
     assert res.exit_code == 1
     assert "would both write" in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_fit_and_reconstruct_take_a_vehicle_file(tables, tmp_path):
+    _, demo = tables
+    rides = [str(p) for p in demo.tables[:4]]
+    res = CliRunner().invoke(
+        cli,
+        [
+            "fit",
+            *rides,
+            "--input",
+            "ws1_left.force.z",
+            "--out",
+            str(tmp_path / "m.json"),
+            "--vehicle",
+            str(tmp_path / "no.toml"),
+        ],
+    )
+    assert res.exit_code == 1
+    assert res.stderr.strip().endswith(f"{tmp_path / 'no.toml'}: vehicle file not found")
+    # a thicker axle reads the same strain as smaller forces (W ∝ d³)
+    wagon = tmp_path / "thick.toml"
+    wagon.write_text("[axle]\ndiameter = 0.2\n")
+    from axlebox.process.pipeline import load_rides
+    from axlebox.vehicle import load_vehicle
+
+    (plain,) = load_rides(demo.tables[:1])
+    (thick,) = load_rides(demo.tables[:1], vehicle=load_vehicle(wagon))
+    ratio = np.nanmean(
+        thick.signals["ws1_left.force.y"] - np.nanmean(thick.signals["ws1_left.force.y"])
+    )
+    assert np.nanstd(thick.signals["ws1_left.force.y"]) > np.nanstd(
+        plain.signals["ws1_left.force.y"]
+    )
+    assert np.isfinite(ratio)

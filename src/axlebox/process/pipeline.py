@@ -19,6 +19,7 @@ from axlebox.process.fit import FitOptions, fit_targets
 from axlebox.process.modelfile import ModelFile, load_model, save_model
 from axlebox.process.reconstruct import TargetScore, reconstruct_ride, score_ride
 from axlebox.process.rides import load_ride, with_measured_forces
+from axlebox.vehicle import Vehicle
 
 __all__ = ["ReconstructedRide", "fit_files", "load_rides", "reconstruct_files"]
 
@@ -27,12 +28,14 @@ def load_rides(
     paths: Sequence[str | PathLike[str]],
     *,
     progress: Callable[[str], None] | None = None,
+    vehicle: Vehicle | None = None,
     **ingest_options: Any,
 ) -> list[RideTable]:
-    """Ride tables of every path, with measured forces derived from strain where possible."""
+    """Ride tables of every path, with measured forces derived from strain where possible
+    (with ``vehicle``'s axle and lever arms; default: the vehicle each ride names)."""
     tables = []
     for p in paths:
-        tables.append(with_measured_forces(load_ride(p, **ingest_options)))
+        tables.append(with_measured_forces(load_ride(p, **ingest_options), vehicle))
         if progress:
             progress(Path(p).name)
     return tables
@@ -48,9 +51,10 @@ def fit_files(
     validation: Sequence[str] | None = None,
     options: FitOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    vehicle: Vehicle | None = None,
 ) -> ModelFile:
     """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file."""
-    tables = load_rides(paths, progress=progress)
+    tables = load_rides(paths, progress=progress, vehicle=vehicle)
     result = fit_targets(
         tables, targets, channels=channels, outputs=outputs, validation=validation, options=options
     )
@@ -76,6 +80,7 @@ def reconstruct_files(
     out_dir: str | PathLike[str],
     *,
     progress: Callable[[str], None] | None = None,
+    vehicle: Vehicle | None = None,
     **ingest_options: Any,
 ) -> list[ReconstructedRide]:
     """Reconstruct every ride with the model file; write ``<out_dir>/<stem>.parquet`` each."""
@@ -99,7 +104,9 @@ def reconstruct_files(
     done = []
     for p in paths:
         src = Path(p)
-        table = reconstruct_ride(with_measured_forces(load_ride(src, **ingest_options)), model)
+        table = reconstruct_ride(
+            with_measured_forces(load_ride(src, **ingest_options), vehicle), model
+        )
         target = write_ride_table(table, out / f"{src.stem}.parquet")
         obs = table.meta["reconstruction"]["observable"]
         done.append(
