@@ -160,7 +160,7 @@ def test_fit_and_reconstruct_take_a_vehicle_file(tables, tmp_path):
     )
     assert res.exit_code == 1
     assert res.stderr.strip().endswith(f"{tmp_path / 'no.toml'}: vehicle file not found")
-    # a thicker axle reads the same strain as smaller forces (W ∝ d³)
+    # the same strain on a thicker axle means larger forces (W ∝ d³)
     wagon = tmp_path / "thick.toml"
     wagon.write_text("[axle]\ndiameter = 0.2\n")
     from axlebox.process.pipeline import load_rides
@@ -168,10 +168,7 @@ def test_fit_and_reconstruct_take_a_vehicle_file(tables, tmp_path):
 
     (plain,) = load_rides(demo.tables[:1])
     (thick,) = load_rides(demo.tables[:1], vehicle=load_vehicle(wagon))
-    ratio = np.nanmean(
-        thick.signals["ws1_left.force.y"] - np.nanmean(thick.signals["ws1_left.force.y"])
-    )
-    assert np.nanstd(thick.signals["ws1_left.force.y"]) > np.nanstd(
-        plain.signals["ws1_left.force.y"]
-    )
-    assert np.isfinite(ratio)
+    # Y_out = (P·d_w − M₂)/r₀ with M ∝ W = πd³/32: exactly (0.2/0.16)³ times larger
+    y_thick = np.nanstd(thick.signals["ws1_left.force.y"])
+    y_plain = np.nanstd(plain.signals["ws1_left.force.y"])
+    assert y_thick / y_plain == pytest.approx((0.2 / 0.16) ** 3, rel=1e-6)
