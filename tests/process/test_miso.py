@@ -134,3 +134,15 @@ def test_memory_light_apply_equals_the_full_lagged_product():
     inv = fit_miso([(x, v, x["c1"] ** 2)], FeatureSpec(("c0", "c1", "c2"), lags=4), fs=FS)
     full = inv.apply_features(feature_matrix(x, v, inv.spec, fs=FS))
     np.testing.assert_allclose(inv.apply(x, v, fs=FS), full, rtol=1e-12, atol=1e-9)
+
+
+def test_speed_scaling_is_clamped_to_the_identification_speeds():
+    x, _ = _rides(n_rides=1, n=600, seed=2)[0]
+    spec = FeatureSpec(("c0",), kinds=("vel_v",), lags=0, speed_range=(10.0, 20.0))
+    at = {v: feature_matrix(x, np.full(600, v), spec, fs=FS) for v in (0.0, 5.0, 10.0, 40.0, 20.0)}
+    np.testing.assert_array_equal(at[0.0], at[10.0])  # a stop scales like the slowest fitted ride
+    np.testing.assert_array_equal(at[5.0], at[10.0])
+    np.testing.assert_array_equal(at[40.0], at[20.0])
+    np.testing.assert_allclose(at[10.0], 2 * at[20.0])
+    again = FeatureSpec.from_dict(spec.to_dict())
+    assert again.speed_range == (10.0, 20.0)

@@ -166,7 +166,12 @@ def _fit_multichannel(
             FeatureSpec(channels, kinds=("acc",), lags=opts.fir_lags, highpass_hz=opts.highpass_hz)
         ]
     else:
-        specs = [FeatureSpec(channels, lags=lag, highpass_hz=opts.highpass_hz) for lag in opts.lags]
+        speeds = np.concatenate([np.abs(ride_speed(t)) for t in ident])
+        speed_range = (max(float(np.min(speeds)), 1.0), float(np.max(speeds)))
+        specs = [
+            FeatureSpec(channels, lags=lag, highpass_hz=opts.highpass_hz, speed_range=speed_range)
+            for lag in opts.lags
+        ]
 
     def chans(t: RideTable) -> dict[str, FloatArray]:
         return {c: filled(t, c)[0] for c in channels}

@@ -64,6 +64,9 @@ class FeatureSpec:
     lags: int = 10
     highpass_hz: float = 0.3
     speed_ref: float = 20.0
+    #: |speed| is clamped to this range (m/s) in ``vel_v``: the identification rides' speeds,
+    #: so stops and crawling do not extrapolate the 1/V scaling far outside what was fitted
+    speed_range: tuple[float, float] = (1.0, 100.0)
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -88,16 +91,19 @@ class FeatureSpec:
             "lags": self.lags,
             "highpass_hz": self.highpass_hz,
             "speed_ref": self.speed_ref,
+            "speed_range": list(self.speed_range),
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> FeatureSpec:
+        lo, hi = d.get("speed_range", (1.0, 100.0))
         return cls(
             channels=tuple(d["channels"]),
             kinds=tuple(d["kinds"]),
             lags=int(d["lags"]),
             highpass_hz=float(d["highpass_hz"]),
             speed_ref=float(d["speed_ref"]),
+            speed_range=(float(lo), float(hi)),
         )
 
 
@@ -156,8 +162,9 @@ def base_features(
     if {"vel", "disp", "vel_v"} & set(spec.kinds):
         blocks["vel"] = _integrate(x, fs, spec.highpass_hz)
         blocks["disp"] = _integrate(blocks["vel"], fs, spec.highpass_hz)
-        speed_abs = np.abs(np.nan_to_num(v, nan=spec.speed_ref))
-        ratio = spec.speed_ref / np.maximum(speed_abs, 1.0)
+        lo, hi = spec.speed_range
+        speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
+        ratio = spec.speed_ref / speed_abs
         blocks["vel_v"] = blocks["vel"] * ratio[:, None]
     return np.hstack([blocks[k] for k in spec.kinds])
 
