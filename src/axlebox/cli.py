@@ -12,12 +12,15 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
 from axlebox import __version__
 from axlebox.errors import AxleboxError, AxleboxWarning
+
+if TYPE_CHECKING:
+    from axlebox.vehicle import Vehicle
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -301,6 +304,19 @@ def _split(values: tuple[str, ...]) -> list[str]:
 _RIDES = click.argument(
     "rides", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path)
 )
+_STATICS_VEHICLE = click.option(
+    "--vehicle",
+    "vehicle_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
+)
+
+
+def _statics_vehicle(path: Path | None) -> Vehicle | None:
+    """The ``--vehicle`` file, loaded (None: each ride's own vehicle)."""
+    from axlebox.vehicle import load_vehicle
+
+    return load_vehicle(path) if path is not None else None
 
 
 @cli.command()
@@ -358,12 +374,7 @@ _RIDES = click.argument(
     metavar="RIDE_ID[,…]",
     help="Rides to validate on (default: every second ride by speed).",
 )
-@click.option(
-    "--vehicle",
-    "vehicle_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
-)
+@_STATICS_VEHICLE
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 @_library_errors
 def fit(
@@ -381,9 +392,8 @@ def fit(
     """Identify, select and invert models that reconstruct INPUT signals from accelerations."""
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
-    from axlebox.vehicle import load_vehicle
 
-    vehicle = load_vehicle(vehicle_file) if vehicle_file is not None else None
+    vehicle = _statics_vehicle(vehicle_file)
     chosen = methods or ("miso",)
     outs = _split(outputs)
     siso_only = set(chosen) == {"siso"}
@@ -457,12 +467,7 @@ def fit(
     required=True,
     help="Directory for the reconstruction tables (Parquet).",
 )
-@click.option(
-    "--vehicle",
-    "vehicle_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
-)
+@_STATICS_VEHICLE
 @click.option("--json", "as_json", is_flag=True, help="Print scores as JSON.")
 @_library_errors
 def reconstruct(
@@ -475,9 +480,8 @@ def reconstruct(
     """Reconstruct forces and irregularities of RIDES from their accelerations alone."""
     from axlebox.process.pipeline import reconstruct_files
     from axlebox.process.reconstruct import results_table
-    from axlebox.vehicle import load_vehicle
 
-    vehicle = load_vehicle(vehicle_file) if vehicle_file is not None else None
+    vehicle = _statics_vehicle(vehicle_file)
     with _progress(len(rides), "reconstructing") as advance:
         done = reconstruct_files(rides, model_file, out_dir, progress=advance, vehicle=vehicle)
     if as_json:
