@@ -6,13 +6,13 @@ Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr 
 
 from __future__ import annotations
 
-import functools
 import json
+import math
 import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -22,28 +22,53 @@ from axlebox.errors import AxleboxError, AxleboxWarning
 if TYPE_CHECKING:
     from axlebox.vehicle import Vehicle
 
-F = TypeVar("F", bound=Callable[..., Any])
+
+def _internal_error_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or repr(err)
+    return (
+        f"axlebox: internal error: {type(err).__name__}: {text[:500]} "
+        "(rerun with --debug for the traceback)"
+    )
 
 
-def _library_errors(func: F) -> F:
-    """Turn library errors into one line on stderr and a non-zero exit."""
+class _Verbs(click.Group):
+    """The command group; every verb's errors end here as one line on stderr, exit code 1.
 
-    @functools.wraps(func)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+    Library errors (:class:`AxleboxError`) and ``OSError`` (a disk, a permission or a path
+    the library did not foresee) print ``axlebox: error: …``; any other exception is a bug or
+    a library change and prints ``axlebox: internal error: <Type>: …``. ``--debug`` raises
+    instead. Click's own exceptions (usage errors, exit, abort) keep their meaning.
+    """
+
+    def invoke(self, ctx: click.Context) -> Any:
         try:
-            return func(*args, **kwargs)
+            return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
         except (AxleboxError, OSError) as err:
-            # OSError: a disk, a permission or a path the library did not foresee — still one line
-            if click.get_current_context().find_root().params.get("debug"):
+            if ctx.params.get("debug"):
                 raise
             click.echo(f"axlebox: error: {err}", err=True)
             sys.exit(1)
+        except Exception as err:
+            if ctx.params.get("debug"):
+                raise
+            click.echo(_internal_error_line(err), err=True)
+            sys.exit(1)
 
-    return wrapper  # type: ignore[return-value]
+
+class _Number(click.FloatRange):
+    """A finite number inside ``[low, high]`` (NaN and infinities refused; bounds in --help)."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number.", param, ctx)
+        return number
 
 
-def _parse_range(text: str, *, name: str) -> tuple[float, float]:
-    """Parse ``"30..100"`` (or a single number) into a (low, high) pair."""
+def _parse_range(text: str, *, name: str, bounds: tuple[float, float]) -> tuple[float, float]:
+    """Parse ``"30..100"`` (or a single number) into a (low, high) pair inside ``bounds``."""
     lo, sep, hi = text.partition("..")
     try:
         low = float(lo)
@@ -54,10 +79,14 @@ def _parse_range(text: str, *, name: str) -> tuple[float, float]:
         ) from None
     if high < low:
         raise click.BadParameter(f"LOW must not exceed HIGH, got {text!r}", param_hint=name)
+    if not (bounds[0] <= low and high <= bounds[1]):  # also refuses NaN
+        raise click.BadParameter(
+            f"expected values from {bounds[0]:g} to {bounds[1]:g}, got {text!r}", param_hint=name
+        )
     return low, high
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Verbs, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="axlebox")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
 def cli(debug: bool) -> None:
@@ -72,7 +101,7 @@ def cli(debug: bool) -> None:
     required=True,
     help="Directory for the MCAP ride logs (created if missing).",
 )
-@click.option("--rides", type=click.IntRange(min=1), default=8, show_default=True)
+@click.option("--rides", type=click.IntRange(1, 10_000), default=8, show_default=True)
 @click.option(
     "--seed",
     type=click.IntRange(min=0),
@@ -82,20 +111,20 @@ def cli(debug: bool) -> None:
 )
 @click.option(
     "--duration",
-    type=click.FloatRange(min=1.0),
+    type=_Number(1.0, 86_400.0),
     default=20.0,
     show_default=True,
-    help="Seconds per ride.",
+    help="Seconds per ride (1 to 86 400).",
 )
 @click.option(
     "--speed-kmh",
     default="30..100",
     show_default=True,
-    help="Speed, or LOW..HIGH spread over the rides.",
+    help="Speed, or LOW..HIGH spread over the rides (1 to 200 km/h).",
 )
 @click.option(
     "--speed-variation",
-    type=click.FloatRange(0.0, 0.5),
+    type=_Number(0.0, 0.5),
     default=0.0,
     show_default=True,
     help="Relative speed variation within a ride (0 = constant).",
@@ -117,21 +146,20 @@ def cli(debug: bool) -> None:
 )
 @click.option(
     "--drop-rate",
-    type=click.FloatRange(0.0, 0.5),
+    type=_Number(0.0, 0.5),
     default=0.001,
     show_default=True,
     help="Fraction of sensor messages lost.",
 )
 @click.option(
     "--jitter-ms",
-    type=click.FloatRange(min=0.0),
+    type=_Number(0.0, 100.0),
     default=0.2,
     show_default=True,
-    help="Standard deviation of the header-stamp jitter.",
+    help="Standard deviation of the header-stamp jitter, 0 to 100 ms.",
 )
 @click.option("--vehicle-id", default="fals-01", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-@_library_errors
 def simulate(
     out_dir: Path,
     rides: int,
@@ -151,7 +179,7 @@ def simulate(
     from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
 
     vehicle = load_vehicle(vehicle_file)
-    low, high = _parse_range(speed_kmh, name="--speed-kmh")
+    low, high = _parse_range(speed_kmh, name="--speed-kmh", bounds=(1.0, 200.0))
     sensors = SensorOptions(drop_rate=drop_rate, jitter_s=jitter_ms * 1e-3)
     written = []
     with _progress(rides, "simulating") as advance:
@@ -193,10 +221,10 @@ def simulate(
 )
 @click.option(
     "--rate",
-    type=click.FloatRange(min=0.0, min_open=True),
+    type=_Number(1.0, 10_000.0),
     default=150.0,
     show_default=True,
-    help="Grid rate in Hz.",
+    help="Grid rate in Hz (1 to 10 000).",
 )
 @click.option(
     "--time-source",
@@ -207,10 +235,10 @@ def simulate(
 )
 @click.option(
     "--max-gap",
-    type=click.FloatRange(min=0.0),
+    type=_Number(0.0, 3600.0),
     default=0.05,
     show_default=True,
-    help="Gaps longer than this many seconds (or 2.5 periods) stay NaN.",
+    help="Gaps longer than this many seconds (or 2.5 periods) stay NaN (0 to 3600).",
 )
 @click.option(
     "--require",
@@ -223,7 +251,6 @@ def simulate(
     "--lenient", is_flag=True, help="Record recoverable problems in the report instead of failing."
 )
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-@_library_errors
 def ingest(
     rides: tuple[Path, ...],
     out_dir: Path,
@@ -376,7 +403,6 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
 )
 @_STATICS_VEHICLE
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-@_library_errors
 def fit(
     rides: tuple[Path, ...],
     inputs: tuple[str, ...],
@@ -469,7 +495,6 @@ def fit(
 )
 @_STATICS_VEHICLE
 @click.option("--json", "as_json", is_flag=True, help="Print scores as JSON.")
-@_library_errors
 def reconstruct(
     rides: tuple[Path, ...],
     model_file: Path,
@@ -525,7 +550,6 @@ def reconstruct(
     show_default=True,
 )
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@_library_errors
 def demo(out_dir: Path, seed: int) -> None:
     """The whole pipeline on a built-in simulated fleet, like the paper's experiment.
 
@@ -622,7 +646,6 @@ def batch(
     help="Model file from `axlebox fit`: adds the model diagnostics.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-@_library_errors
 def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json: bool) -> None:
     """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
     from axlebox.viz import write_recordings
@@ -654,14 +677,13 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
 )
 @click.option(
     "--segment-m",
-    type=click.FloatRange(min=1.0),
+    type=_Number(1.0, 100_000.0),
     default=200.0,
     show_default=True,
-    help="Track-segment length in m (e.g. 25 for peaks).",
+    help="Track-segment length in m (e.g. 25 for peaks; 1 to 100 000).",
 )
 @click.option("--no-passes", is_flag=True, help="Skip the multi-pass tables of the routes.")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-@_library_errors
 def export_(
     rides: tuple[Path, ...],
     out_dir: Path,

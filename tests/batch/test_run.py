@@ -353,3 +353,20 @@ def test_two_copies_of_one_ride_are_done_once(fleet: dict[str, Path], tmp_path: 
     report = run_batch([tmp_path / "logs"], fleet["model"], tmp_path / "out", workers=1)
     assert [Path(r.source).parent.name for r in report.ok] == ["a"]
     assert [Path(s).parent.name for s in report.skipped] == ["b"]
+
+
+def test_a_bug_in_a_stage_is_a_one_line_internal_error(
+    fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from axlebox.batch import process_ride
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise TypeError("reconstruct_ride() got an unexpected keyword argument 'x'")
+
+    monkeypatch.setattr("axlebox.process.reconstruct.reconstruct_ride", broken)
+    ride = sorted(fleet["rides"].glob("*.mcap"))[0]
+    result = process_ride(_task(ride, 0, fleet, tmp_path))
+    assert result.status == "failed"
+    assert result.error == (
+        "internal error: TypeError: reconstruct_ride() got an unexpected keyword argument 'x'"
+    )

@@ -28,6 +28,7 @@ from types import MappingProxyType
 from typing import Any
 
 from axlebox.atomic import atomic_path
+from axlebox.errors import AxleboxError
 
 __all__ = [
     "DATASETS_DIR",
@@ -271,7 +272,9 @@ def process_ride(task: RideTask) -> RideResult:
         except Exception as err:  # failure isolation: every error of one ride is its result
             return failed_result(
                 task,
-                one_line(err),
+                one_line(err)
+                if isinstance(err, AxleboxError | OSError)
+                else f"internal error: {one_line(err)}",
                 samples=samples,
                 messages=messages,
                 outputs=tuple(outputs),

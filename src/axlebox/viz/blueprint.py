@@ -141,6 +141,6 @@ def build_blueprint(
     return rrb.Blueprint(
         rrb.Tabs(*tabs, active_tab=active),
         rrb.TimePanel(timeline=TIMESTAMP),
-        rrb.SelectionPanel(expanded=False),
+        rrb.SelectionPanel(state=rrb.PanelState.Collapsed),
         collapse_panels=False,
     )
