@@ -83,7 +83,7 @@ ROLE_GROUPS = frozenset({"force", "irregularity"})
 
 @dataclass(frozen=True)
 class SignalName:
-    """The parts of a signal name (DESIGN.md naming)."""
+    """The parts of a signal name (``<place>.<quantity>.<axis>``)."""
 
     signal: str
     role: str

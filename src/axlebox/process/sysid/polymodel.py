@@ -217,7 +217,7 @@ class PolyModel:
     structure : str
         Structure name (``"arx"``, ``"armax"``, ``"oe"``, ``"bj"``, ``"ararx"``, ``"pem"``).
     input_names, output_name : optional
-        Signal names (DESIGN.md naming), kept in the model file.
+        Signal names (``<place>.<quantity>.<axis>``), kept in the model file.
 
     Examples
     --------
