@@ -128,7 +128,7 @@ def test_update_passes_recovers_the_known_start_errors(route):
 
 def test_passes_give_mean_spread_and_trend_per_segment(route):
     root, _, _ = route
-    df = pd.read_parquet(root / "passes/route=route-a/passes.parquet")
+    df = pd.read_parquet(root / "passes/route=route-a/passes.parquet", partitioning=None)
     assert list(df.columns) == [c.name for c in PASSES_COLUMNS]
     d1 = df[(df.band == "D1") & (df.signal == "recon.ws1_left.irr.z")].set_index("segment_index")
     seg = pd.read_parquet(root / "segments", filters=[("ride_id", "=", "veh-1-r000")])

@@ -46,7 +46,7 @@ def read_ride_table(path: str | PathLike[str]) -> RideTable:
     """
     p = Path(path)
     try:
-        arrow = pq.read_table(p)
+        arrow = pq.read_table(p, partitioning=None)  # a file, not a dataset: no hive columns
     except FileNotFoundError as err:
         raise IngestError(p, "file not found") from err
     except (pa.ArrowInvalid, OSError) as err:
