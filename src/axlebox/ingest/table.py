@@ -137,15 +137,22 @@ class RideTable:
             raise IngestError(source, f"not a ride table: no {METADATA_KEY.decode()!r} metadata")
         try:
             meta = json.loads(raw)
-        except ValueError as err:
+        except (ValueError, RecursionError) as err:
             raise IngestError(source, f"ride table metadata is not JSON: {err}") from err
+        if not isinstance(meta, dict):
+            raise IngestError(
+                source, f"ride table metadata must be a JSON object, got {meta!r:.40}"
+            )
         if meta.get("schema") != SCHEMA_NAME:
             raise IngestError(source, f"not a ride table: schema {meta.get('schema')!r}")
+        rate_hz = _check_meta(meta, source)
         for col in ("time", "distance"):
             if col not in table.column_names:
                 raise IngestError(source, f"ride table lacks the {col!r} column")
-        time = table.column("time").cast(pa.int64()).to_numpy()
-        distance = table.column("distance").to_numpy(zero_copy_only=False).astype(np.float64)
+        if len(set(table.column_names)) != table.num_columns:
+            raise IngestError(source, "ride table has two columns of the same name")
+        time = _check_time(table.column("time"), rate_hz, source)
+        distance = _float_column(table, "distance", source)
         signals: dict[str, np.ndarray] = {}
         valid: dict[str, np.ndarray] = {}
         units: dict[str, str] = {}
@@ -154,8 +161,15 @@ class RideTable:
                 continue
             col = table.column(f.name)
             valid[f.name] = ~np.asarray(col.is_null().to_numpy(zero_copy_only=False), bool)
-            values = col.to_numpy(zero_copy_only=False).astype(np.float64)
+            values = _float_column(table, f.name, source)
             values[~valid[f.name]] = np.nan
+            bad = valid[f.name] & ~np.isfinite(values)
+            if bad.any():
+                raise IngestError(
+                    source,
+                    f"signal {f.name!r} holds {int(bad.sum())} NaN or infinite values marked "
+                    "valid (invalid samples must be nulls)",
+                )
             signals[f.name] = values
             units[f.name] = (f.metadata or {}).get(b"unit", b"").decode()
         return cls(
@@ -164,6 +178,71 @@ class RideTable:
             signals=MappingProxyType(signals),
             valid=MappingProxyType(valid),
             units=MappingProxyType(units),
-            rate_hz=float(meta.get("rate_hz", 0.0)),
+            rate_hz=rate_hz,
             meta=MappingProxyType(meta),
         )
+
+
+#: Metadata keys whose JSON type the stages rely on (absent or null is allowed).
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "vehicle": str,
+    "ride_id": str,
+    "route_id": str,
+    "units": dict,
+    "signals": dict,
+    "ride": dict,
+    "vehicle_config": dict,
+    "source": dict,
+    "ingest_report": dict,
+}
+
+
+def _check_meta(meta: dict[str, Any], source: str) -> float:
+    """The metadata's types; returns the grid rate (finite, 0 < rate ≤ 10 kHz)."""
+    rate = meta.get("rate_hz")
+    if (
+        isinstance(rate, bool)
+        or not isinstance(rate, int | float)
+        or not (0.0 < rate <= 10_000.0)  # also refuses NaN
+    ):
+        raise IngestError(
+            source, f"ride table metadata: rate_hz must be 0 < Hz <= 10000, got {rate!r}"
+        )
+    for key, kind in _META_TYPES.items():
+        value = meta.get(key)
+        if value is not None and not isinstance(value, kind):
+            want = kind.__name__ if isinstance(kind, type) else kind
+            raise IngestError(
+                source, f"ride table metadata: {key!r} must be {want}, got {type(value).__name__}"
+            )
+    return float(rate)
+
+
+def _check_time(col: pa.ChunkedArray, rate_hz: float, source: str) -> np.ndarray:
+    """``time`` as int64 ns: a timestamp column, no nulls, ≥ 2 rows, uniform at ``rate_hz``."""
+    if not pa.types.is_timestamp(col.type):
+        raise IngestError(source, f"ride table 'time' must be a timestamp column, got {col.type}")
+    if col.null_count:
+        raise IngestError(source, f"ride table 'time' has {col.null_count} null values")
+    if len(col) < 2:
+        raise IngestError(source, f"ride table has {len(col)} rows; a ride needs at least 2")
+    time = np.asarray(col.cast(pa.timestamp("ns", col.type.tz)).cast(pa.int64()).to_numpy())
+    step = np.diff(time)
+    want = 1e9 / rate_hz
+    off = np.abs(step - want) > max(2.0, 1e-6 * want)  # the grid rounds to whole ns
+    if off.any():
+        i = int(np.argmax(off))
+        raise IngestError(
+            source,
+            f"ride table 'time' is not uniform at {rate_hz:g} Hz: step {int(step[i])} ns at row "
+            f"{i + 1}, expected {want:.0f} ns",
+        )
+    return time
+
+
+def _float_column(table: pa.Table, name: str, source: str) -> np.ndarray:
+    """A numeric column as a float64 copy (NaN where null); anything else is an error."""
+    col = table.column(name)
+    if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+        raise IngestError(source, f"ride table column {name!r} must be numeric, got {col.type}")
+    return np.array(col.to_numpy(zero_copy_only=False), dtype=np.float64)
