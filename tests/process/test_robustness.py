@@ -172,3 +172,15 @@ def test_fit_and_reconstruct_take_a_vehicle_file(tables, tmp_path):
     y_thick = np.nanstd(thick.signals["ws1_left.force.y"])
     y_plain = np.nanstd(plain.signals["ws1_left.force.y"])
     assert y_thick / y_plain == pytest.approx((0.2 / 0.16) ** 3, rel=1e-6)
+
+
+def test_a_non_finite_reconstruction_is_refused_not_stored(tables, monkeypatch):
+    """An inverse that blows up (inf/NaN) would be stored as valid numbers: refuse the ride."""
+    from axlebox.errors import DataError
+    from axlebox.process.targets import Target
+
+    tabs, demo = tables
+    model = load_model(demo.model)
+    monkeypatch.setattr(Target, "reconstruct", lambda self, table: np.full(len(table), np.inf))
+    with pytest.raises(DataError, match=r"reconstruction is not finite at \d+ valid samples"):
+        reconstruct_ride(tabs[-1], model)

@@ -14,13 +14,17 @@ Never pickle: every number is plain JSON, so the file is portable and diffable.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from axlebox import __version__
 from axlebox.atomic import atomic_write_text
@@ -28,10 +32,23 @@ from axlebox.errors import ConfigError
 from axlebox.process.fit import Candidate, FitResult
 from axlebox.process.targets import Target
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "ModelFile", "load_model", "save_model"]
+__all__ = ["MAX_BYTES", "SCHEMA", "SCHEMA_VERSION", "ModelFile", "load_model", "save_model"]
 
 SCHEMA = "axlebox.model"
 SCHEMA_VERSION = 1
+
+#: The largest model file read (a six-target model is ~0.5 MB).
+MAX_BYTES = 64 * 2**20
+#: Upper bounds of the integers that size an allocation (samples, lags, orders).
+_INT_LIMITS = {
+    "preview": 100_000,
+    "align": 100_000,
+    "lags": 1_000,
+    "highpass_order": 20,
+    "nk": 1_000,
+}
+#: Fields that may legitimately hold NaN (scores and statistics, never used to reconstruct).
+_MAY_BE_NAN = frozenset({"noise_variance", "covariance", "report", "validation", "pearson"})
 
 
 @dataclass(frozen=True)
@@ -93,18 +110,39 @@ def save_model(model: ModelFile, path: str | PathLike[str]) -> Path:
 
 
 def load_model(path: str | PathLike[str]) -> ModelFile:
-    """Read a model file; :class:`ConfigError` naming the file when it is not one."""
+    """Read a model file and check all of it; :class:`ConfigError` naming the file and key.
+
+    Checked before anything is reconstructed: size (:data:`MAX_BYTES`), strict JSON (no
+    ``NaN``/``Infinity``, no overflowing numbers), schema and version, ``rate_hz``, every
+    coefficient finite, every integer that sizes an allocation (preview, lags, orders) in
+    range, and each target's own structure (shapes, methods, feature kinds).
+    """
     p = Path(path)
     try:
+        size = p.stat().st_size
+        if size > MAX_BYTES:
+            raise ConfigError(f"{p}: model file of {size} bytes exceeds the {MAX_BYTES} limit")
         raw = p.read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{p}: model file not found") from None
     except OSError as err:
         raise ConfigError(f"{p}: cannot read model file ({err.strerror})") from err
+
+    def constant(name: str) -> Any:
+        raise ConfigError(f"{p}: {name} is not a number a model file may hold")
+
+    def number(text: str) -> float:
+        value = float(text)
+        if not math.isfinite(value):
+            raise ConfigError(f"{p}: number {text[:40]} is out of range")
+        return value
+
     try:
-        d = json.loads(raw)
+        d = json.loads(raw, parse_constant=constant, parse_float=number)
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ConfigError(f"{p}: not a JSON model file ({err})") from err
+    except RecursionError:
+        raise ConfigError(f"{p}: not a model file (JSON nested too deep)") from None
     if not isinstance(d, dict) or d.get("schema") != SCHEMA:
         raise ConfigError(f"{p}: not an axlebox model file (schema {SCHEMA!r} expected)")
     if d.get("schema_version") != SCHEMA_VERSION:
@@ -112,8 +150,16 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
             f"{p}: model schema version {d.get('schema_version')!r} is not "
             f"supported (expected {SCHEMA_VERSION})"
         )
+    rate = d.get("rate_hz")
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate <= 10_000:
+        raise ConfigError(f"{p}: rate_hz must be a number in (0, 10000], got {rate!r}")
+    if not isinstance(d.get("targets"), list) or not d["targets"]:
+        raise ConfigError(f"{p}: targets must be a non-empty list")
     try:
         targets = tuple(Target.from_dict(t, where=str(p)) for t in d["targets"])
+        for i, t in enumerate(targets):
+            _check_values(t, f"targets[{i}]", where=p)
+            _check_rate(t, float(rate), f"targets[{i}]", where=p)
         cands = tuple(
             Candidate(
                 c["target"],
@@ -125,9 +171,9 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
         )
         return ModelFile(
             targets,
-            float(d["rate_hz"]),
-            tuple(d["identification_rides"]),
-            tuple(d["validation_rides"]),
+            float(rate),
+            tuple(str(r) for r in d["identification_rides"]),
+            tuple(str(r) for r in d["validation_rides"]),
             cands,
             hashlib.sha256(raw).hexdigest(),
             str(d.get("software_version", "")),
@@ -136,3 +182,47 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
         raise
     except Exception as err:  # any malformed entry: the file is the problem
         raise ConfigError(f"{p}: invalid model file ({type(err).__name__}: {err})") from err
+
+
+def _check_values(value: Any, key: str, *, where: Path) -> None:
+    """Every number reachable from a loaded target finite; size-giving integers in range."""
+    name = key.rpartition(".")[2].partition("[")[0]
+    if name in _MAY_BE_NAN or value is None or isinstance(value, str | bool | Mapping):
+        return
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            _check_values(getattr(value, f.name), f"{key}.{f.name}", where=where)
+    elif isinstance(value, np.ndarray):
+        if value.dtype.kind in "fc" and not np.isfinite(value).all():
+            raise ConfigError(f"{where}: {key} holds NaN, infinite or null values")
+        if value.dtype.kind == "O":
+            raise ConfigError(f"{where}: {key} must hold numbers only")
+    elif isinstance(value, float):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {key} must be a finite number, got {value!r}")
+    elif isinstance(value, int):
+        limit = _INT_LIMITS.get(name)
+        if (value < 0 and name != "align") or (limit is not None and abs(value) > limit):
+            bound = f"0 to {limit}" if limit is not None else "not negative"
+            raise ConfigError(f"{where}: {key} must be {bound}, got {value}")
+    elif isinstance(value, tuple | list):
+        for i, v in enumerate(value):
+            _check_values(v, f"{key}[{i}]", where=where)
+
+
+def _check_rate(target: Target, rate_hz: float, key: str, *, where: Path) -> None:
+    """The sample time of a SISO inverse and model is the file's; high-passes below Nyquist."""
+    for name, ts in (
+        ("inverse.ts", getattr(target.inverse, "ts", None)),
+        ("model.Ts", getattr(target.model, "Ts", None)),
+    ):
+        if ts is not None and abs(ts * rate_hz - 1.0) > 1e-6:
+            raise ConfigError(
+                f"{where}: {key}.{name} is {ts!r} s, but the file's rate_hz is {rate_hz:g}"
+            )
+    for hp_key, hp in (
+        ("highpass_hz", target.highpass_hz),
+        ("inverse.highpass_hz", getattr(target.inverse, "highpass_hz", None)),
+    ):
+        if hp is not None and not 0.0 < hp < rate_hz / 2:
+            raise ConfigError(f"{where}: {key}.{hp_key} must be in (0, {rate_hz / 2:g}) Hz")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.errors import AxleboxWarning, InputError
+from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.modelfile import ModelFile
@@ -87,7 +87,14 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             )
             continue
         ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
-        extra[recon_name(target.name)] = (target.reconstruct(table), ok, unit)
+        values = target.reconstruct(table)
+        bad = ok & ~np.isfinite(values)
+        if bad.any():  # never a NaN marked valid: an analyst would trust it
+            raise DataError(
+                f"ride {ride_name(table)}: the model's {target.name} reconstruction is not "
+                f"finite at {int(bad.sum())} valid samples (an unstable inverse?)"
+            )
+        extra[recon_name(target.name)] = (values, ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
     hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
     band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
