@@ -583,7 +583,9 @@ def demo(out_dir: Path, seed: int) -> None:
     help="Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json.",
 )
 @click.option(
-    "--workers", type=click.IntRange(min=1), help="Local worker processes (default: CPU count)."
+    "--workers",
+    type=click.IntRange(1, 1024),
+    help="Local worker processes, 1 to 1024 (default: CPU count).",
 )
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
