@@ -1,4 +1,5 @@
-"""Discovery: files, directories, globs; identities from metadata or path; sanitising."""
+"""Discovery: files, directories, globs; identities from metadata or path (sanitised by
+axlebox.paths.safe_name, tested in tests/test_paths.py)."""
 
 from __future__ import annotations
 
@@ -6,26 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from axlebox.batch import BatchError, discover, find_logs, ride_identity, safe_id
-
-
-@pytest.mark.parametrize(
-    ("text", "expected"),
-    [
-        ("fals-01", "fals-01"),
-        ("../../etc/passwd", "etc_passwd"),
-        ("/abs/path", "abs_path"),
-        ("..", "unknown"),
-        (".", "unknown"),
-        ("", "unknown"),
-        (None, "unknown"),
-        (".hidden", "hidden"),
-        ("a b\\c=d\x00e", "a_b_c_d_e"),
-        ("x" * 300, "x" * 120),
-    ],
-)
-def test_safe_id(text: object, expected: str) -> None:
-    assert safe_id(text) == expected
+from axlebox.batch import BatchError, discover, find_logs, ride_identity
+from axlebox.paths import safe_name
 
 
 def test_find_logs_dirs_globs_files(logs: Path) -> None:
@@ -61,7 +44,12 @@ def test_identity_from_metadata_and_path(logs: Path, tmp_path: Path) -> None:
     odd = tmp_path / "vehicle=wag on 7" / "2026-03-04" / "my ride.mcap"
     odd.parent.mkdir(parents=True)
     odd.write_bytes(b"not mcap")
-    assert ride_identity(odd) == ("wag_on_7", "2026-03-04", "my_ride")
+    assert ride_identity(odd) == (
+        safe_name("wag on 7", what="v"),
+        "2026-03-04",
+        safe_name("my ride", what="r"),
+    )
+    assert ride_identity(odd)[0].startswith("wag_on_7-")
     flat = tmp_path / "20260305" / "x.mcap"
     flat.parent.mkdir()
     flat.write_bytes(b"")

@@ -16,6 +16,7 @@ import pytest
 
 from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, RideTask, run_batch
 from axlebox.ingest import file_sha256, read_ride_table
+from axlebox.paths import safe_name
 from axlebox.process.modelfile import load_model
 from tests.batch.conftest import HAS_EXPORT, RIDES
 
@@ -157,16 +158,19 @@ def test_identifiers_from_files_cannot_escape(fleet: dict[str, Path], tmp_path: 
     from axlebox.sim import simulate_fleet
 
     nested = tmp_path / "logs" / "a" / "b"
-    (path,) = simulate_fleet(nested, rides=1, seed=5, duration_s=3.0, vehicle_id="../../ev il")
-    assert path.resolve().parent == (tmp_path / "logs").resolve()  # the name really climbs
+    vehicle = "../../ev il"
+    (path,) = simulate_fleet(nested, rides=1, seed=5, duration_s=3.0, vehicle_id=vehicle)
+    assert path.parent == nested  # the metadata still holds the climbing ids
     out = tmp_path / "deep" / "out"
     report = run_batch([tmp_path / "logs"], fleet["model"], out, workers=1)
     assert len(report.ok) == 1
     written = [p for p in tmp_path.rglob("*") if p.is_file() and "logs" not in p.parts]
     assert written and all(out.resolve() in p.resolve().parents for p in written)
-    assert report.ok[0].outputs[0] == "rides/vehicle=ev_il/date=2026-01-01/ev_il-r000.parquet"
+    v, r = safe_name(vehicle, what="v"), safe_name(f"{vehicle}-r000", what="r")
+    assert v.startswith("ev_il-") and r.startswith("ev_il-r000-")
+    assert report.ok[0].outputs[0] == f"rides/vehicle={v}/date=2026-01-01/{r}.parquet"
     meta = read_ride_table(out / report.ok[0].outputs[0]).meta
-    assert (meta["vehicle"], meta["ride_id"]) == ("ev_il", "ev_il-r000")
+    assert (meta["vehicle"], meta["ride_id"]) == (v, r)
 
 
 def test_same_ride_id_from_two_files_gets_two_names(fleet: dict[str, Path], tmp_path: Path) -> None:

@@ -348,3 +348,37 @@ def test_samples_of_rides_with_different_signals_read_together(tmp_path):
     assert got == [("a", len(full)), ("b", 0)]
     df = pl.scan_parquet(glob, missing_columns="insert").collect()
     assert df.height == 2 * len(full)
+
+
+HIDDEN_LOOKING = ["_r1", ".r2", "__r3", "-r4", "..r5", "r6"]
+
+
+def test_every_written_row_is_read_back_by_pyarrow_dataset(tmp_path):
+    """Ids that would make ``_x``/``.x`` files (which pyarrow, DuckDB and Polars skip)."""
+    from axlebox.export import update_passes
+
+    z = random_profile(3)
+    written: list[Path] = []
+    for k, ride in enumerate(HIDDEN_LOOKING):
+        t = make_ride(
+            z,
+            ride_id=ride,
+            vehicle="_veh" if k % 2 else ".veh",
+            route_id="_line",
+            true_start_m=20.0 * k,
+            start_ns=T0 + k * 3_600_000_000_000,
+            duration_s=30.0,
+        )
+        written += export_ride(t, tmp_path)
+    passes = update_passes(tmp_path)
+    assert len(passes) == 2  # the route of every ride has its pass tables
+    written += passes
+    for name in ("samples", "rides", "segments", "passes", "alignments"):
+        mine = [p for p in written if p.relative_to(tmp_path).parts[0] == name]
+        rows = sum(pq.read_metadata(p).num_rows for p in mine)
+        got = ds.dataset(tmp_path / name, format="parquet", partitioning="hive")
+        assert sorted(got.files) == sorted(str(p) for p in mine), name
+        assert got.count_rows() == rows > 0, name
+        assert all(not part.startswith(("_", ".")) for p in mine for part in p.parts[-3:])
+    alignments = pq.read_table(passes[1])
+    assert sorted(alignments.column("ride_id").to_pylist()) == sorted(HIDDEN_LOOKING)

@@ -51,3 +51,17 @@ def test_bad_speed_range_is_a_usage_error(tmp_path):
     result = CliRunner().invoke(cli, ["simulate", "--out", str(tmp_path), "--speed-kmh", "100..30"])
     assert result.exit_code == 2
     assert "LOW must not exceed HIGH" in result.output
+
+
+def test_a_vehicle_id_cannot_write_outside_out(tmp_path):
+    out = tmp_path / "a" / "b" / "D"
+    args = ["simulate", "--out", str(out), "--rides", "1", "--duration", "1"]
+    result = CliRunner().invoke(cli, [*args, "--vehicle-id", "../../evil"])
+    assert result.exit_code == 0, result.output
+    everything = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert len(everything) == 1 and everything[0].parent == out
+    assert not everything[0].name.startswith((".", "_"))
+    with open(everything[0], "rb") as f:  # the recorded ids are kept as given
+        (md,) = [m for m in make_reader(f).iter_metadata() if m.name == "axlebox.ride"]
+    assert md.metadata["vehicle"] == "../../evil"
+    assert md.metadata["ride_id"] == "../../evil-r000"

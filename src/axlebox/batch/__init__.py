@@ -5,15 +5,15 @@ Public API
 - :func:`run_batch` — discover, skip what is done, process the rest on a process pool or a Dask
   cluster, record each ride in the manifest, write the report.
 - :func:`process_ride` with :class:`RideTask` → :class:`RideResult` — the work of one ride.
-- :func:`discover`, :func:`find_logs`, :func:`ride_identity`, :func:`safe_id` — finding and
-  naming the logs (:class:`RideFile`).
+- :func:`discover`, :func:`find_logs`, :func:`ride_identity` — finding and naming the logs
+  (:class:`RideFile`; ids made safe by :func:`axlebox.paths.safe_name`).
 - :class:`Manifest`, :class:`ManifestEntry`, :func:`ride_key` — resumability.
 - :class:`BatchReport` — what a run did; :class:`BatchError` — the batch itself failed.
 
 Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``errors``.
 """
 
-from axlebox.batch.discover import RideFile, discover, find_logs, ride_identity, safe_id
+from axlebox.batch.discover import RideFile, discover, find_logs, ride_identity
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
 from axlebox.batch.report import BatchReport, write_report
@@ -36,6 +36,5 @@ __all__ = [
     "ride_identity",
     "ride_key",
     "run_batch",
-    "safe_id",
     "write_report",
 ]

@@ -5,7 +5,8 @@ Inputs are files, directories (searched recursively for ``*.mcap``) and glob pat
 ``axlebox.ride`` metadata record when the file has one (``vehicle``, ``ride_id``, ``date`` or
 ``start_time_ns``), else from the path (``vehicle=…`` / ``date=…`` components, a
 ``YYYY-MM-DD`` or ``YYYYMMDD`` component, the file stem). Every identifier is passed through
-:func:`safe_id`, so nothing read from a file can name a path outside the output directory.
+:func:`axlebox.paths.safe_name`, the one sanitiser of every stage, so nothing read from a file
+can name a path outside the output directory, or a file the dataset readers skip.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path, PurePosixPath
 
 from axlebox.batch.errors import BatchError
 from axlebox.ingest import file_sha256
+from axlebox.paths import safe_name
 
 __all__ = [
     "UNKNOWN",
@@ -30,31 +32,16 @@ __all__ = [
     "discover",
     "find_logs",
     "ride_identity",
-    "safe_id",
 ]
 
 UNKNOWN = "unknown"
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-_MAX_ID = 120
 _DATE = re.compile(r"^(\d{4})-?(\d{2})-?(\d{2})$")
 _GLOB_CHARS = set("*?[")
 
 
-def safe_id(text: object, *, fallback: str = UNKNOWN) -> str:
-    """A file-name-safe identifier: ``[A-Za-z0-9._-]`` only, no leading dot, at most 120 chars.
-
-    Runs of other characters (``/``, ``\\``, spaces, ``=``, NUL, …) become ``_``; leading
-    dots and underscores are dropped; an empty result (``.``, ``..``, ``""``) becomes
-    ``fallback``.
-
-    >>> safe_id("../../etc/passwd")
-    'etc_passwd'
-    >>> safe_id("fals 01/a")
-    'fals_01_a'
-    """
-    s = _UNSAFE.sub("_", str(text) if text is not None else "").lstrip("._")[:_MAX_ID]
-    s = s.rstrip("_")
-    return s if s else fallback
+def _given(value: object) -> str | None:
+    """``value`` as text, or None when it is missing or blank."""
+    return str(value) if value is not None and str(value).strip() else None
 
 
 def _date(text: object) -> str | None:
@@ -87,7 +74,7 @@ def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
     md = _mcap_ride_metadata(p)
     parts = p.parts[:-1]
     hive = dict(part.split("=", 1) for part in parts if "=" in part)
-    vehicle = md.get("vehicle") or hive.get("vehicle")
+    vehicle = _given(md.get("vehicle")) or _given(hive.get("vehicle")) or UNKNOWN
     date = _date(md.get("date")) if md.get("date") else None
     if date is None and md.get("start_time_ns"):
         try:
@@ -99,8 +86,12 @@ def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
         date = _date(hive.get("date")) or next(
             (d for part in reversed(parts) if (d := _date(part))), None
         )
-    ride = md.get("ride_id") or p.stem
-    return safe_id(vehicle), date or UNKNOWN, safe_id(ride, fallback=safe_id(p.stem))
+    ride = _given(md.get("ride_id")) or _given(p.stem) or "ride"
+    return (
+        safe_name(vehicle, what="vehicle id"),
+        date or UNKNOWN,
+        safe_name(ride, what="ride id"),
+    )
 
 
 @dataclass(frozen=True)

@@ -12,11 +12,11 @@ Public functions
   with a model file when given) → :func:`export_ride` each, then :func:`update_passes`.
 - :func:`segment_stats`, :func:`align_profiles` — the computations, on plain arrays.
 
-Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, safe names,
-atomic writes), ``samples``, ``rides``, ``segments``, ``passes``, ``write``, ``files``.
+Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, atomic writes;
+names by :func:`axlebox.paths.safe_name`), ``samples``, ``rides``, ``segments``, ``passes``,
+``write``, ``files``.
 """
 
-from axlebox.export.dataset import safe_name
 from axlebox.export.files import ExportedRide, export_files
 from axlebox.export.passes import Alignment, align_profiles, update_passes
 from axlebox.export.schema import (
@@ -38,6 +38,7 @@ from axlebox.export.segments import (
     segment_stats,
 )
 from axlebox.export.write import DATASETS, export_ride, export_rides
+from axlebox.paths import safe_name
 
 __all__ = [
     "ALIGNMENTS_COLUMNS",

@@ -6,16 +6,16 @@ Exporting the ride again writes that file anew (temporary file in the same direc
 write different files, so worker processes can export rides in parallel without locks. Temporary
 files start with a dot, which pyarrow, DuckDB (``*.parquet`` globs) and Polars skip.
 
-Ids come from the files being exported and are not trusted: :func:`safe_name` keeps letters,
-digits, ``.``, ``_`` and ``-``, replaces anything else, never starts with a dot, and appends a
-short hash when it had to change something, so distinct ids stay distinct files.
+Ids come from the files being exported and are not trusted: they become path components only
+through :func:`axlebox.paths.safe_name` (never a leading ``.`` or ``_``, so every file is
+visible to the readers), and every path is made by :func:`axlebox.paths.output_path`, which
+refuses symbolic links inside the dataset.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as dt
-import hashlib
 import re
 from os import PathLike
 from pathlib import Path
@@ -25,41 +25,17 @@ import pyarrow.parquet as pq
 
 from axlebox.atomic import atomic_write
 from axlebox.errors import InputError
+from axlebox.paths import output_path, safe_name
 
 __all__ = [
     "ROW_GROUP_ROWS",
     "date_of",
     "ride_file",
-    "safe_name",
     "write_atomic",
     "write_ride_file",
 ]
 
 ROW_GROUP_ROWS = 1_000_000
-_SAFE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}")
-_UNSAFE_CHAR = re.compile(r"[^A-Za-z0-9._-]")
-
-
-def safe_name(value: object, *, what: str) -> str:
-    """A file- and partition-safe form of an id (unchanged when it already is safe).
-
-    Examples
-    --------
-    >>> safe_name("fals-01", what="vehicle")
-    'fals-01'
-    >>> safe_name("../../etc", what="ride id")
-    '_._.._etc-74ccf3c5'
-    """
-    text = "" if value is None else str(value)
-    if not text.strip():
-        raise InputError(f"{what} is empty; cannot name a file after it")
-    if _SAFE.fullmatch(text):
-        return text
-    cleaned = _UNSAFE_CHAR.sub("_", text)[:80]
-    if cleaned.startswith("."):
-        cleaned = "_" + cleaned[1:]
-    digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
-    return f"{cleaned}-{digest}"
 
 
 def date_of(time_ns: int) -> str:
@@ -67,27 +43,20 @@ def date_of(time_ns: int) -> str:
     return dt.datetime.fromtimestamp(int(time_ns) // 1_000_000_000, dt.UTC).strftime("%Y-%m-%d")
 
 
-def _inside(root: Path, path: Path) -> Path:
-    r, p = root.resolve(), path.resolve()
-    if not p.is_relative_to(r):
-        raise InputError(f"refusing to write {path}: it resolves outside the dataset {root}")
-    return path
-
-
 def ride_file(
     dataset_dir: str | PathLike[str], dataset: str, *, vehicle: str, date: str, ride: str
 ) -> Path:
     """Path of one ride's file: ``<dataset_dir>/<dataset>/vehicle=…/date=…/<ride>.parquet``.
 
-    ``vehicle`` and ``ride`` are passed through :func:`safe_name`; the result is checked to lie
-    inside ``dataset_dir``.
+    ``vehicle`` and ``ride`` are passed through :func:`~axlebox.paths.safe_name`; the path is
+    made by :func:`~axlebox.paths.output_path` (no symbolic link inside ``dataset_dir``).
     """
     root = Path(dataset_dir)
     v = safe_name(vehicle, what="vehicle id")
     r = safe_name(ride, what="ride id")
     if not re.fullmatch(r"\d{4}-\d{2}-\d{2}", date):
         raise InputError(f"date must be YYYY-MM-DD, got {date!r}")
-    return _inside(root, root / dataset / f"vehicle={v}" / f"date={date}" / f"{r}.parquet")
+    return output_path(root, dataset, f"vehicle={v}", f"date={date}", f"{r}.parquet")
 
 
 def _text_columns(table: pa.Table) -> list[str]:
@@ -135,7 +104,7 @@ def write_ride_file(
         table, ride_file(dataset_dir, dataset, vehicle=vehicle, date=date, ride=ride)
     )
     for old in out.parent.parent.glob(f"date=*/{out.name}"):
-        if old != out:
+        if old != out and not old.parent.is_symlink():
             with contextlib.suppress(FileNotFoundError):
                 old.unlink()
     return out

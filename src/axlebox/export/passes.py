@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from scipy.signal import correlate, correlation_lags
 
 from axlebox.errors import DataError, InputError
-from axlebox.export.dataset import safe_name, write_atomic
+from axlebox.export.dataset import write_atomic
 from axlebox.export.schema import ALIGNMENTS_COLUMNS, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
     DEFAULT_THRESHOLDS,
@@ -56,6 +56,7 @@ from axlebox.export.segments import (
     position_grid,
     profile_segments,
 )
+from axlebox.paths import output_path, safe_name
 from axlebox.process.invert import EN13848_BANDS
 
 __all__ = ["Alignment", "align_profiles", "update_passes"]
@@ -569,6 +570,10 @@ def update_passes(
             route, passes, segment_m=L, max_shift_m=max_shift_m
         )
         part = f"route={safe_name(route, what='route id')}"
-        written.append(write_atomic(passes_table, root / "passes" / part / "passes.parquet"))
-        written.append(write_atomic(align_table, root / "alignments" / part / "alignments.parquet"))
+        written.append(
+            write_atomic(passes_table, output_path(root, "passes", part, "passes.parquet"))
+        )
+        written.append(
+            write_atomic(align_table, output_path(root, "alignments", part, "alignments.parquet"))
+        )
     return written

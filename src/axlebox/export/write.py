@@ -11,11 +11,12 @@ from types import MappingProxyType
 import numpy as np
 
 from axlebox.errors import InputError
-from axlebox.export.dataset import date_of, safe_name, write_ride_file
+from axlebox.export.dataset import date_of, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
 from axlebox.ingest import RideTable
+from axlebox.paths import safe_name
 
 __all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys"]
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from axlebox.errors import InputError
+from axlebox.paths import output_path, safe_name
 from axlebox.sim.mcap_out import ENCODINGS, write_ride
 from axlebox.sim.ride import RideSpec, simulate_ride, track_length_needed
 from axlebox.sim.sensors import SensorOptions
@@ -78,6 +79,8 @@ def simulate_fleet(
 ) -> Iterator[Path]:
     """Simulate ``rides`` rides and write ``<out_dir>/<ride_id>.mcap``; yields each path.
 
+    The file name is the ride id made safe by :func:`axlebox.paths.safe_name` (a vehicle id
+    like ``../x`` cannot climb out of ``out_dir``); the MCAP metadata keeps the ids as given.
     The same arguments give byte-identical files.
     """
     if encoding not in ENCODINGS:
@@ -103,4 +106,5 @@ def simulate_fleet(
     out = Path(out_dir)
     for spec in specs:
         ride = simulate_ride(spec, vehicle, track=track, sensors=sensors)
-        yield write_ride(ride, out / f"{spec.ride_id}.mcap", encoding=encoding)
+        name = f"{safe_name(spec.ride_id, what='ride id')}.mcap"
+        yield write_ride(ride, output_path(out, name), encoding=encoding)
