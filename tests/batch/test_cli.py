@@ -55,3 +55,21 @@ def test_usage_errors_exit_2(fleet: dict[str, Path], tmp_path: Path) -> None:
     assert code == 2 and "--workers" in stderr
     code, _, stderr = _run("--model", fleet["model"], "--out", tmp_path)
     assert code == 2 and "Missing argument 'LOGS...'" in stderr
+
+
+def test_an_empty_route_id_fails_its_log_alone(fleet: dict[str, Path], tmp_path: Path) -> None:
+    from axlebox.sim import simulate_fleet
+
+    (bad,) = simulate_fleet(
+        tmp_path / "bad", rides=1, seed=7, duration_s=3.0, vehicle_id="v-bad", route_id=""
+    )
+    good = sorted(fleet["rides"].glob("*.mcap"))
+    out = tmp_path / "out"
+    code, stdout, stderr = _run(bad, good[0], "--model", fleet["model"], "--out", out)
+    assert code == 1, stderr
+    assert f"FAILED {bad}: InputError: ride v-bad-r000: its" in stdout
+    assert "route id is empty" in stdout
+    assert not list((out / "datasets").rglob(f"{bad.stem}.parquet"))  # nothing of it exported
+    for later in good[1:3]:  # the output directory is not poisoned: later batches are fine
+        code, stdout, stderr = _run(later, "--model", fleet["model"], "--out", out)
+        assert code == 0, stdout + stderr

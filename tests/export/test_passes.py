@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
-from axlebox.errors import InputError
+from axlebox.errors import AxleboxWarning, InputError
 from axlebox.export import (
     ALIGNMENTS_COLUMNS,
     PASSES_COLUMNS,
@@ -184,3 +186,25 @@ def test_update_passes_bad_options(route, kwargs, match):
 def test_update_passes_needs_a_dataset(tmp_path):
     with pytest.raises(InputError, match=r"no rides dataset \(rides/\); export rides before"):
         update_passes(tmp_path / "nothing")
+
+
+def test_a_ride_with_an_empty_route_id_is_refused_before_writing(tmp_path):
+    with pytest.raises(InputError, match=r"^ride veh-1-r000: its route id is empty; give it"):
+        export_ride(make_ride(random_profile(0), route_id=" ", duration_s=5.0), tmp_path)
+    assert not list(tmp_path.rglob("*.parquet"))
+
+
+def test_an_empty_route_row_already_in_the_dataset_does_not_stop_the_passes(tmp_path):
+    export_ride(make_ride(random_profile(0), ride_id="r0", duration_s=20.0), tmp_path)
+    export_ride(
+        make_ride(random_profile(0), ride_id="r1", route_id=None, duration_s=20.0), tmp_path
+    )
+    # as an older version wrote it: the rides row of r1 with route_id ""
+    (rides_file,) = tmp_path.glob("rides/*/*/r1.parquet")
+    t = pq.read_table(rides_file)
+    i = t.schema.get_field_index("route_id")
+    t = t.set_column(i, t.schema.field(i), pa.array([""], t.schema.field(i).type))
+    pq.write_table(t, rides_file)
+    with pytest.warns(AxleboxWarning, match="1 rides with an empty route id left out of the pass"):
+        written = update_passes(tmp_path)
+    assert [p.parent.name for p in written] == ["route=route-a"] * 2

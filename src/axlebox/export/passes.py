@@ -31,6 +31,7 @@ trend over pass start time (m per day). Passes where the band is not observable 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from os import PathLike
@@ -44,7 +45,7 @@ import pyarrow.parquet as pq
 from numpy.typing import NDArray
 from scipy.signal import correlate, correlation_lags
 
-from axlebox.errors import DataError, InputError
+from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
 from axlebox.export.schema import ALIGNMENTS_COLUMNS, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
@@ -336,7 +337,17 @@ def _rides_by_route(
     i = table.schema.get_field_index("start_time")
     table = table.set_column(i, "start_time", table.column(i).cast(pa.int64()))
     out: dict[str, list[tuple[dict[str, Any], Path]]] = {}
-    for row in sorted(table.to_pylist(), key=lambda r: (r["start_time"], r["ride_id"])):
+    rows = table.to_pylist()
+    unnamed = sum(1 for r in rows if not str(r["route_id"]).strip())
+    if unnamed:  # no route to name a file after (written by an older version): not a pass
+        warnings.warn(
+            f"{rides_dir}: {unnamed} rides with an empty route id left out of the pass tables",
+            AxleboxWarning,
+            stacklevel=3,
+        )
+    for row in sorted(rows, key=lambda r: (r["start_time"], r["ride_id"])):
+        if not str(row["route_id"]).strip():
+            continue
         name = f"{safe_name(row['ride_id'], what='ride id')}.parquet"
         part = root / "samples" / f"vehicle={row['vehicle']}" / f"date={row['date']}"
         out.setdefault(str(row["route_id"]), []).append((row, part / name))

@@ -41,7 +41,9 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
     Raises
     ------
     InputError
-        If the table is empty or has neither a ride id nor a source file name.
+        If the table is empty, has neither a ride id nor a source file name, or has a route id
+        that is empty (it would name the ride's ``passes/route=…`` partition: refused here,
+        before any file is written, rather than in every later :func:`update_passes`).
     """
     if not isinstance(table, RideTable):
         raise InputError(f"export needs a RideTable, got {type(table).__name__}")
@@ -50,6 +52,9 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
     ride = _ride_id(table)
     if not ride:
         raise InputError("ride has neither a ride_id in its metadata nor a source file name")
+    route = table.meta.get("route_id")
+    if route is not None and not str(route).strip():
+        raise InputError(f"ride {ride}: its route id is empty; give it a route id or none")
     vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
     date = date_of(int(np.min(table.time)))
     return (
