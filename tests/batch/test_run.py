@@ -374,3 +374,32 @@ def test_a_bug_in_a_stage_is_a_one_line_internal_error(
     assert result.error == (
         "internal error: TypeError: reconstruct_ride() got an unexpected keyword argument 'x'"
     )
+
+
+def test_no_output_is_written_through_a_symlink_in_the_output_tree(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    one = sorted(fleet["rides"].glob("*.mcap"))[:1]
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "rides").symlink_to(elsewhere)
+    with pytest.raises(BatchError, match=r"out/rides is a symbolic link inside the output dir"):
+        run_batch(one, fleet["model"], out, workers=1)
+    assert list(elsewhere.iterdir()) == []
+    # deeper links fail the ride that meets them, alone
+    (out / "rides").unlink()
+    (out / "rides" / "vehicle=fals-01").parent.mkdir()
+    (out / "rides" / "vehicle=fals-01").symlink_to(elsewhere)
+    (out / "datasets").mkdir()
+    (out / "datasets" / "samples").symlink_to(elsewhere)
+    report = run_batch(one, fleet["model"], out, workers=1)
+    (failed,) = report.failed
+    assert (failed.error or "").startswith("InputError: refusing to write ")
+    assert "vehicle=fals-01 is a symbolic link inside the output directory" in (failed.error or "")
+    (out / "rides" / "vehicle=fals-01").unlink()
+    report = run_batch(one, fleet["model"], out, workers=1)
+    (failed,) = report.failed
+    assert "samples is a symbolic link inside the output directory" in (failed.error or "")
+    assert list(elsewhere.iterdir()) == []

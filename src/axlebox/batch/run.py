@@ -33,7 +33,7 @@ from typing import Any
 from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
 from axlebox.batch.errors import BatchError
-from axlebox.batch.manifest import Manifest, ManifestEntry, ride_key
+from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
 from axlebox.batch.report import BatchReport, write_report
 from axlebox.batch.work import (
     DATASETS_DIR,
@@ -47,6 +47,8 @@ from axlebox.batch.work import (
     process_ride,
     viz_function,
 )
+from axlebox.errors import InputError
+from axlebox.paths import output_path
 
 __all__ = ["REPORT_NAME", "run_batch"]
 
@@ -73,6 +75,16 @@ def _locked(out: Path) -> Iterator[None]:
         except BlockingIOError:
             raise BatchError(f"{out}: another batch is running on this directory") from None
         yield
+
+
+def _check_tree(out: Path) -> None:
+    """The batch's own entries of ``out`` must not be symbolic links (the rule of every writer,
+    :func:`axlebox.paths.output_path`; deeper links fail the ride that meets them)."""
+    for name in (RIDES_DIR, DATASETS_DIR, VIZ_DIR, MANIFEST_NAME, REPORT_NAME, LOCK_NAME):
+        try:
+            output_path(out, name)
+        except InputError as err:
+            raise BatchError(str(err)) from None
 
 
 def _sweep_temporaries(out: Path) -> int:
@@ -323,6 +335,7 @@ def run_batch(
             out.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise BatchError(f"cannot create the output directory {out}: {err}") from err
+        _check_tree(out)
         stack.enter_context(_locked(out))
         swept = _sweep_temporaries(out)
         if swept:

@@ -11,6 +11,9 @@ Outputs (relative to the batch output directory)
 - ``datasets/…`` — the analysts' datasets, by :func:`axlebox.export.export_ride` (atomic,
   replacing earlier rows of the same ride).
 - ``viz/vehicle=<v>/date=<d>/<ride_id>.rrd`` — with ``viz``, a Rerun recording.
+
+No output is written through a symbolic link inside the output directory
+(:func:`axlebox.paths.output_path`, the rule of every writer): such a ride fails.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from typing import Any
 
 from axlebox.atomic import atomic_path
 from axlebox.errors import AxleboxError
+from axlebox.paths import output_path
 
 __all__ = [
     "DATASETS_DIR",
@@ -200,6 +204,16 @@ class _Clock:
             self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
 
 
+def _output(out: Path, top: str, name: str, suffix: str) -> tuple[str, Path]:
+    """``(relative path, path)`` of ``<top>/<name><suffix>``, its directory created; no
+    symbolic link below ``out`` (:func:`axlebox.paths.output_path`)."""
+    parts = [top, *name.split("/")]
+    parts[-1] += suffix
+    target = output_path(out, *parts)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return "/".join(parts), target
+
+
 def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
     """Let ``write`` fill a temporary file next to ``out``, then rename it over ``out``."""
     with atomic_path(out) as tmp:
@@ -247,9 +261,7 @@ def process_ride(task: RideTask) -> RideResult:
             with clock.stage("reconstruct"):
                 table = reconstruct_ride(with_measured_forces(table), model)
             with clock.stage("write"):
-                rel = f"{RIDES_DIR}/{task.name}.parquet"
-                target = out / rel
-                target.parent.mkdir(parents=True, exist_ok=True)
+                rel, target = _output(out, RIDES_DIR, task.name, ".parquet")
                 write_ride_table(table, target)
                 outputs.append(rel)
             if task.export:
@@ -264,9 +276,7 @@ def process_ride(task: RideTask) -> RideResult:
                 if write_recording is None:
                     raise RuntimeError("axlebox.viz.write_recording is not available")
                 with clock.stage("viz"):
-                    rel = f"{VIZ_DIR}/{task.name}.rrd"
-                    target = out / rel
-                    target.parent.mkdir(parents=True, exist_ok=True)
+                    rel, target = _output(out, VIZ_DIR, task.name, ".rrd")
                     _write_atomic(lambda p: write_recording(table, p, model=model), target)
                     outputs.append(rel)
         except Exception as err:  # failure isolation: every error of one ride is its result
