@@ -1,5 +1,9 @@
 """The ``axlebox`` command line: parse, call the library, print. Nothing else lives here.
 
+No verb writes over one of its inputs: each checks its outputs against everything it reads
+(:func:`axlebox.paths.check_not_inputs`) before any work; ``export`` and ``batch``, whose
+output names come from the data, do it in the library.
+
 Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr and exit code 1
 (2 for usage errors, from click); ``--debug`` shows the traceback instead.
 """
@@ -18,6 +22,7 @@ import click
 
 from axlebox import __version__
 from axlebox.errors import AxleboxError, AxleboxWarning
+from axlebox.paths import check_not_inputs
 
 if TYPE_CHECKING:
     from axlebox.vehicle import Vehicle
@@ -277,6 +282,7 @@ def ingest(
                 f"{seen[src.stem]} and {src} would both write {out_dir / (src.stem + '.parquet')}"
             )
         seen[src.stem] = src
+    check_not_inputs([out_dir / f"{s}.parquet" for s in seen], [*rides, mapping_file])
     mapping = load_mapping(mapping_file) if mapping_file is not None else None
     summary = []
     with _progress(len(rides), "ingesting") as advance:
@@ -419,6 +425,7 @@ def fit(
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
 
+    check_not_inputs([out_file], [*rides, vehicle_file])
     vehicle = _statics_vehicle(vehicle_file)
     chosen = methods or ("miso",)
     outs = _split(outputs)
@@ -506,6 +513,8 @@ def reconstruct(
     from axlebox.process.pipeline import reconstruct_files
     from axlebox.process.reconstruct import results_table
 
+    outputs = [out_dir / f"{Path(r).stem}.parquet" for r in rides]
+    check_not_inputs(outputs, [*rides, model_file, vehicle_file])
     vehicle = _statics_vehicle(vehicle_file)
     with _progress(len(rides), "reconstructing") as advance:
         done = reconstruct_files(rides, model_file, out_dir, progress=advance, vehicle=vehicle)
@@ -650,6 +659,7 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
     """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
     from axlebox.viz import write_recordings
 
+    check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
     with _progress(len(rides), "recording") as advance:
         written = write_recordings(rides, out_dir, model_path=model_file, progress=advance)
     pairs = [{"source": str(s), "output": str(o)} for s, o in zip(rides, written, strict=True)]

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from axlebox.export.passes import update_passes
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds
-from axlebox.export.write import export_ride
+from axlebox.export.write import export_ride, ride_paths
+from axlebox.paths import check_not_inputs
 from axlebox.process.modelfile import load_model
 from axlebox.process.reconstruct import RECON_PREFIX, reconstruct_ride
 from axlebox.process.rides import load_ride, with_measured_forces
@@ -59,7 +60,9 @@ def export_files(
 
     Inputs are reconstruction or ride tables (Parquet) or MCAP logs (ingested with the default
     options). With ``model``, every ride is reconstructed with that model file first (measured
-    forces derived from strain where possible), replacing reconstructions it already had.
+    forces derived from strain where possible), replacing reconstructions it already had. An
+    input that is one of the files its ride would be exported to is refused
+    (:func:`axlebox.paths.check_not_inputs`) before anything of that ride is written.
 
     Parameters
     ----------
@@ -90,6 +93,7 @@ def export_files(
     for p in paths:
         src = Path(p)
         table = load_ride(src)
+        check_not_inputs(ride_paths(table, dataset_dir), [*paths, model])
         if loaded is not None:
             table = reconstruct_ride(with_measured_forces(table), loaded)
         files = export_ride(table, dataset_dir, segment_m=L, thresholds=th)

@@ -11,14 +11,14 @@ from types import MappingProxyType
 import numpy as np
 
 from axlebox.errors import InputError
-from axlebox.export.dataset import date_of, write_ride_file
+from axlebox.export.dataset import date_of, ride_file, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
 from axlebox.ingest import RideTable
 from axlebox.paths import safe_name
 
-__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys"]
+__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys", "ride_paths"]
 
 #: The per-ride datasets, in the order :func:`export_ride` writes them.
 DATASETS = ("samples", "rides", "segments")
@@ -62,6 +62,18 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
         date,
         safe_name(ride, what="ride id"),
     )
+
+
+def ride_paths(table: RideTable, dataset_dir: str | PathLike[str]) -> list[Path]:
+    """The files :func:`export_ride` writes for ``table``: its samples, rides and segments.
+
+    Raises
+    ------
+    InputError
+        As :func:`ride_keys`.
+    """
+    vehicle, date, ride = ride_keys(table)
+    return [ride_file(dataset_dir, n, vehicle=vehicle, date=date, ride=ride) for n in DATASETS]
 
 
 def export_ride(
