@@ -596,6 +596,11 @@ def demo(out_dir: Path, seed: int) -> None:
 )
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
+@click.option(
+    "--verify",
+    is_flag=True,
+    help="Hash every log (default: trust the manifest's hash while size and mtime are unchanged).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the run report as JSON.")
 def batch(
     logs: tuple[str, ...],
@@ -604,12 +609,16 @@ def batch(
     workers: int | None,
     scheduler: str | None,
     viz: bool,
+    verify: bool,
     as_json: bool,
 ) -> None:
     """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
 
     Resumable: rides already done with the same content, model, software and options are
-    skipped; failed rides are tried again. A glob is expanded by axlebox when quoted.
+    skipped; failed rides are tried again. A log whose size and modification time are what
+    the manifest recorded keeps its recorded content hash, unless it changed within 2 s of
+    being hashed; --verify hashes every log (a log changed with its mtime set back). A glob is
+    expanded by axlebox when quoted.
 
     \b
     Exit codes:
@@ -628,6 +637,7 @@ def batch(
             workers=workers,
             scheduler=scheduler,
             viz=viz,
+            verify=verify,
             progress=lambda total: _progress(total, "batch"),
         )
     except AxleboxError as err:

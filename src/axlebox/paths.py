@@ -14,8 +14,8 @@ Three rules every writer of axlebox follows (the simulator, export, the batch, t
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
-import os
 import re
 from collections.abc import Iterable
 from os import PathLike
@@ -109,11 +109,18 @@ def check_not_inputs(
         ``<output>: would write over the input <input>; choose another output``.
     """
     ins = [Path(p) for p in inputs if p is not None]
-    resolved = {p.resolve(): p for p in ins}
+    by_path = {p.resolve(): p for p in ins}
+    by_inode = {}
+    for p in ins:
+        with contextlib.suppress(OSError):
+            st = p.stat()
+            by_inode[(st.st_dev, st.st_ino)] = p
     for o in outputs:
         out = Path(o)
-        hit = resolved.get(out.resolve())
-        if hit is None and out.exists():
-            hit = next((p for p in ins if p.exists() and os.path.samefile(p, out)), None)
+        hit = by_path.get(out.resolve())
+        if hit is None:
+            with contextlib.suppress(OSError):
+                st = out.stat()
+                hit = by_inode.get((st.st_dev, st.st_ino))
         if hit is not None:
             raise InputError(f"{out}: would write over the input {hit}; choose another output")

@@ -73,3 +73,12 @@ def test_an_empty_route_id_fails_its_log_alone(fleet: dict[str, Path], tmp_path:
     for later in good[1:3]:  # the output directory is not poisoned: later batches are fine
         code, stdout, stderr = _run(later, "--model", fleet["model"], "--out", out)
         assert code == 0, stdout + stderr
+
+
+def test_verify_option_hashes_every_log(fleet: dict[str, Path], tmp_path: Path) -> None:
+    one = sorted(fleet["rides"].glob("*.mcap"))[0]
+    _run(one, "--model", fleet["model"], "--out", tmp_path / "o")
+    code, stdout, stderr = _run(one, "--model", fleet["model"], "--out", tmp_path / "o", "--verify")
+    assert code == 0, stderr
+    assert "batch: 0 ok, 0 failed, 1 skipped (of 1)" in stdout
+    assert "  note: verify: hashed all 1 logs" in stdout

@@ -60,7 +60,24 @@ def test_discover_uses_the_hash_cache(logs: Path) -> None:
     rides, bad = discover([logs])
     assert not bad and len(rides) == 6
     first = rides[0]
-    cache = {str(first.path): (first.size, first.mtime_ns, "f" * 64)}
+    later = first.mtime_ns + 3_000_000_000  # hashed 3 s after the last change
+    cache = {str(first.path): (first.size, first.mtime_ns, "f" * 64, later)}
     again, _ = discover([logs], hash_cache=cache)
     assert again[0].sha256 == "f" * 64  # unchanged stat: not read again
+    assert again[0].hashed_ns == later
     assert again[1].sha256 == rides[1].sha256
+    verified, _ = discover([logs], hash_cache=cache, verify=True)
+    assert verified[0].sha256 == first.sha256  # --verify: read again
+
+
+@pytest.mark.parametrize("after_s", [1.0, 0.0, -60.0])
+def test_a_hash_taken_within_a_clock_tick_of_the_last_change_is_not_trusted(
+    logs: Path, after_s: float
+) -> None:
+    """Git's "racily clean": mtime unchanged, but the file may have changed in the same tick
+    (or its mtime is in the future: it is younger than the hash, and than the manifest)."""
+    (first, *_), _ = discover([logs])
+    hashed = first.mtime_ns + int(after_s * 1e9)
+    cache = {str(first.path): (first.size, first.mtime_ns, "f" * 64, hashed)}
+    again, _ = discover([logs], hash_cache=cache)
+    assert again[0].sha256 == first.sha256 and again[0].hashed_ns != hashed  # read again

@@ -403,3 +403,136 @@ def test_no_output_is_written_through_a_symlink_in_the_output_tree(
     (failed,) = report.failed
     assert "samples is a symbolic link inside the output directory" in (failed.error or "")
     assert list(elsewhere.iterdir()) == []
+
+
+def _rows(out: Path, dataset: str) -> int:
+    import pyarrow.dataset as ds
+
+    return ds.dataset(
+        out / "datasets" / dataset, format="parquet", partitioning="hive"
+    ).count_rows()
+
+
+def test_the_same_ride_id_from_another_log_in_a_later_run_overwrites_nothing(
+    fleet: dict[str, Path], tmp_path: Path, tree: Tree
+) -> None:
+    from axlebox.sim import simulate_fleet
+
+    first = sorted(fleet["rides"].glob("*.mcap"))[0]
+    (other,) = simulate_fleet(tmp_path / "day2", rides=1, seed=11, duration_s=3.0)
+    assert other.name == first.name  # the same vehicle and ride id, other content
+    out = tmp_path / "out"
+    a = run_batch([first], fleet["model"], out, workers=1)
+    kept = tree(out)
+    b = run_batch([other], fleet["model"], out, workers=1)
+    assert a.exit_code == b.exit_code == 0
+    assert b.ok[0].name == f"{a.ok[0].name}-{file_sha256(other)[:8]}"
+    assert set(a.ok[0].outputs).isdisjoint(b.ok[0].outputs)
+    assert {p: (out / p).read_bytes() for p in kept} == kept  # nothing of the first replaced
+    (note,) = [n for n in b.notes if "is taken by" in n]
+    assert note.startswith(f"{other}: ride id fals-01-r000 of vehicle fals-01 is taken by {first}")
+    if HAS_EXPORT:
+        assert _rows(out, "rides") == 2
+    again = run_batch([first, other], fleet["model"], out, workers=1)  # stable names
+    assert len(again.skipped) == 2 and not [n for n in again.notes if "is taken by" in n]
+
+
+def test_the_same_ride_id_on_another_date_keeps_both_date_partitions(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    import dataclasses
+
+    from axlebox.sim import fleet_specs, load_vehicle, simulate_ride, write_ride
+
+    first = sorted(fleet["rides"].glob("*.mcap"))[0]
+    (spec,) = fleet_specs(rides=1, seed=3, duration_s=3.0, speed_kmh=(60.0, 60.0))
+    spec = dataclasses.replace(spec, start_time_ns=spec.start_time_ns + 86_400 * 10**9)
+    nextday = write_ride(simulate_ride(spec, load_vehicle()), tmp_path / "d2" / first.name)
+    out = tmp_path / "out"
+    a = run_batch([first], fleet["model"], out, workers=1)
+    b = run_batch([nextday], fleet["model"], out, workers=1)
+    assert a.ok[0].name == "vehicle=fals-01/date=2026-01-01/fals-01-r000"
+    assert b.ok[0].name.startswith("vehicle=fals-01/date=2026-01-02/fals-01-r000-")
+    assert all((out / o).is_file() for r in (a, b) for o in r.ok[0].outputs)
+    if HAS_EXPORT:
+        dates = {p.parent.name for p in (out / "datasets" / "samples").rglob("*.parquet")}
+        assert dates == {"date=2026-01-01", "date=2026-01-02"}
+        assert _rows(out, "rides") == 2
+
+
+def _change_in_place(path: Path) -> None:
+    """Other bytes, same size, the modification time set back to what it was."""
+    st = path.stat()
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+def _one_log(fleet: dict[str, Path], tmp_path: Path, mtime_s: float) -> Path:
+    log = tmp_path / "logs" / "r.mcap"
+    log.parent.mkdir()
+    log.write_bytes(sorted(fleet["rides"].glob("*.mcap"))[0].read_bytes())
+    os.utime(log, (mtime_s, mtime_s))
+    return log
+
+
+def test_verify_finds_a_log_changed_in_place_with_its_mtime_set_back(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    log = _one_log(fleet, tmp_path, time.time() - 3600)  # written an hour ago
+    out = tmp_path / "out"
+    assert len(run_batch([log], fleet["model"], out, workers=1).ok) == 1
+    _change_in_place(log)
+    cheap = run_batch([log], fleet["model"], out, workers=1)
+    assert cheap.skipped == (str(log),)  # as documented: size + mtime are trusted
+    verified = run_batch([log], fleet["model"], out, workers=1, verify=True)
+    assert [r.source for r in verified.results] == [str(log)] and not verified.skipped
+    assert "verify: hashed all 1 logs" in verified.notes
+
+
+def test_a_log_younger_than_its_hash_is_always_hashed(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    log = _one_log(fleet, tmp_path, time.time() + 3600)  # stamped in the future
+    out = tmp_path / "out"
+    assert len(run_batch([log], fleet["model"], out, workers=1).ok) == 1
+    _change_in_place(log)
+    again = run_batch([log], fleet["model"], out, workers=1)
+    assert [r.source for r in again.results] == [str(log)] and not again.skipped
+
+
+def test_a_retried_ride_has_one_manifest_line_at_every_instant(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import axlebox.batch.run
+
+    bad = [logs / "day" / "bad"]
+    out = tmp_path / "out"
+    run_batch(bad, fleet["model"], out, workers=1)
+    first = _manifest_lines(out)
+    assert len(first) == 2 and all(e["status"] == "failed" for e in first)
+    run_batch(bad, fleet["model"], out, workers=1)  # retried: failed again
+    lines = _manifest_lines(out)
+    assert len(lines) == len({e["key"] for e in lines}) == 2
+    assert {e["key"] for e in lines} == {e["key"] for e in first}
+
+    def killed(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt  # the run dies once it has planned and rewritten the manifest
+
+    monkeypatch.setattr(axlebox.batch.run, "_pool_results", killed)
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(bad, fleet["model"], out, workers=1)
+    assert _manifest_lines(out) == []  # the rides being redone have no line, none has two
+    monkeypatch.undo()
+    run_batch(bad, fleet["model"], out, workers=1)
+    assert len(_manifest_lines(out)) == 2
+
+
+def test_the_batch_does_not_write_over_its_inputs(fleet: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_batch(sorted(fleet["rides"].glob("*.mcap"))[:1], fleet["model"], out, workers=1)
+    manifest = (out / MANIFEST_NAME).read_bytes()
+    with pytest.raises(BatchError, match=r"manifest\.jsonl: would write over the input .*manif"):
+        run_batch([out / MANIFEST_NAME], fleet["model"], out, workers=1)
+    assert (out / MANIFEST_NAME).read_bytes() == manifest

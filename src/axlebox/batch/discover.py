@@ -14,6 +14,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+import time
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -106,6 +107,8 @@ class RideFile:
         Hex SHA-256 of its content (the manifest key's first part).
     size, mtime_ns : int
         What ``os.stat`` said when it was hashed (the hash cache's check).
+    hashed_ns : int
+        When ``sha256`` was computed (ns since the epoch; kept while the cache is trusted).
     vehicle, date, ride_id : str
         Sanitised identity (:func:`ride_identity`).
     """
@@ -117,6 +120,7 @@ class RideFile:
     vehicle: str
     date: str
     ride_id: str
+    hashed_ns: int = 0
 
     @property
     def name(self) -> PurePosixPath:
@@ -163,34 +167,51 @@ def find_logs(inputs: Iterable[str | PathLike[str]]) -> list[Path]:
     return sorted({p.resolve() for p in found})
 
 
-HashCache = Mapping[str, tuple[int, int, str]]
+HashCache = Mapping[str, tuple[int, int, str, int]]
+
+#: A cached hash is trusted only for a file whose modification time is at least this much older
+#: than the moment the hash was taken: file-system clocks are coarse (FAT: 2 s), so a file
+#: rewritten in the same tick as it was hashed keeps its mtime ("racily clean", as git says).
+RACY_NS = 2_000_000_000
 
 
-def _hash(path: Path, cache: HashCache) -> RideFile | DiscoveredFile:
+def _trusted(hit: tuple[int, int, str, int], st: os.stat_result) -> bool:
+    size, mtime_ns, _, hashed_ns = hit
+    return size == st.st_size and mtime_ns == st.st_mtime_ns < hashed_ns - RACY_NS
+
+
+def _hash(path: Path, cache: HashCache, verify: bool) -> RideFile | DiscoveredFile:
     try:
+        now = time.time_ns()
         st = path.stat()
-        hit = cache.get(str(path))
-        if hit is not None and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
-            sha = hit[2]
+        hit = None if verify else cache.get(str(path))
+        if hit is not None and _trusted(hit, st):
+            sha, hashed = hit[2], hit[3]
         else:
-            sha = file_sha256(path)
+            sha, hashed = file_sha256(path), now
     except OSError as err:
         return DiscoveredFile(path, f"cannot read the file: {err.strerror or err}")
     vehicle, date, ride = ride_identity(path)
-    return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride)
+    return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride, hashed)
 
 
 def discover(
     inputs: Iterable[str | PathLike[str]],
     *,
     hash_cache: HashCache | None = None,
+    verify: bool = False,
     threads: int = 4,
 ) -> tuple[list[RideFile], list[DiscoveredFile]]:
     """Find, hash and name the logs (:func:`find_logs`, :func:`ride_identity`).
 
-    ``hash_cache`` maps an absolute path to ``(size, mtime_ns, sha256)`` from an earlier run;
-    files whose size and modification time still match are not read again. Hashing runs on
-    ``threads`` threads (``hashlib`` releases the GIL).
+    ``hash_cache`` maps an absolute path to ``(size, mtime_ns, sha256, hashed_ns)`` from an
+    earlier run. A file is not read again when its size and modification time still match and
+    that time is more than :data:`RACY_NS` (2 s) older than ``hashed_ns``, the moment the hash
+    was taken; every other file is hashed — one changed in place within a clock tick of its
+    hashing, or stamped in the future, so in particular every file younger than the newest
+    manifest line. A file changed in place whose mtime was set back is not seen by this cheap
+    check: ``verify=True`` hashes every file. Hashing runs on ``threads`` threads (``hashlib``
+    releases the GIL).
 
     Returns
     -------
@@ -202,7 +223,7 @@ def discover(
     paths = find_logs(inputs)
     cache = hash_cache or {}
     with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-        done = list(pool.map(lambda p: _hash(p, cache), paths))
+        done = list(pool.map(lambda p: _hash(p, cache, verify), paths))
     rides = [d for d in done if isinstance(d, RideFile)]
     bad = [d for d in done if isinstance(d, DiscoveredFile)]
     return rides, bad

@@ -1,11 +1,14 @@
 """The batch manifest: which ride was done with which model by which software, and what it wrote.
 
-One JSON object per line in ``<out>/manifest.jsonl``; the last line for a key wins. A line is
-appended (and fsync'ed) only after the ride's outputs are in place, so a run killed at any
-moment leaves at worst a ride whose outputs exist but whose line does not: the next run redoes
-it and replaces those outputs (every output write is atomic and replaces the same names). A
-line torn by a kill is ignored when reading. Each run starts by compacting the file (one line
-per key, written to a temporary file and renamed over the old one).
+One JSON object per line in ``<out>/manifest.jsonl``, one line per key at every instant. A
+line is appended (and fsync'ed) only after the ride's outputs are in place, so a run killed at
+any moment leaves at worst a ride whose outputs exist but whose line does not: the next run
+redoes it and replaces those outputs (every output write is atomic and replaces the same
+names). A line torn by a kill is ignored when reading (and the last line for a key wins, should
+a file have several). Once a run knows what it will do, it rewrites the file (a temporary file
+renamed over the old one) with one line per key and without the lines of the keys it is about
+to redo (rides that failed, or whose outputs are gone), so their new lines are never second
+lines; killed after that, those rides have no line, and the next run redoes them.
 
 The key of a ride is the SHA-256 of its content, the model file's SHA-256, the software version
 and the options that change outputs (:func:`ride_key`); a rerun skips a ride whose key has an
@@ -18,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -56,6 +59,7 @@ class ManifestEntry:
     samples: int = 0
     messages: int = 0
     finished: str = ""
+    hashed_ns: int = 0  # when ``sha256`` was computed (ns since the epoch): see .discover
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> str:
@@ -75,7 +79,8 @@ class ManifestEntry:
 
 
 class Manifest:
-    """The manifest of one output directory, open for appending (use as a context manager).
+    """The manifest of one output directory: read when made; :meth:`open` (or ``with``)
+    compacts it and opens it for appending.
 
     Parameters
     ----------
@@ -108,14 +113,27 @@ class Manifest:
                 continue
             self.entries[entry.key] = entry
 
-    def __enter__(self) -> Manifest:
-        """Compact the file and open it for appending."""
+    def open(self, *, redo: Iterable[str] = ()) -> Manifest:
+        """Rewrite the file with one line per key, none for the keys in ``redo`` (rides about to
+        be done again), and open it for appending; returns ``self`` (a context manager)."""
+        for key in redo:
+            self.entries.pop(key, None)
+        self._rewrite()
+        return self
+
+    def _rewrite(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
         try:
             atomic_write_text(self.path, "".join(e.to_json() + "\n" for e in self.entries.values()))
-            self._fh = open(self.path, "a", encoding="utf-8")
+            self._fh = self.path.open("a", encoding="utf-8")
         except OSError as err:
             raise BatchError(f"{self.path}: cannot write the manifest: {err}") from err
-        return self
+
+    def __enter__(self) -> Manifest:
+        """:meth:`open` (unless already open)."""
+        return self if self._fh is not None else self.open()
 
     def __exit__(self, *exc: object) -> None:
         if self._fh is not None:
@@ -132,9 +150,14 @@ class Manifest:
         return e
 
     def record(self, entry: ManifestEntry) -> None:
-        """Append ``entry`` (one line, flushed and fsync'ed)."""
+        """Append ``entry`` (one line, flushed and fsync'ed). A key that has a line already (not
+        given to :meth:`open` as ``redo``) makes it rewrite the file instead: never two lines."""
         if self._fh is None:
             raise BatchError(f"{self.path}: the manifest is not open for writing")
+        if entry.key in self.entries:
+            self.entries[entry.key] = entry
+            self._rewrite()
+            return
         try:
             self._fh.write(entry.to_json() + "\n")
             self._fh.flush()
@@ -143,6 +166,9 @@ class Manifest:
             raise BatchError(f"{self.path}: cannot append to the manifest: {err}") from err
         self.entries[entry.key] = entry
 
-    def hash_cache(self) -> dict[str, tuple[int, int, str]]:
-        """``source → (size, mtime_ns, sha256)`` from every entry, for :func:`.discover`."""
-        return {e.source: (e.size, e.mtime_ns, e.sha256) for e in self.entries.values()}
+    def hash_cache(self) -> dict[str, tuple[int, int, str, int]]:
+        """``source → (size, mtime_ns, sha256, hashed_ns)`` from every entry (the latest of a
+        source), for :func:`.discover`."""
+        return {
+            e.source: (e.size, e.mtime_ns, e.sha256, e.hashed_ns) for e in self.entries.values()
+        }

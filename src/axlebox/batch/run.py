@@ -48,7 +48,7 @@ from axlebox.batch.work import (
     viz_function,
 )
 from axlebox.errors import InputError
-from axlebox.paths import output_path
+from axlebox.paths import check_not_inputs, output_path
 
 __all__ = ["REPORT_NAME", "run_batch"]
 
@@ -87,6 +87,20 @@ def _check_tree(out: Path) -> None:
             raise BatchError(str(err)) from None
 
 
+def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], model: Path) -> None:
+    """No output of the batch over one of its inputs (:func:`axlebox.paths.check_not_inputs`;
+    the datasets' files are checked by the export, per ride)."""
+    outputs = [out / MANIFEST_NAME, out / REPORT_NAME]
+    for t in tasks:
+        outputs.append(out / RIDES_DIR / f"{t.name}.parquet")
+        if t.viz:
+            outputs.append(out / VIZ_DIR / f"{t.name}.rrd")
+    try:
+        check_not_inputs(outputs, [*logs, model])
+    except InputError as err:
+        raise BatchError(str(err)) from None
+
+
 def _sweep_temporaries(out: Path) -> int:
     """Remove ``.<name>.<hex>.tmp`` files a killed run left behind (atomic writes in flight)."""
     n = 0
@@ -103,18 +117,55 @@ def _sweep_temporaries(out: Path) -> int:
     return n
 
 
-def _unique_names(rides: Sequence[RideFile]) -> list[tuple[RideFile, str]]:
-    """Output names; a name claimed by several different files gets ``-<sha8>`` after the
-    first (in path order), so no ride overwrites another's outputs."""
-    seen: dict[str, str] = {}
-    named = []
+def _names(
+    rides: Sequence[RideFile], earlier: Iterable[ManifestEntry]
+) -> tuple[list[tuple[RideFile, str]], list[str]]:
+    """Output names, keyed by content and stable across runs into one output directory.
+
+    A ride is named ``vehicle=<v>/date=<d>/<ride id>``. A (vehicle, ride id) belongs to the
+    first source that had it — in the manifest (``earlier``: every run before), then in path
+    order — whatever its date (the datasets keep one file per vehicle and ride id). A source
+    that had a name before keeps it while its ride id is the same (so does another copy of the
+    same content); any other source whose ride id is taken gets ``<ride id>-<8 hex digits of
+    its SHA-256>`` (more should that be taken too), and a warning line (returned for the
+    report's notes). Different sources never share an output path.
+    """
+    owner: dict[tuple[str, str], str] = {}  # (vehicle, ride id) → the source that has it
+    given: dict[tuple[str, str], str] = {}  # (vehicle, source path or sha256) → its ride id
+
+    def claim(vehicle: str, ride_id: str, source: str, sha256: str) -> None:
+        owner.setdefault((vehicle, ride_id), source)
+        given.setdefault((vehicle, source), ride_id)
+        given.setdefault((vehicle, sha256), ride_id)
+
+    for e in earlier:
+        parts = e.name.split("/")
+        if len(parts) == 3 and parts[0].startswith("vehicle="):
+            claim(parts[0].removeprefix("vehicle="), parts[2], e.source, e.sha256)
+    named, warned = [], []
     for r in rides:
-        name = str(r.name)
-        if name in seen and seen[name] != r.sha256:
-            name = f"{name}-{r.sha256[:8]}"
-        seen.setdefault(name, r.sha256)
-        named.append((r, name))
-    return named
+        source = str(r.path)
+        ride_id = given.get((r.vehicle, source)) or given.get((r.vehicle, r.sha256))
+        if ride_id is not None and not (
+            ride_id == r.ride_id or ride_id.startswith(r.ride_id + "-")
+        ):
+            ride_id = None  # the log's ride id changed since: a new claim
+        if ride_id is None:
+            free = (f"{r.ride_id}-{r.sha256[:n]}" for n in (8, 16, 32))
+            ride_id = r.ride_id
+            while (r.vehicle, ride_id) in owner:
+                ride_id = next(free, f"{r.ride_id}-{r.sha256}")
+                if ride_id.endswith(r.sha256):
+                    break
+            if ride_id != r.ride_id:
+                warned.append(
+                    f"{source}: ride id {r.ride_id} of vehicle {r.vehicle} is taken by "
+                    f"{owner[(r.vehicle, r.ride_id)]} (other content); its outputs are named "
+                    f"{ride_id}"
+                )
+        claim(r.vehicle, ride_id, source, r.sha256)
+        named.append((r, f"vehicle={r.vehicle}/date={r.date}/{ride_id}"))
+    return named, warned
 
 
 #: One thread per worker for the numeric libraries' own pools: the batch runs one ride per core,
@@ -254,6 +305,7 @@ def run_batch(
     export: bool | None = None,
     segment_m: float = 200.0,
     retries: int = 2,
+    verify: bool = False,
     connect_timeout_s: float = 30.0,
     progress: Progress | None = None,
 ) -> BatchReport:
@@ -283,6 +335,10 @@ def run_batch(
         Track-segment length of the export.
     retries : int
         Retries of a ride whose worker was lost.
+    verify : bool
+        Hash every log, instead of trusting the manifest's hash of a log whose size and
+        modification time are unchanged (:func:`.discover`: logs changed in place with their
+        mtime set back are found only so).
     connect_timeout_s : float
         How long to try to reach the Dask scheduler.
     progress : callable, optional
@@ -340,32 +396,40 @@ def run_batch(
         swept = _sweep_temporaries(out)
         if swept:
             notes.append(f"removed {swept} temporary files left by an interrupted run")
-        with Manifest(out) as manifest:
-            rides, unreadable = discover(logs, hash_cache=manifest.hash_cache())
-            tasks, skipped, planned = [], [], set()
-            for ride, name in _unique_names(rides):
-                key = ride_key(ride.sha256, model_file.sha256, __version__, options)
-                if manifest.done(key) is not None or key in planned:  # done, or a second copy
-                    skipped.append(str(ride.path))
-                    continue
-                planned.add(key)
-                tasks.append(
-                    RideTask(
-                        source=str(ride.path),
-                        sha256=ride.sha256,
-                        key=key,
-                        vehicle=ride.vehicle,
-                        date=ride.date,
-                        ride_id=name.rsplit("/", 1)[-1],
-                        name=name,
-                        out_dir=str(out),
-                        model_path=str(model_path),
-                        model_sha256=model_file.sha256,
-                        export=export,
-                        viz=viz,
-                        segment_m=float(segment_m),
-                    )
+        manifest = Manifest(out)
+        rides, unreadable = discover(logs, hash_cache=manifest.hash_cache(), verify=verify)
+        if verify:
+            notes.append(f"verify: hashed all {len(rides)} logs")
+        named, collisions = _names(rides, manifest.entries.values())
+        notes.extend(collisions)
+        tasks, skipped, planned = [], [], set()
+        for ride, name in named:
+            key = ride_key(ride.sha256, model_file.sha256, __version__, options)
+            if manifest.done(key) is not None or key in planned:  # done, or a second copy
+                skipped.append(str(ride.path))
+                continue
+            planned.add(key)
+            tasks.append(
+                RideTask(
+                    source=str(ride.path),
+                    sha256=ride.sha256,
+                    key=key,
+                    vehicle=ride.vehicle,
+                    date=ride.date,
+                    ride_id=name.rsplit("/", 1)[-1],
+                    name=name,
+                    out_dir=str(out),
+                    model_path=str(model_path),
+                    model_sha256=model_file.sha256,
+                    export=export,
+                    viz=viz,
+                    segment_m=float(segment_m),
                 )
+            )
+        _check_inputs(
+            out, tasks, [*(r.path for r in rides), *(u.path for u in unreadable)], model_path
+        )
+        with manifest.open(redo=planned):
             stat = {str(r.path): r for r in rides}
             results: list[RideResult] = [
                 RideResult("", str(u.path), "", "failed", error=f"OSError: {u.error}")
@@ -396,6 +460,7 @@ def run_batch(
                             samples=res.samples,
                             messages=res.messages,
                             finished=_now(),
+                            hashed_ns=ride.hashed_ns,
                         )
                     )
                     results.append(res)
