@@ -536,3 +536,63 @@ def test_the_batch_does_not_write_over_its_inputs(fleet: dict[str, Path], tmp_pa
     with pytest.raises(BatchError, match=r"manifest\.jsonl: would write over the input .*manif"):
         run_batch([out / MANIFEST_NAME], fleet["model"], out, workers=1)
     assert (out / MANIFEST_NAME).read_bytes() == manifest
+
+
+def _children() -> dict[int, list[int]]:
+    """ppid → pids, from /proc."""
+    kids: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":  # a zombie has exited
+            kids.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    return kids
+
+
+def _descendants(pid: int) -> set[int]:
+    kids, found, todo = _children(), set(), [pid]
+    while todo:
+        for k in kids.get(todo.pop(), []):
+            found.add(k)
+            todo.append(k)
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    living = {p for ps in _children().values() for p in ps}
+    return pids & living
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_kill_9_of_the_batch_takes_its_forkserver_and_workers_with_it(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    cmd = [sys.executable, "-m", "axlebox.cli", "batch", str(logs / "day"), "--model"]
+    cmd += [str(fleet["model"]), "--out", str(tmp_path / "out"), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    family: set[int] = set()
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until the forkserver has forked a worker
+            family = _descendants(proc.pid)
+            if len(family - set(_children().get(proc.pid, []))) >= 1:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the batch ended before it could be killed"
+        time.sleep(0.5)
+        family = _descendants(proc.pid)
+        assert len(family) >= 3  # resource tracker, forkserver, workers
+        os.kill(proc.pid, signal.SIGKILL)  # the batch alone, as the OOM killer would
+        proc.wait()
+        deadline = time.monotonic() + 10
+        while _alive(family) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _alive(family) == set()
+    finally:
+        for pid in _alive(family):
+            os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

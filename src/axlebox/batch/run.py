@@ -8,9 +8,12 @@ outputs are the same, file for file.
 A worker process that dies (killed, out of memory, a crash in compiled code) breaks the
 process pool: the pool is rebuilt and the rides that were in flight are retried, alone in the
 end, so only the ride that kills its worker ``1 + retries`` times is recorded as failed
-(:func:`_pool_results`). On Dask, the scheduler reschedules the tasks of a
+(:func:`_pool_results`). Workers die with the batch, even one killed with ``kill -9``
+(:func:`_die_with`). On Dask, the scheduler reschedules the tasks of a
 lost worker itself (``distributed.scheduler.allowed-failures``); a task it gives up on
 (``KilledWorker``) is recorded as failed, and ``retries`` is passed on to ``Client.submit``.
+Dask's workers are the cluster's, not the batch's children: a killed batch is a lost client,
+whose pending tasks the scheduler drops.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ import contextlib
 import fcntl
 import multiprocessing
 import os
+import select
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -185,6 +190,49 @@ def _one_thread_env() -> Iterator[None]:
             os.environ.pop(k, None)
 
 
+def _die_with(pid: int) -> None:
+    """Pool-worker initializer: end this worker as soon as process ``pid`` (the batch) is gone,
+    even when it was killed with ``kill -9``.
+
+    The workers are forked by the forkserver, not by the batch, and each holds the pipes that
+    would tell them (and the forkserver's own "alive" pipe): without this, a killed batch leaves
+    its forkserver and workers running, orphaned, for as long as their rides take or forever.
+    A watcher thread waits on a pidfd of the batch (Linux; elsewhere it polls once a second) and
+    exits the process; the forkserver then sees its last client go and exits too.
+    """
+    try:
+        fd: int | None = os.pidfd_open(pid)
+    except ProcessLookupError:  # already gone
+        os._exit(1)
+    except (AttributeError, OSError):  # no pidfd here: poll
+        fd = None
+    threading.Thread(
+        target=_watch, args=(pid, fd), name="axlebox-die-with-batch", daemon=True
+    ).start()
+
+
+def _watch(pid: int, fd: int | None) -> None:
+    if fd is not None:
+        select.select([fd], [], [])  # readable once the process has exited
+    else:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            except PermissionError:
+                continue
+    os._exit(1)
+
+
+def _pool(workers: int, ctx: Any) -> ProcessPoolExecutor:
+    """The one way the batch makes a process pool: its workers die with the batch."""
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_die_with, initargs=(os.getpid(),)
+    )
+
+
 def _pool_results(
     tasks: Sequence[RideTask],
     workers: int,
@@ -215,7 +263,7 @@ def _pool_steps(
     window = len(tasks)  # everything queued until the first break
     suspects: list[int] = []
     while todo:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with _pool(workers, ctx) as pool:
             inflight: dict[Future[RideResult], int] = {}
             hit: list[int] = []
             while (todo or inflight) and not hit:
@@ -244,7 +292,7 @@ def _alone(
 ) -> RideResult:
     """Run one ride in a pool of its own, up to ``1 + retries`` times."""
     for _ in range(retries + 1):
-        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        with _pool(1, ctx) as pool:
             try:
                 return pool.submit(work, task).result()
             except BrokenProcessPool:
