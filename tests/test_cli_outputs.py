@@ -1,4 +1,5 @@
-"""No verb writes over one of its inputs (one check, axlebox.paths.check_not_inputs)."""
+"""No verb writes over one of its inputs (one check, axlebox.paths.check_not_inputs;
+reconstruct's own refusal is tested in tests/process/test_robustness.py)."""
 
 from __future__ import annotations
 
@@ -16,11 +17,6 @@ CASES = {
         "a.parquet",
     ),
     "ingest": (["d/a.parquet"], ["ingest", "d/a.parquet", "--out", "d"], "d/a.parquet"),
-    "reconstruct": (
-        ["d/a.parquet", "m.json"],
-        ["reconstruct", "d/a.parquet", "--model", "m.json", "--out", "d"],
-        "d/a.parquet",
-    ),
     "viz": (["d/a.rrd"], ["viz", "d/a.rrd", "--out", "d"], "d/a.rrd"),
 }
 

@@ -2,7 +2,8 @@
 
 No verb writes over one of its inputs: each checks its outputs against everything it reads
 (:func:`axlebox.paths.check_not_inputs`) before any work; ``export`` and ``batch``, whose
-output names come from the data, do it in the library.
+output names come from the data, do it in the library, as ``reconstruct`` does
+(:func:`axlebox.process.pipeline.reconstruct_files`).
 
 Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr and exit code 1
 (2 for usage errors, from click); ``--debug`` shows the traceback instead.
@@ -513,8 +514,6 @@ def reconstruct(
     from axlebox.process.pipeline import reconstruct_files
     from axlebox.process.reconstruct import results_table
 
-    outputs = [out_dir / f"{Path(r).stem}.parquet" for r in rides]
-    check_not_inputs(outputs, [*rides, model_file, vehicle_file])
     vehicle = _statics_vehicle(vehicle_file)
     with _progress(len(rides), "reconstructing") as advance:
         done = reconstruct_files(rides, model_file, out_dir, progress=advance, vehicle=vehicle)
