@@ -1,5 +1,10 @@
 """The ``axlebox`` command line: parse, call the library, print. Nothing else lives here.
 
+No verb writes over one of its inputs: each checks its outputs against everything it reads
+(:func:`axlebox.paths.check_not_inputs`) before any work; ``export`` and ``batch``, whose
+output names come from the data, do it in the library, as ``reconstruct`` does
+(:func:`axlebox.process.pipeline.reconstruct_files`).
+
 Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr and exit code 1
 (2 for usage errors, from click); ``--debug`` shows the traceback instead.
 """
@@ -18,6 +23,7 @@ import click
 
 from axlebox import __version__
 from axlebox.errors import AxleboxError, AxleboxWarning
+from axlebox.paths import check_not_inputs
 
 if TYPE_CHECKING:
     from axlebox.vehicle import Vehicle
@@ -277,6 +283,7 @@ def ingest(
                 f"{seen[src.stem]} and {src} would both write {out_dir / (src.stem + '.parquet')}"
             )
         seen[src.stem] = src
+    check_not_inputs([out_dir / f"{s}.parquet" for s in seen], [*rides, mapping_file])
     mapping = load_mapping(mapping_file) if mapping_file is not None else None
     summary = []
     with _progress(len(rides), "ingesting") as advance:
@@ -419,6 +426,7 @@ def fit(
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
 
+    check_not_inputs([out_file], [*rides, vehicle_file])
     vehicle = _statics_vehicle(vehicle_file)
     chosen = methods or ("miso",)
     outs = _split(outputs)
@@ -589,6 +597,11 @@ def demo(out_dir: Path, seed: int) -> None:
 )
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
+@click.option(
+    "--verify",
+    is_flag=True,
+    help="Hash every log (default: trust the manifest's hash while size and mtime are unchanged).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the run report as JSON.")
 def batch(
     logs: tuple[str, ...],
@@ -597,12 +610,16 @@ def batch(
     workers: int | None,
     scheduler: str | None,
     viz: bool,
+    verify: bool,
     as_json: bool,
 ) -> None:
     """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
 
     Resumable: rides already done with the same content, model, software and options are
-    skipped; failed rides are tried again. A glob is expanded by axlebox when quoted.
+    skipped; failed rides are tried again. A log whose size and modification time are what
+    the manifest recorded keeps its recorded content hash, unless it changed within 2 s of
+    being hashed; --verify hashes every log (a log changed with its mtime set back). A glob is
+    expanded by axlebox when quoted.
 
     \b
     Exit codes:
@@ -621,6 +638,7 @@ def batch(
             workers=workers,
             scheduler=scheduler,
             viz=viz,
+            verify=verify,
             progress=lambda total: _progress(total, "batch"),
         )
     except AxleboxError as err:
@@ -652,6 +670,7 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
     """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
     from axlebox.viz import write_recordings
 
+    check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
     with _progress(len(rides), "recording") as advance:
         written = write_recordings(rides, out_dir, model_path=model_file, progress=advance)
     pairs = [{"source": str(s), "output": str(o)} for s, o in zip(rides, written, strict=True)]

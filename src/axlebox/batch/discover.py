@@ -5,7 +5,8 @@ Inputs are files, directories (searched recursively for ``*.mcap``) and glob pat
 ``axlebox.ride`` metadata record when the file has one (``vehicle``, ``ride_id``, ``date`` or
 ``start_time_ns``), else from the path (``vehicle=…`` / ``date=…`` components, a
 ``YYYY-MM-DD`` or ``YYYYMMDD`` component, the file stem). Every identifier is passed through
-:func:`safe_id`, so nothing read from a file can name a path outside the output directory.
+:func:`axlebox.paths.safe_name`, the one sanitiser of every stage, so nothing read from a file
+can name a path outside the output directory, or a file the dataset readers skip.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+import time
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -22,6 +24,7 @@ from pathlib import Path, PurePosixPath
 
 from axlebox.batch.errors import BatchError
 from axlebox.ingest import file_sha256
+from axlebox.paths import safe_name
 
 __all__ = [
     "UNKNOWN",
@@ -30,31 +33,16 @@ __all__ = [
     "discover",
     "find_logs",
     "ride_identity",
-    "safe_id",
 ]
 
 UNKNOWN = "unknown"
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-_MAX_ID = 120
 _DATE = re.compile(r"^(\d{4})-?(\d{2})-?(\d{2})$")
 _GLOB_CHARS = set("*?[")
 
 
-def safe_id(text: object, *, fallback: str = UNKNOWN) -> str:
-    """A file-name-safe identifier: ``[A-Za-z0-9._-]`` only, no leading dot, at most 120 chars.
-
-    Runs of other characters (``/``, ``\\``, spaces, ``=``, NUL, …) become ``_``; leading
-    dots and underscores are dropped; an empty result (``.``, ``..``, ``""``) becomes
-    ``fallback``.
-
-    >>> safe_id("../../etc/passwd")
-    'etc_passwd'
-    >>> safe_id("fals 01/a")
-    'fals_01_a'
-    """
-    s = _UNSAFE.sub("_", str(text) if text is not None else "").lstrip("._")[:_MAX_ID]
-    s = s.rstrip("_")
-    return s if s else fallback
+def _given(value: object) -> str | None:
+    """``value`` as text, or None when it is missing or blank."""
+    return str(value) if value is not None and str(value).strip() else None
 
 
 def _date(text: object) -> str | None:
@@ -87,7 +75,7 @@ def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
     md = _mcap_ride_metadata(p)
     parts = p.parts[:-1]
     hive = dict(part.split("=", 1) for part in parts if "=" in part)
-    vehicle = md.get("vehicle") or hive.get("vehicle")
+    vehicle = _given(md.get("vehicle")) or _given(hive.get("vehicle")) or UNKNOWN
     date = _date(md.get("date")) if md.get("date") else None
     if date is None and md.get("start_time_ns"):
         try:
@@ -99,8 +87,12 @@ def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
         date = _date(hive.get("date")) or next(
             (d for part in reversed(parts) if (d := _date(part))), None
         )
-    ride = md.get("ride_id") or p.stem
-    return safe_id(vehicle), date or UNKNOWN, safe_id(ride, fallback=safe_id(p.stem))
+    ride = _given(md.get("ride_id")) or _given(p.stem) or "ride"
+    return (
+        safe_name(vehicle, what="vehicle id"),
+        date or UNKNOWN,
+        safe_name(ride, what="ride id"),
+    )
 
 
 @dataclass(frozen=True)
@@ -115,6 +107,8 @@ class RideFile:
         Hex SHA-256 of its content (the manifest key's first part).
     size, mtime_ns : int
         What ``os.stat`` said when it was hashed (the hash cache's check).
+    hashed_ns : int
+        When ``sha256`` was computed (ns since the epoch; kept while the cache is trusted).
     vehicle, date, ride_id : str
         Sanitised identity (:func:`ride_identity`).
     """
@@ -126,6 +120,7 @@ class RideFile:
     vehicle: str
     date: str
     ride_id: str
+    hashed_ns: int = 0
 
     @property
     def name(self) -> PurePosixPath:
@@ -172,34 +167,51 @@ def find_logs(inputs: Iterable[str | PathLike[str]]) -> list[Path]:
     return sorted({p.resolve() for p in found})
 
 
-HashCache = Mapping[str, tuple[int, int, str]]
+HashCache = Mapping[str, tuple[int, int, str, int]]
+
+#: A cached hash is trusted only for a file whose modification time is at least this much older
+#: than the moment the hash was taken: file-system clocks are coarse (FAT: 2 s), so a file
+#: rewritten in the same tick as it was hashed keeps its mtime ("racily clean", as git says).
+RACY_NS = 2_000_000_000
 
 
-def _hash(path: Path, cache: HashCache) -> RideFile | DiscoveredFile:
+def _trusted(hit: tuple[int, int, str, int], st: os.stat_result) -> bool:
+    size, mtime_ns, _, hashed_ns = hit
+    return size == st.st_size and mtime_ns == st.st_mtime_ns < hashed_ns - RACY_NS
+
+
+def _hash(path: Path, cache: HashCache, verify: bool) -> RideFile | DiscoveredFile:
     try:
+        now = time.time_ns()
         st = path.stat()
-        hit = cache.get(str(path))
-        if hit is not None and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
-            sha = hit[2]
+        hit = None if verify else cache.get(str(path))
+        if hit is not None and _trusted(hit, st):
+            sha, hashed = hit[2], hit[3]
         else:
-            sha = file_sha256(path)
+            sha, hashed = file_sha256(path), now
     except OSError as err:
         return DiscoveredFile(path, f"cannot read the file: {err.strerror or err}")
     vehicle, date, ride = ride_identity(path)
-    return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride)
+    return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride, hashed)
 
 
 def discover(
     inputs: Iterable[str | PathLike[str]],
     *,
     hash_cache: HashCache | None = None,
+    verify: bool = False,
     threads: int = 4,
 ) -> tuple[list[RideFile], list[DiscoveredFile]]:
     """Find, hash and name the logs (:func:`find_logs`, :func:`ride_identity`).
 
-    ``hash_cache`` maps an absolute path to ``(size, mtime_ns, sha256)`` from an earlier run;
-    files whose size and modification time still match are not read again. Hashing runs on
-    ``threads`` threads (``hashlib`` releases the GIL).
+    ``hash_cache`` maps an absolute path to ``(size, mtime_ns, sha256, hashed_ns)`` from an
+    earlier run. A file is not read again when its size and modification time still match and
+    that time is more than :data:`RACY_NS` (2 s) older than ``hashed_ns``, the moment the hash
+    was taken; every other file is hashed — one changed in place within a clock tick of its
+    hashing, or stamped in the future, so in particular every file younger than the newest
+    manifest line. A file changed in place whose mtime was set back is not seen by this cheap
+    check: ``verify=True`` hashes every file. Hashing runs on ``threads`` threads (``hashlib``
+    releases the GIL).
 
     Returns
     -------
@@ -211,7 +223,7 @@ def discover(
     paths = find_logs(inputs)
     cache = hash_cache or {}
     with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-        done = list(pool.map(lambda p: _hash(p, cache), paths))
+        done = list(pool.map(lambda p: _hash(p, cache, verify), paths))
     rides = [d for d in done if isinstance(d, RideFile)]
     bad = [d for d in done if isinstance(d, DiscoveredFile)]
     return rides, bad

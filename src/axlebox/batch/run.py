@@ -8,9 +8,12 @@ outputs are the same, file for file.
 A worker process that dies (killed, out of memory, a crash in compiled code) breaks the
 process pool: the pool is rebuilt and the rides that were in flight are retried, alone in the
 end, so only the ride that kills its worker ``1 + retries`` times is recorded as failed
-(:func:`_pool_results`). On Dask, the scheduler reschedules the tasks of a
+(:func:`_pool_results`). Workers die with the batch, even one killed with ``kill -9``
+(:func:`_die_with`). On Dask, the scheduler reschedules the tasks of a
 lost worker itself (``distributed.scheduler.allowed-failures``); a task it gives up on
 (``KilledWorker``) is recorded as failed, and ``retries`` is passed on to ``Client.submit``.
+Dask's workers are the cluster's, not the batch's children: a killed batch is a lost client,
+whose pending tasks the scheduler drops.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ import contextlib
 import fcntl
 import multiprocessing
 import os
+import select
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -33,7 +38,7 @@ from typing import Any
 from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
 from axlebox.batch.errors import BatchError
-from axlebox.batch.manifest import Manifest, ManifestEntry, ride_key
+from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
 from axlebox.batch.report import BatchReport, write_report
 from axlebox.batch.work import (
     DATASETS_DIR,
@@ -47,6 +52,8 @@ from axlebox.batch.work import (
     process_ride,
     viz_function,
 )
+from axlebox.errors import InputError
+from axlebox.paths import check_not_inputs, output_path
 
 __all__ = ["REPORT_NAME", "run_batch"]
 
@@ -75,6 +82,30 @@ def _locked(out: Path) -> Iterator[None]:
         yield
 
 
+def _check_tree(out: Path) -> None:
+    """The batch's own entries of ``out`` must not be symbolic links (the rule of every writer,
+    :func:`axlebox.paths.output_path`; deeper links fail the ride that meets them)."""
+    for name in (RIDES_DIR, DATASETS_DIR, VIZ_DIR, MANIFEST_NAME, REPORT_NAME, LOCK_NAME):
+        try:
+            output_path(out, name)
+        except InputError as err:
+            raise BatchError(str(err)) from None
+
+
+def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], model: Path) -> None:
+    """No output of the batch over one of its inputs (:func:`axlebox.paths.check_not_inputs`;
+    the datasets' files are checked by the export, per ride)."""
+    outputs = [out / MANIFEST_NAME, out / REPORT_NAME]
+    for t in tasks:
+        outputs.append(out / RIDES_DIR / f"{t.name}.parquet")
+        if t.viz:
+            outputs.append(out / VIZ_DIR / f"{t.name}.rrd")
+    try:
+        check_not_inputs(outputs, [*logs, model])
+    except InputError as err:
+        raise BatchError(str(err)) from None
+
+
 def _sweep_temporaries(out: Path) -> int:
     """Remove ``.<name>.<hex>.tmp`` files a killed run left behind (atomic writes in flight)."""
     n = 0
@@ -91,18 +122,55 @@ def _sweep_temporaries(out: Path) -> int:
     return n
 
 
-def _unique_names(rides: Sequence[RideFile]) -> list[tuple[RideFile, str]]:
-    """Output names; a name claimed by several different files gets ``-<sha8>`` after the
-    first (in path order), so no ride overwrites another's outputs."""
-    seen: dict[str, str] = {}
-    named = []
+def _names(
+    rides: Sequence[RideFile], earlier: Iterable[ManifestEntry]
+) -> tuple[list[tuple[RideFile, str]], list[str]]:
+    """Output names, keyed by content and stable across runs into one output directory.
+
+    A ride is named ``vehicle=<v>/date=<d>/<ride id>``. A (vehicle, ride id) belongs to the
+    first source that had it — in the manifest (``earlier``: every run before), then in path
+    order — whatever its date (the datasets keep one file per vehicle and ride id). A source
+    that had a name before keeps it while its ride id is the same (so does another copy of the
+    same content); any other source whose ride id is taken gets ``<ride id>-<8 hex digits of
+    its SHA-256>`` (more should that be taken too), and a warning line (returned for the
+    report's notes). Different sources never share an output path.
+    """
+    owner: dict[tuple[str, str], str] = {}  # (vehicle, ride id) → the source that has it
+    given: dict[tuple[str, str], str] = {}  # (vehicle, source path or sha256) → its ride id
+
+    def claim(vehicle: str, ride_id: str, source: str, sha256: str) -> None:
+        owner.setdefault((vehicle, ride_id), source)
+        given.setdefault((vehicle, source), ride_id)
+        given.setdefault((vehicle, sha256), ride_id)
+
+    for e in earlier:
+        parts = e.name.split("/")
+        if len(parts) == 3 and parts[0].startswith("vehicle="):
+            claim(parts[0].removeprefix("vehicle="), parts[2], e.source, e.sha256)
+    named, warned = [], []
     for r in rides:
-        name = str(r.name)
-        if name in seen and seen[name] != r.sha256:
-            name = f"{name}-{r.sha256[:8]}"
-        seen.setdefault(name, r.sha256)
-        named.append((r, name))
-    return named
+        source = str(r.path)
+        ride_id = given.get((r.vehicle, source)) or given.get((r.vehicle, r.sha256))
+        if ride_id is not None and not (
+            ride_id == r.ride_id or ride_id.startswith(r.ride_id + "-")
+        ):
+            ride_id = None  # the log's ride id changed since: a new claim
+        if ride_id is None:
+            free = (f"{r.ride_id}-{r.sha256[:n]}" for n in (8, 16, 32))
+            ride_id = r.ride_id
+            while (r.vehicle, ride_id) in owner:
+                ride_id = next(free, f"{r.ride_id}-{r.sha256}")
+                if ride_id.endswith(r.sha256):
+                    break
+            if ride_id != r.ride_id:
+                warned.append(
+                    f"{source}: ride id {r.ride_id} of vehicle {r.vehicle} is taken by "
+                    f"{owner[(r.vehicle, r.ride_id)]} (other content); its outputs are named "
+                    f"{ride_id}"
+                )
+        claim(r.vehicle, ride_id, source, r.sha256)
+        named.append((r, f"vehicle={r.vehicle}/date={r.date}/{ride_id}"))
+    return named, warned
 
 
 #: One thread per worker for the numeric libraries' own pools: the batch runs one ride per core,
@@ -120,6 +188,49 @@ def _one_thread_env() -> Iterator[None]:
     finally:
         for k in added:
             os.environ.pop(k, None)
+
+
+def _die_with(pid: int) -> None:
+    """Pool-worker initializer: end this worker as soon as process ``pid`` (the batch) is gone,
+    even when it was killed with ``kill -9``.
+
+    The workers are forked by the forkserver, not by the batch, and each holds the pipes that
+    would tell them (and the forkserver's own "alive" pipe): without this, a killed batch leaves
+    its forkserver and workers running, orphaned, for as long as their rides take or forever.
+    A watcher thread waits on a pidfd of the batch (Linux; elsewhere it polls once a second) and
+    exits the process; the forkserver then sees its last client go and exits too.
+    """
+    try:
+        fd: int | None = os.pidfd_open(pid)
+    except ProcessLookupError:  # already gone
+        os._exit(1)
+    except (AttributeError, OSError):  # no pidfd here: poll
+        fd = None
+    threading.Thread(
+        target=_watch, args=(pid, fd), name="axlebox-die-with-batch", daemon=True
+    ).start()
+
+
+def _watch(pid: int, fd: int | None) -> None:
+    if fd is not None:
+        select.select([fd], [], [])  # readable once the process has exited
+    else:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            except PermissionError:
+                continue
+    os._exit(1)
+
+
+def _pool(workers: int, ctx: Any) -> ProcessPoolExecutor:
+    """The one way the batch makes a process pool: its workers die with the batch."""
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_die_with, initargs=(os.getpid(),)
+    )
 
 
 def _pool_results(
@@ -152,7 +263,7 @@ def _pool_steps(
     window = len(tasks)  # everything queued until the first break
     suspects: list[int] = []
     while todo:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with _pool(workers, ctx) as pool:
             inflight: dict[Future[RideResult], int] = {}
             hit: list[int] = []
             while (todo or inflight) and not hit:
@@ -181,7 +292,7 @@ def _alone(
 ) -> RideResult:
     """Run one ride in a pool of its own, up to ``1 + retries`` times."""
     for _ in range(retries + 1):
-        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        with _pool(1, ctx) as pool:
             try:
                 return pool.submit(work, task).result()
             except BrokenProcessPool:
@@ -242,6 +353,7 @@ def run_batch(
     export: bool | None = None,
     segment_m: float = 200.0,
     retries: int = 2,
+    verify: bool = False,
     connect_timeout_s: float = 30.0,
     progress: Progress | None = None,
 ) -> BatchReport:
@@ -271,6 +383,10 @@ def run_batch(
         Track-segment length of the export.
     retries : int
         Retries of a ride whose worker was lost.
+    verify : bool
+        Hash every log, instead of trusting the manifest's hash of a log whose size and
+        modification time are unchanged (:func:`.discover`: logs changed in place with their
+        mtime set back are found only so).
     connect_timeout_s : float
         How long to try to reach the Dask scheduler.
     progress : callable, optional
@@ -323,36 +439,45 @@ def run_batch(
             out.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise BatchError(f"cannot create the output directory {out}: {err}") from err
+        _check_tree(out)
         stack.enter_context(_locked(out))
         swept = _sweep_temporaries(out)
         if swept:
             notes.append(f"removed {swept} temporary files left by an interrupted run")
-        with Manifest(out) as manifest:
-            rides, unreadable = discover(logs, hash_cache=manifest.hash_cache())
-            tasks, skipped, planned = [], [], set()
-            for ride, name in _unique_names(rides):
-                key = ride_key(ride.sha256, model_file.sha256, __version__, options)
-                if manifest.done(key) is not None or key in planned:  # done, or a second copy
-                    skipped.append(str(ride.path))
-                    continue
-                planned.add(key)
-                tasks.append(
-                    RideTask(
-                        source=str(ride.path),
-                        sha256=ride.sha256,
-                        key=key,
-                        vehicle=ride.vehicle,
-                        date=ride.date,
-                        ride_id=name.rsplit("/", 1)[-1],
-                        name=name,
-                        out_dir=str(out),
-                        model_path=str(model_path),
-                        model_sha256=model_file.sha256,
-                        export=export,
-                        viz=viz,
-                        segment_m=float(segment_m),
-                    )
+        manifest = Manifest(out)
+        rides, unreadable = discover(logs, hash_cache=manifest.hash_cache(), verify=verify)
+        if verify:
+            notes.append(f"verify: hashed all {len(rides)} logs")
+        named, collisions = _names(rides, manifest.entries.values())
+        notes.extend(collisions)
+        tasks, skipped, planned = [], [], set()
+        for ride, name in named:
+            key = ride_key(ride.sha256, model_file.sha256, __version__, options)
+            if manifest.done(key) is not None or key in planned:  # done, or a second copy
+                skipped.append(str(ride.path))
+                continue
+            planned.add(key)
+            tasks.append(
+                RideTask(
+                    source=str(ride.path),
+                    sha256=ride.sha256,
+                    key=key,
+                    vehicle=ride.vehicle,
+                    date=ride.date,
+                    ride_id=name.rsplit("/", 1)[-1],
+                    name=name,
+                    out_dir=str(out),
+                    model_path=str(model_path),
+                    model_sha256=model_file.sha256,
+                    export=export,
+                    viz=viz,
+                    segment_m=float(segment_m),
                 )
+            )
+        _check_inputs(
+            out, tasks, [*(r.path for r in rides), *(u.path for u in unreadable)], model_path
+        )
+        with manifest.open(redo=planned):
             stat = {str(r.path): r for r in rides}
             results: list[RideResult] = [
                 RideResult("", str(u.path), "", "failed", error=f"OSError: {u.error}")
@@ -383,6 +508,7 @@ def run_batch(
                             samples=res.samples,
                             messages=res.messages,
                             finished=_now(),
+                            hashed_ns=ride.hashed_ns,
                         )
                     )
                     results.append(res)

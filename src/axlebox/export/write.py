@@ -11,13 +11,14 @@ from types import MappingProxyType
 import numpy as np
 
 from axlebox.errors import InputError
-from axlebox.export.dataset import date_of, safe_name, write_ride_file
+from axlebox.export.dataset import date_of, ride_file, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
 from axlebox.ingest import RideTable
+from axlebox.paths import safe_name
 
-__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys"]
+__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys", "ride_paths"]
 
 #: The per-ride datasets, in the order :func:`export_ride` writes them.
 DATASETS = ("samples", "rides", "segments")
@@ -40,7 +41,9 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
     Raises
     ------
     InputError
-        If the table is empty or has neither a ride id nor a source file name.
+        If the table is empty, has neither a ride id nor a source file name, or has a route id
+        that is empty (it would name the ride's ``passes/route=…`` partition: refused here,
+        before any file is written, rather than in every later :func:`update_passes`).
     """
     if not isinstance(table, RideTable):
         raise InputError(f"export needs a RideTable, got {type(table).__name__}")
@@ -49,6 +52,9 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
     ride = _ride_id(table)
     if not ride:
         raise InputError("ride has neither a ride_id in its metadata nor a source file name")
+    route = table.meta.get("route_id")
+    if route is not None and not str(route).strip():
+        raise InputError(f"ride {ride}: its route id is empty; give it a route id or none")
     vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
     date = date_of(int(np.min(table.time)))
     return (
@@ -56,6 +62,18 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
         date,
         safe_name(ride, what="ride id"),
     )
+
+
+def ride_paths(table: RideTable, dataset_dir: str | PathLike[str]) -> list[Path]:
+    """The files :func:`export_ride` writes for ``table``: its samples, rides and segments.
+
+    Raises
+    ------
+    InputError
+        As :func:`ride_keys`.
+    """
+    vehicle, date, ride = ride_keys(table)
+    return [ride_file(dataset_dir, n, vehicle=vehicle, date=date, ride=ride) for n in DATASETS]
 
 
 def export_ride(
