@@ -3,6 +3,11 @@
 The built-in file ``fals.toml`` (an empty Fals wagon) documents every parameter and its source;
 a user file overrides any subset of it. Unknown sections or keys and non-positive physical
 quantities are :class:`~axlebox.errors.ConfigError` naming the file and the key.
+
+Beside it lie other built-in wagons (:data:`BUILTIN_VEHICLES`, :func:`builtin_vehicle`), each a
+file that overrides a subset of ``fals.toml``: ``y25`` (the empty Fals on a Y25-like primary
+suspension: Lenoir friction dampers and two-stage coil nests) and ``y25-loaded`` (the same,
+loaded to 22.5 t per axle).
 """
 
 from __future__ import annotations
@@ -16,7 +21,15 @@ from typing import Any
 
 from axlebox.errors import ConfigError
 
-__all__ = ["G", "Vehicle", "default_vehicle_toml", "load_vehicle", "vehicle_from_dict"]
+__all__ = [
+    "BUILTIN_VEHICLES",
+    "G",
+    "Vehicle",
+    "builtin_vehicle",
+    "default_vehicle_toml",
+    "load_vehicle",
+    "vehicle_from_dict",
+]
 
 G = 9.80665  # m/s^2, standard gravity
 
@@ -51,12 +64,54 @@ class Unsprung:
 
 @dataclass(frozen=True)
 class Suspension:
+    """Primary suspension per axle box; the vertical force on the car body (+ up) is
+
+    F = k₁·d + k₂·max(d − d₂, 0) + c·ḋ + μ·|k₁·d + k₂·max(d − d₂, 0)|·tanh(ḋ/v_ε)
+
+    with d the spring deflection from its free length (compression positive) and ḋ its rate:
+    outer coils k₁ (``vertical_stiffness``), inner coils k₂ (``second_stage_stiffness``)
+    engaging beyond d₂ (``second_stage_deflection``), viscous c (``vertical_damping``) and a
+    Lenoir friction damper whose friction is μ (``friction_coefficient``) times the spring
+    force, a Coulomb law regularised over v_ε (``friction_velocity``). μ = 0 and k₂ = 0 (the
+    defaults) give the linear spring-damper of the paper.
+    """
+
     vertical_stiffness: float
     vertical_damping: float
     lateral_stiffness: float
     lateral_damping: float
     longitudinal_stiffness: float
     longitudinal_damping: float
+    friction_coefficient: float = 0.0
+    friction_velocity: float = 0.005
+    second_stage_stiffness: float = 0.0
+    second_stage_deflection: float = 0.04
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether the Lenoir friction damper is on (μ > 0)."""
+        return self.friction_coefficient > 0.0
+
+    @property
+    def has_second_stage(self) -> bool:
+        """Whether the coil nest is two-stage (k₂ > 0)."""
+        return self.second_stage_stiffness > 0.0
+
+    def spring_force(self, deflection: float) -> float:
+        """Static force of one coil nest at ``deflection`` (m from free length, + compression)."""
+        extra = max(deflection - self.second_stage_deflection, 0.0)
+        return self.vertical_stiffness * deflection + self.second_stage_stiffness * extra
+
+    def spring_deflection(self, force: float) -> float:
+        """Inverse of :meth:`spring_force` (piecewise linear, monotonic), m.
+
+        d = F/k₁ while F ≤ k₁·d₂ (inner coils free), else d₂ + (F − k₁·d₂)/(k₁ + k₂).
+        """
+        k1 = self.vertical_stiffness
+        if not self.has_second_stage or force <= k1 * self.second_stage_deflection:
+            return force / k1
+        d2 = self.second_stage_deflection
+        return d2 + (force - k1 * d2) / (k1 + self.second_stage_stiffness)
 
 
 @dataclass(frozen=True)
@@ -133,12 +188,49 @@ class Vehicle:
         """Static vertical wheel load m·g/4 on level track, N."""
         return self.total_mass * G / 4.0
 
+    @property
+    def static_spring_force(self) -> float:
+        """Static force in each primary coil nest on level track: m_c·g/4, N."""
+        return self.car_body.mass * G / 4.0
+
+    @property
+    def static_deflection(self) -> float:
+        """Static deflection of each primary coil nest from its free length, m."""
+        return self.suspension.spring_deflection(self.static_spring_force)
+
     def to_dict(self) -> dict[str, Any]:
-        """The parameters as a plain nested dict (the TOML layout)."""
+        """The parameters as a plain nested dict (the TOML layout).
+
+        The keys of a structure that is switched off (``friction_*`` while μ = 0,
+        ``second_stage_*`` while k₂ = 0) are left out, so the linear wagon is described, and
+        its rides' ``axlebox.vehicle`` metadata written, exactly as before those keys existed;
+        :func:`vehicle_from_dict` reads such a dict back to the same vehicle.
+        """
         out = dataclasses.asdict(self)
         out["vehicle"] = {"name": out.pop("name")}
         out.pop("source")
+        susp = out["suspension"]
+        for prefix, on in (
+            ("friction_", self.suspension.has_friction),
+            ("second_stage_", self.suspension.has_second_stage),
+        ):
+            if not on:
+                for key in [k for k in susp if k.startswith(prefix)]:
+                    del susp[key]
         return out
+
+    def updated(self, values: dict[str, dict[str, Any]], *, source: str | None = None) -> Vehicle:
+        """A copy with some keys changed, checked like a vehicle file.
+
+        ``values`` has the TOML layout, e.g.
+        ``v.updated({"suspension": {"friction_coefficient": 0.05}})``.
+        """
+        merged = self.to_dict()
+        for section, entries in values.items():
+            if not isinstance(entries, dict):
+                raise ConfigError(f"{source or self.source}: [{section}] must be a table")
+            merged.setdefault(section, {}).update(entries)
+        return vehicle_from_dict(merged, source=source or f"{self.source} (updated)")
 
 
 _SECTIONS: dict[str, type] = {
@@ -167,12 +259,38 @@ _MAY_BE_ZERO = {
     "frame_sensor_x",
     "frame_sensor_below_cg",
     "suspension_below_cg",
+    "friction_coefficient",
+    "second_stage_stiffness",
 }
+_BUILTIN_FILES = {"fals": "fals.toml", "y25": "y25.toml", "y25-loaded": "y25-loaded.toml"}
+BUILTIN_VEHICLES = tuple(_BUILTIN_FILES)
 
 
 def default_vehicle_toml() -> str:
     """The text of the built-in vehicle file (a documented starting point for your own)."""
     return resources.files("axlebox").joinpath("fals.toml").read_text(encoding="utf-8")
+
+
+def builtin_vehicle(name: str) -> Vehicle:
+    """One of the built-in wagons (:data:`BUILTIN_VEHICLES`).
+
+    ``fals`` is the default empty Fals with a linear primary suspension; ``y25`` the empty Fals
+    on a Y25-like primary (Lenoir friction dampers, two-stage coil nests); ``y25-loaded`` the
+    same wagon loaded to 22.5 t per axle (inner coils engaged at rest).
+    """
+    if name not in _BUILTIN_FILES:
+        raise ConfigError(
+            f"unknown built-in vehicle {name!r}; expected one of {', '.join(BUILTIN_VEHICLES)}"
+        )
+    if name == "fals":
+        return load_vehicle()
+    text = resources.files("axlebox").joinpath(_BUILTIN_FILES[name]).read_text(encoding="utf-8")
+    where = f"built-in {_BUILTIN_FILES[name]}"
+    try:
+        values = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:  # pragma: no cover - shipped files are tested
+        raise ConfigError(f"{where}: not valid TOML ({err})") from err
+    return vehicle_from_dict(values, source=where)
 
 
 def load_vehicle(path: Path | str | None = None) -> Vehicle:
@@ -254,4 +372,10 @@ def vehicle_from_dict(values: dict[str, Any], *, source: str) -> Vehicle:
         )
     if a.bore >= a.diameter:
         raise ConfigError(f"{where}: axle.bore must be smaller than axle.diameter")
+    s = vehicle.suspension
+    if not s.friction_coefficient < 1.0:
+        raise ConfigError(
+            f"{where}: suspension.friction_coefficient must be below 1 (Lenoir links: "
+            f"0.07-0.1), got {s.friction_coefficient}"
+        )
     return vehicle

@@ -12,7 +12,10 @@ q      meaning
 ====  ==========================================================================
 
 Forces: per axle box one vertical, one lateral and one longitudinal spring-damper to the car
-body; under each wheel a nonlinear Hertz contact F = C_H·max(δ, 0)^1.5 with
+body, the vertical one optionally Y25-like (see :class:`axlebox.vehicle.Suspension`): a
+two-stage coil nest F_k = k₁·d + k₂·max(d − d₂, 0) and a Lenoir friction damper
+μ·|F_k|·tanh(ḋ/v_ε) beside the viscous c·ḋ (d = wheel end − car-body point, the deflection
+from free length); under each wheel a nonlinear Hertz contact F = C_H·max(δ, 0)^1.5 with
 δ = z_r + η − z_w (η the rail irregularity), in series with the rail mass on a pad/ballast
 spring-damper; lateral creep forces after Kalker's linear theory (f₁₁, f₂₂ scaled with the
 wheel load as (Q/Q₀)^(2/3)), conicity λ, and a stiff flange beyond the flange clearance.
@@ -75,6 +78,10 @@ _P = [
     "k_f",
     "q0",
     "g",
+    "mu",
+    "v_eps",
+    "k_z2",
+    "d_z2",
 ]
 _I = {name: i for i, name in enumerate(_P)}
 
@@ -110,16 +117,27 @@ def pack_params(v: Vehicle) -> NDArray[np.float64]:
         "k_f": v.contact.flange_stiffness,
         "q0": v.static_wheel_load,
         "g": G,
+        "mu": v.suspension.friction_coefficient,
+        "v_eps": v.suspension.friction_velocity,
+        "k_z2": v.suspension.second_stage_stiffness,
+        "d_z2": v.suspension.second_stage_deflection,
     }
     return np.array([values[name] for name in _P], dtype=np.float64)
 
 
 def static_state(v: Vehicle) -> NDArray[np.float64]:
-    """Static equilibrium on perfect track (closed form): state vector of length 2·N_DOF."""
+    """Static equilibrium on perfect track (closed form): state vector of length 2·N_DOF.
+
+    Each wheel carries Q₀ = (m_c/4 + m_u)·g, each coil nest m_c·g/4 (the car body's CG is
+    centred, so pitch and roll are zero). The friction damper exerts nothing at rest
+    (tanh 0 = 0) and the coil nest's force is monotonic piecewise linear in its deflection, so
+    the deflection has the closed form :meth:`~axlebox.vehicle.Suspension.spring_deflection`
+    (d = F/k₁ below the inner coils' engagement, d₂ + (F − k₁d₂)/(k₁ + k₂) beyond).
+    """
     q0 = (v.car_body.mass / 4 + v.wheel_end_mass) * G
     z_r = -(q0 + v.track.mass * G) / v.track.stiffness
     z_w = z_r - (q0 / v.contact.hertz_coefficient) ** (2.0 / 3.0)
-    z_c = z_w - (v.car_body.mass * G / 4) / v.suspension.vertical_stiffness
+    z_c = z_w - v.suspension.spring_deflection(v.car_body.mass * G / 4)
     x = np.zeros(2 * N_DOF)
     x[0] = z_c
     x[3:7] = z_w
@@ -157,6 +175,7 @@ def rhs(
     k_z, c_z, k_y, c_y, k_x, c_x = p[9], p[10], p[11], p[12], p[13], p[14]
     m_t, k_t, c_t, c_h, f11, f22 = p[15], p[16], p[17], p[18], p[19], p[20]
     lam, r0, b_w, c_f, k_f, q0, g = p[21], p[22], p[23], p[24], p[25], p[26], p[27]
+    mu, v_eps, k_z2, d_z2 = p[28], p[29], p[30], p[31]
     n = 15
     z_c, th, ph = x[0], x[1], x[2]
     vz_c, vth, vph = x[n], x[n + 1], x[n + 2]
@@ -179,7 +198,14 @@ def rhs(
         # vertical suspension, force on the car body (+ up)
         z_pt = z_c - xi * th + si * b_s * ph
         vz_pt = vz_c - xi * vth + si * b_s * vph
-        f_s = k_z * (x[3 + i] - z_pt) + c_z * (x[n + 3 + i] - vz_pt)
+        d_s = x[3 + i] - z_pt  # deflection from free length, + compression
+        v_s = x[n + 3 + i] - vz_pt
+        f_k = k_z * d_s
+        if k_z2 > 0.0 and d_s > d_z2:  # inner coils engaged
+            f_k += k_z2 * (d_s - d_z2)
+        f_s = f_k + c_z * v_s
+        if mu > 0.0:  # Lenoir link: friction proportional to the spring force
+            f_s += mu * abs(f_k) * np.tanh(v_s / v_eps)
         # lateral suspension, force on the wheelset
         y_pt = y_c + xi * ps + h_s * ph
         vy_pt = vy_c + xi * vps + h_s * vph

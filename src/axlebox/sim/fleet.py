@@ -9,12 +9,12 @@ import numpy as np
 
 from axlebox.errors import InputError
 from axlebox.sim.mcap_out import ENCODINGS, write_ride
-from axlebox.sim.ride import RideSpec, simulate_ride, track_length_needed
+from axlebox.sim.ride import RideSpec, SimulatedRide, simulate_ride, track_length_needed
 from axlebox.sim.sensors import SensorOptions
 from axlebox.sim.track import TRACK_CLASSES, synthesise_track
 from axlebox.vehicle import Vehicle, load_vehicle
 
-__all__ = ["fleet_specs", "simulate_fleet"]
+__all__ = ["fleet_rides", "fleet_specs", "simulate_fleet"]
 
 DAY0_NS = 1_767_258_000_000_000_000  # 2026-01-01T09:00:00Z
 
@@ -29,18 +29,21 @@ def fleet_specs(
     vehicle_id: str = "fals-01",
     route_id: str = "line-1",
     first_index: int = 0,
+    track_offset_m: float = 0.0,
 ) -> list[RideSpec]:
     """Ride specifications: speeds spread evenly over the range, in a seeded random order.
 
     All rides run over the same route (one track, seeded by ``seed``) from seeded start
-    positions within its first 200 m, so they overlap like repeated passes. Ride ids are
-    ``<vehicle_id>-r<first_index + k>``.
+    positions within 200 m after ``track_offset_m``, so they overlap like repeated passes.
+    Ride ids are ``<vehicle_id>-r<first_index + k>``.
     """
     if rides < 1:
         raise InputError(f"rides must be at least 1, got {rides}")
     lo, hi = speed_kmh
     if not 5 <= lo <= hi <= 300:
         raise InputError(f"speed range must satisfy 5 <= low <= high <= 300 km/h, got {lo}..{hi}")
+    if not 0 <= track_offset_m <= 1e6:
+        raise InputError(f"track_offset_m must be within 0..1e6 m, got {track_offset_m}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xF1EE7]))
     speeds = np.linspace(lo, hi, rides)[rng.permutation(rides)] / 3.6
     starts = rng.uniform(0.0, 200.0, size=rides)
@@ -53,7 +56,7 @@ def fleet_specs(
             duration_s=duration_s,
             speed_mps=float(speeds[k]),
             speed_variation=speed_variation,
-            track_start_m=float(starts[k]),
+            track_start_m=float(starts[k] + track_offset_m),
             seed=seed,
         )
         for k in range(rides)
@@ -75,13 +78,81 @@ def simulate_fleet(
     vehicle_id: str = "fals-01",
     route_id: str = "line-1",
     first_index: int = 0,
+    track_seed: int | None = None,
+    track_offset_m: float = 0.0,
+    route_length_m: float | None = None,
 ) -> Iterator[Path]:
-    """Simulate ``rides`` rides and write ``<out_dir>/<ride_id>.mcap``; yields each path.
+    """Simulate rides (:func:`fleet_rides`, whose parameters these are) and write
+    ``<out_dir>/<ride_id>.mcap`` in ``encoding``; yields each path.
 
     The same arguments give byte-identical files.
     """
     if encoding not in ENCODINGS:
         raise InputError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
+    out = Path(out_dir)
+    for ride in fleet_rides(
+        vehicle=vehicle,
+        rides=rides,
+        seed=seed,
+        duration_s=duration_s,
+        speed_kmh=speed_kmh,
+        speed_variation=speed_variation,
+        track_class=track_class,
+        sensors=sensors,
+        vehicle_id=vehicle_id,
+        route_id=route_id,
+        first_index=first_index,
+        track_seed=track_seed,
+        track_offset_m=track_offset_m,
+        route_length_m=route_length_m,
+    ):
+        yield write_ride(ride, out / f"{ride.spec.ride_id}.mcap", encoding=encoding)
+
+
+def fleet_rides(
+    *,
+    vehicle: Vehicle | None = None,
+    rides: int = 8,
+    seed: int = 0,
+    duration_s: float = 20.0,
+    speed_kmh: tuple[float, float] = (30.0, 100.0),
+    speed_variation: float = 0.0,
+    track_class: str = "ore-high",
+    sensors: SensorOptions | None = None,
+    vehicle_id: str = "fals-01",
+    route_id: str = "line-1",
+    first_index: int = 0,
+    track_seed: int | None = None,
+    track_offset_m: float = 0.0,
+    route_length_m: float | None = None,
+) -> Iterator[SimulatedRide]:
+    """Simulate ``rides`` rides of one vehicle over one line, in memory; yields each ride.
+
+    Parameters
+    ----------
+    vehicle
+        The wagon (default the built-in empty Fals; ``axlebox.vehicle.builtin_vehicle("y25")``
+        or ``"y25-loaded"`` for the Y25-like suspension, ``Vehicle.updated`` to vary it).
+    rides, duration_s, speed_variation, vehicle_id, route_id, first_index
+        As in :func:`fleet_specs`.
+    seed
+        Seeds the speeds' order, start positions, noise and (unless ``track_seed``) the track.
+    speed_kmh
+        Speeds spread evenly over this range (5..300 km/h).
+    track_class
+        Track quality (:data:`axlebox.sim.TRACK_CLASSES` or ``smooth``).
+    sensors
+        Sampling, calibration errors, noise, drops (:class:`SensorOptions`).
+    track_seed
+        Seed of the line's geometry (None: ``seed``); another value is another line.
+    track_offset_m
+        Rides start within 200 m after this position: another stretch of the same line when
+        ``route_length_m`` is fixed.
+    route_length_m
+        Length of the synthesised line (None: just what the rides need). The geometry of a
+        line depends on its seed, class and length, so calls that should run over the same
+        line (different stretches of it) must give the same length.
+    """
     if track_class not in TRACK_CLASSES and track_class != "smooth":
         raise InputError(
             f"unknown track class {track_class!r}; expected one of "
@@ -97,10 +168,17 @@ def simulate_fleet(
         vehicle_id=vehicle_id,
         route_id=route_id,
         first_index=first_index,
+        track_offset_m=track_offset_m,
     )
     length = max(track_length_needed(s, vehicle) for s in specs)
-    track = synthesise_track(length, track_class=track_class, seed=seed)
-    out = Path(out_dir)
+    if route_length_m is not None:
+        if route_length_m < length:
+            raise InputError(
+                f"route_length_m is {route_length_m:.0f} m, the rides need {length:.0f} m"
+            )
+        length = route_length_m
+    track = synthesise_track(
+        length, track_class=track_class, seed=seed if track_seed is None else track_seed
+    )
     for spec in specs:
-        ride = simulate_ride(spec, vehicle, track=track, sensors=sensors)
-        yield write_ride(ride, out / f"{spec.ride_id}.mcap", encoding=encoding)
+        yield simulate_ride(spec, vehicle, track=track, sensors=sensors)

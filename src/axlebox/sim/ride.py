@@ -8,6 +8,7 @@ would record (with noise, drops and stamp jitter) and the ground truth, ready fo
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +17,14 @@ from numpy.typing import NDArray
 
 from axlebox.errors import InputError
 from axlebox.sim.dynamics import REC, integrate, pack_params, static_state
-from axlebox.sim.sensors import DELAY_OUT, OVERSAMPLE, Decimator, SensorOptions
+from axlebox.sim.sensors import (
+    DELAY_OUT,
+    OVERSAMPLE,
+    Decimator,
+    SensorErrors,
+    SensorOptions,
+    draw_sensor_errors,
+)
 from axlebox.sim.track import TrackProfile, synthesise_track
 from axlebox.vehicle import G, Vehicle
 
@@ -124,14 +132,22 @@ def simulate_ride(
         The rail geometry to run on; None synthesises one of ``track_class`` from ``spec.seed``.
         Rides of one route share a track: pass the same profile.
     sensors
-        Sampling, noise, drops and jitter (default :class:`SensorOptions`).
+        Sampling, calibration errors, noise, drops and jitter (default :class:`SensorOptions`:
+        no calibration errors).
 
     Returns
     -------
     SimulatedRide
         Sensor topics at ``sensors.rate_hz`` (speed at ``speed_rate_hz``) and ``/truth/...``.
+        With calibration errors on, their values are in ``metadata["axlebox.sensor_errors"]``.
+
+    Raises
+    ------
+    InputError
+        The track is too short, or the friction damper is too stiff for the integration step.
     """
     sensors = sensors or SensorOptions()
+    _check_friction_step(vehicle, 1.0 / (sensors.rate_hz * OVERSAMPLE))
     if track is None:
         track = synthesise_track(
             track_length_needed(spec, vehicle), track_class=track_class, seed=spec.seed
@@ -224,6 +240,30 @@ _N_CH = len(_COLS)
 _COL = {name: i for i, name in enumerate(_COLS)}
 
 
+_FRICTION_STEP_LIMIT = 1.2  # |λ|·dt of the stick-phase friction mode; RK4 is stable to 2.78
+
+
+def _check_friction_step(vehicle: Vehicle, dt: float) -> None:
+    """Refuse a Lenoir damper whose regularised stick phase is too stiff for explicit RK4.
+
+    Near ḋ = 0 the friction acts as a viscous damper c = μ·F/v_ε between the wheel end and
+    the car body; its decay rate c·(1/m_u + 4/m_c) times dt must stay well inside RK4's
+    stability interval (2.78), with room for dynamic spring forces above the static one.
+    """
+    s = vehicle.suspension
+    if not s.has_friction:
+        return
+    c_eq = s.friction_coefficient * vehicle.static_spring_force / s.friction_velocity
+    rate = c_eq * (1.0 / vehicle.wheel_end_mass + 4.0 / vehicle.car_body.mass)
+    if rate * dt > _FRICTION_STEP_LIMIT:
+        v_min = s.friction_velocity * rate * dt / _FRICTION_STEP_LIMIT
+        raise InputError(
+            f"{vehicle.source}: the friction damper is too stiff for the integration step "
+            f"(mu F / v_eps = {c_eq:.3g} N s/m at dt = {dt:.3g} s); raise "
+            f"suspension.friction_velocity to at least {v_min:.2g} m/s or the sensor rate"
+        )
+
+
 def _channels(
     rec: FloatArray,
     eta: FloatArray,
@@ -294,6 +334,9 @@ def _assemble(
     t_ns = spec.start_time_ns + np.round(np.arange(n) * (1e9 / fs)).astype(np.int64)
     noise = vehicle.sensors
     dist0 = out[0, _COL["truth.distance"]]
+    errors = draw_sensor_errors(sensors, spec.vehicle_id) if sensors.has_errors else None
+    if errors is not None:
+        out = _miscalibrate(out, errors)
 
     def col(name: str) -> FloatArray:
         return out[:, _COL[name]]
@@ -379,7 +422,36 @@ def _assemble(
             "simulator": "axlebox.sim",
         },
     }
+    if errors is not None:
+        meta["axlebox.sensor_errors"] = {
+            "json": json.dumps(
+                {
+                    "options": {
+                        "acc_scale_error": sensors.acc_scale_error,
+                        "acc_cross_axis": sensors.acc_cross_axis,
+                        "acc_misalignment": sensors.acc_misalignment,
+                        "strain_gain_error": sensors.strain_gain_error,
+                        "error_seed": sensors.error_seed,
+                    },
+                    **errors.to_dict(),
+                },
+                sort_keys=True,
+            )
+        }
     return SimulatedRide(spec, vehicle, tuple(topics), track_class, meta)
+
+
+def _miscalibrate(out: FloatArray, errors: SensorErrors) -> FloatArray:
+    """A copy of the decimated channels as the miscalibrated sensors read them (truth kept)."""
+    out = out.copy()
+    for place, m in errors.acc.items():
+        cols = [_COL[f"{place}.acc.{ax}"] for ax in "xyz"]
+        out[:, cols] = out[:, cols] @ m.T
+    gyro = [_COL[f"frame.gyro.{ax}"] for ax in "xyz"]
+    out[:, gyro] = out[:, gyro] @ errors.rotation["frame"].T
+    for bridge, gain in errors.strain_gain.items():
+        out[:, _COL[bridge]] *= gain
+    return out
 
 
 def _stable(text: str) -> int:

@@ -1,15 +1,25 @@
-"""Sensor chain of the simulator: anti-alias filtering and decimation, noise, drops, jitter.
+"""Sensor chain of the simulator: anti-alias filtering and decimation, calibration errors,
+noise, drops, jitter.
 
 The dynamics run at 40 × the output rate (6 kHz for 150 Hz). Every channel, sensors and truth
 alike, goes through the same two-stage linear-phase FIR decimator (÷8 then ÷5), so truth and
 measurement stay aligned sample for sample. The decimator is causal and streaming (state
 carried between chunks); its group delay is exactly :data:`DELAY_OUT` output samples, which the
 caller removes by relabelling times.
+
+Calibration errors (off by default) are those of one installation of the sensors on one vehicle
+(:func:`draw_sensor_errors`): each accelerometer reads ``a_meas = S·C·R·a`` — R its mounting
+misalignment (a small rotation), C its cross-axis sensitivity (I + off-diagonal terms), S its
+scale (diag(1 + s)) — and each strain bridge reads its strain times (1 + its gain error).
+Being linear and the same for every sample, they are applied after the (linear, per-channel)
+anti-alias filter, which is exact.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -18,7 +28,16 @@ from scipy import signal
 
 from axlebox.errors import InputError
 
-__all__ = ["DELAY_OUT", "OVERSAMPLE", "Decimator", "SensorOptions"]
+__all__ = [
+    "ACCELEROMETERS",
+    "DELAY_OUT",
+    "OVERSAMPLE",
+    "STRAIN_BRIDGES",
+    "Decimator",
+    "SensorErrors",
+    "SensorOptions",
+    "draw_sensor_errors",
+]
 
 OVERSAMPLE = 40  # internal rate / output rate
 _STAGE1 = signal.firwin(33, 250.0 / 3000.0, window=("kaiser", 5.0))  # at 40·fs: pass ≤ 0.5·fs
@@ -46,6 +65,19 @@ class SensorOptions:
         distributed part with a quarter of its mean (so a few messages arrive out of order).
     noise
         Add sensor noise and bias (the vehicle file's ``[sensors]`` levels).
+    acc_scale_error
+        Standard deviation of each accelerometer axis's relative scale error s (0.01 = 1 %).
+    acc_cross_axis
+        Standard deviation of each cross-axis sensitivity (off-diagonal of C, 0.01 = 1 %).
+    acc_misalignment
+        Standard deviation of each accelerometer's mounting rotation about x, y and z, rad
+        (the frame IMU's gyro turns with it).
+    strain_gain_error
+        Standard deviation of each strain bridge's relative gain error (its calibration; the
+        pipeline's strain-to-force conversion does not know it).
+    error_seed
+        Which installation: the errors are drawn from ``(error_seed, vehicle id)``, so all rides
+        of one vehicle share them and another vehicle id or seed gives others.
     """
 
     rate_hz: float = 150.0
@@ -54,6 +86,24 @@ class SensorOptions:
     jitter_s: float = 2e-4
     latency_s: float = 2e-3
     noise: bool = True
+    acc_scale_error: float = 0.0
+    acc_cross_axis: float = 0.0
+    acc_misalignment: float = 0.0
+    strain_gain_error: float = 0.0
+    error_seed: int = 0
+
+    @property
+    def has_errors(self) -> bool:
+        """Whether any calibration error is switched on."""
+        return any(
+            x > 0
+            for x in (
+                self.acc_scale_error,
+                self.acc_cross_axis,
+                self.acc_misalignment,
+                self.strain_gain_error,
+            )
+        )
 
     def __post_init__(self) -> None:
         if not self.rate_hz > 0 or not self.speed_rate_hz > 0:
@@ -64,6 +114,87 @@ class SensorOptions:
             raise InputError(f"drop_rate must be in [0, 1), got {self.drop_rate}")
         if self.jitter_s < 0 or self.latency_s < 0:
             raise InputError("jitter_s and latency_s must be non-negative")
+        for name in ("acc_scale_error", "acc_cross_axis", "strain_gain_error"):
+            value = getattr(self, name)
+            if not 0 <= value <= 0.2:
+                raise InputError(f"{name} must be within 0..0.2 (relative), got {value}")
+        if not 0 <= self.acc_misalignment <= 0.2:
+            raise InputError(
+                f"acc_misalignment must be within 0..0.2 rad, got {self.acc_misalignment}"
+            )
+
+
+ACCELEROMETERS = ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr", "frame")
+STRAIN_BRIDGES = tuple(
+    f"ws1_{side}.strain.{k}" for side in ("left", "right") for k in ("a1", "b1", "a2", "b2")
+)
+
+
+@dataclass(frozen=True)
+class SensorErrors:
+    """The calibration errors of one installation (see :func:`draw_sensor_errors`).
+
+    ``acc[place]`` is the 3×3 matrix M = S·C·R with ``a_meas = M @ a_true`` (specific force,
+    gravity included, in the vehicle axes x forward, y left, z up); ``rotation[place]`` is its
+    R alone (the frame gyro reads ``R @ ω``); ``strain_gain[bridge]`` multiplies that bridge's
+    strain.
+    """
+
+    acc: MappingProxyType[str, NDArray[np.float64]]
+    rotation: MappingProxyType[str, NDArray[np.float64]]
+    strain_gain: MappingProxyType[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain lists, for the ride's ``axlebox.sensor_errors`` metadata."""
+        return {
+            "acc": {k: m.tolist() for k, m in self.acc.items()},
+            "rotation": {k: m.tolist() for k, m in self.rotation.items()},
+            "strain_gain": dict(self.strain_gain),
+        }
+
+
+def _rotation(theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrix of the rotation vector ``theta`` (Rodrigues' formula)."""
+    angle = float(np.linalg.norm(theta))
+    if angle == 0.0:
+        return np.eye(3)
+    k = theta / angle
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)
+
+
+def draw_sensor_errors(options: SensorOptions, vehicle_id: str) -> SensorErrors:
+    """The calibration errors of the sensors installed on ``vehicle_id``.
+
+    Per accelerometer (:data:`ACCELEROMETERS`) three scale errors s ~ N(0, acc_scale_error),
+    six cross-axis terms ~ N(0, acc_cross_axis) and a rotation vector θ ~ N(0,
+    acc_misalignment) per axis; per strain bridge (:data:`STRAIN_BRIDGES`) a gain 1 + g,
+    g ~ N(0, strain_gain_error). M = diag(1 + s) · (I + X) · R(θ). The same unit normal draws
+    are taken whichever errors are on, so switching one on leaves the others as they were.
+    """
+    digest = hashlib.sha256(vehicle_id.encode("utf-8")).digest()[:8]
+    rng = np.random.default_rng(
+        np.random.SeedSequence([options.error_seed, 0xCA11B, int.from_bytes(digest, "little")])
+    )
+    acc: dict[str, NDArray[np.float64]] = {}
+    rot: dict[str, NDArray[np.float64]] = {}
+    off = ~np.eye(3, dtype=bool)
+    for place in ACCELEROMETERS:
+        z = rng.standard_normal(12)
+        scale = np.diag(1.0 + options.acc_scale_error * z[0:3])
+        cross = np.eye(3)
+        cross[off] = options.acc_cross_axis * z[3:9]
+        r = _rotation(options.acc_misalignment * z[9:12])
+        acc[place] = scale @ cross @ r
+        rot[place] = r
+        acc[place].flags.writeable = False
+        r.flags.writeable = False
+    gains = 1.0 + options.strain_gain_error * rng.standard_normal(len(STRAIN_BRIDGES))
+    return SensorErrors(
+        MappingProxyType(acc),
+        MappingProxyType(rot),
+        MappingProxyType({b: float(g) for b, g in zip(STRAIN_BRIDGES, gains, strict=True)}),
+    )
 
 
 class Decimator:
