@@ -65,3 +65,91 @@ def test_dict_round_trip_as_stored_in_ride_metadata():
     again = vehicle_from_dict(v.to_dict(), source="ride metadata")
     assert again.to_dict() == v.to_dict()
     assert again.source == "ride metadata"
+
+
+# --- built-in wagons and the Y25-like suspension ------------------------------------------
+
+
+def test_builtin_wagons():
+    from axlebox.vehicle import BUILTIN_VEHICLES, builtin_vehicle
+
+    assert BUILTIN_VEHICLES == ("fals", "y25", "y25-loaded")
+    assert builtin_vehicle("fals").to_dict() == load_vehicle().to_dict()
+    empty, loaded = builtin_vehicle("y25"), builtin_vehicle("y25-loaded")
+    assert empty.suspension.has_friction and empty.suspension.has_second_stage
+    assert empty.total_mass == pytest.approx(2 * 6400.0)
+    assert loaded.total_mass == pytest.approx(2 * 22500.0)  # ~90 t gross on 4 axles
+    ratio = loaded.car_body.mass / empty.car_body.mass
+    assert loaded.car_body.inertia_pitch / empty.car_body.inertia_pitch == pytest.approx(
+        ratio, 0.01
+    )
+    assert loaded.car_body.inertia_roll / empty.car_body.inertia_roll == pytest.approx(ratio, 0.01)
+    # empty: outer coils only at rest, ~15 mm short of the inner ones; loaded: both engaged
+    d2 = empty.suspension.second_stage_deflection
+    assert 0.010 < d2 - empty.static_deflection < 0.020
+    assert loaded.static_deflection > d2
+    f = loaded.static_spring_force
+    k1, k2 = loaded.suspension.vertical_stiffness, loaded.suspension.second_stage_stiffness
+    assert loaded.static_deflection == pytest.approx(d2 + (f - k1 * d2) / (k1 + k2), rel=1e-12)
+    assert loaded.contact.creep_lateral == pytest.approx(5e6 * (22.5 / 6.4) ** (2 / 3), 0.01)
+
+
+def test_builtin_files_load_as_user_files(tmp_path):
+    from importlib import resources
+
+    from axlebox.vehicle import builtin_vehicle
+
+    for name in ("y25", "y25-loaded"):
+        f = tmp_path / f"{name}.toml"
+        f.write_text(resources.files("axlebox").joinpath(f"{name}.toml").read_text())
+        assert load_vehicle(f).to_dict() == builtin_vehicle(name).to_dict()
+
+
+def test_dataclass_defaults_are_the_file_defaults():
+    import dataclasses
+    import tomllib
+
+    from axlebox.vehicle import Suspension
+
+    file = tomllib.loads(default_vehicle_toml())["suspension"]
+    for field in dataclasses.fields(Suspension):
+        if field.default is not dataclasses.MISSING:
+            assert file[field.name] == field.default
+
+
+def test_switched_off_structure_is_left_out_of_the_dict():
+    from axlebox.vehicle import builtin_vehicle
+
+    linear = load_vehicle().to_dict()["suspension"]
+    assert not [k for k in linear if k.startswith(("friction_", "second_stage_"))]
+    y25 = builtin_vehicle("y25")
+    d = y25.to_dict()
+    assert d["suspension"]["friction_coefficient"] == 0.08
+    assert vehicle_from_dict(d, source="meta").to_dict() == d
+    no_friction = y25.updated({"suspension": {"friction_coefficient": 0.0}})
+    assert "friction_velocity" not in no_friction.to_dict()["suspension"]
+    assert no_friction.to_dict()["suspension"]["second_stage_stiffness"] == 2.2e6
+    assert no_friction.car_body == y25.car_body
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"suspension": {"friction_coefficient": 1.5}}, "friction_coefficient must be below 1"),
+        ({"suspension": {"friction_coefficient": -0.1}}, "friction_coefficient must be positive"),
+        ({"suspension": {"friction_velocity": 0.0}}, "friction_velocity must be positive"),
+        ({"suspension": {"second_stage_deflection": 0.0}}, "second_stage_deflection must be pos"),
+        ({"suspension": {"friction": 0.1}}, "unknown key suspension.friction"),
+        ({"suspension": 3}, r"\[suspension\] must be a table"),
+    ],
+)
+def test_bad_updates(values, match):
+    with pytest.raises(ConfigError, match=match):
+        load_vehicle().updated(values)
+
+
+def test_unknown_builtin_vehicle():
+    from axlebox.vehicle import builtin_vehicle
+
+    with pytest.raises(ConfigError, match="unknown built-in vehicle 'y26'; expected one of fals"):
+        builtin_vehicle("y26")
