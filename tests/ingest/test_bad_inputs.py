@@ -132,8 +132,19 @@ def _raw(content: bytes) -> Maker:
 
 def _zstd_unknown_compression(tmp: Path, good: bytes) -> Path:
     p = _write_channel(tmp / "z.mcap", schema_id=None, compression="zstd")
-    data = p.read_bytes().replace(b"\x04\x00\x00\x00zstd", b"\x04\x00\x00\x00zzzz")
+    # the first chunk only: the summary (its chunk index) is CRC-protected
+    data = p.read_bytes().replace(b"\x04\x00\x00\x00zstd", b"\x04\x00\x00\x00zzzz", 1)
     p.write_bytes(data)
+    return p
+
+
+def _empty_complete(tmp: Path, good: bytes) -> Path:
+    """A whole MCAP file (Header, DataEnd, summary, Footer) without a channel or message."""
+    p = tmp / "bad.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start("ros2", "test")
+        w.finish()
     return p
 
 
@@ -141,6 +152,21 @@ BAD_INPUTS: list[tuple[str, Maker, dict[str, object], type[AxleboxError], str]] 
     ("zero-length", _raw(b""), {}, EmptyFileError, r"file is empty \(0 bytes\)"),
     ("non-MCAP", _raw(b"PAR1" + bytes(100)), {}, NotMcapError, "not an MCAP file"),
     ("magic only, short", _raw(MAGIC[:5]), {}, TruncatedFileError, "only 5 bytes"),
+    ("magic only", _raw(MAGIC), {}, EmptyFileError, "no messages: the file is only the 8-byte"),
+    (
+        "magic and Header only",
+        _from(lambda d: d[: records(d)[0][1] + 9 + records(d)[0][2]]),
+        {"lenient": True},
+        EmptyFileError,
+        "no messages: only the MCAP magic and a Header record",
+    ),
+    (
+        "whole file without messages",
+        _empty_complete,
+        {},
+        EmptyFileError,
+        "no messages: only the MCAP magic and a Header record",
+    ),
     (
         "truncated, strict",
         _from(truncate),
@@ -265,7 +291,7 @@ def test_truncated_file_is_salvaged_and_reported(
         assert (ride.signals[name][same] == whole.signals[name][:n][same]).all()
 
 
-@pytest.mark.parametrize("cut", [9, 30, 100, 1000, 5000, -40, -9, -1])
+@pytest.mark.parametrize("cut", [9000, 20000, -40, -9, -1])
 def test_truncation_anywhere_salvages_or_refuses(
     tmp_path: Path, small_bytes: bytes, cut: int
 ) -> None:
@@ -275,19 +301,36 @@ def test_truncation_anywhere_salvages_or_refuses(
         read_ride(path, strict=True)
     with pytest.warns(IngestWarning, match="truncated"):
         ride = read_ride(path)
-    assert ride.report["truncated"]
+    assert ride.report["truncated"] and len(ride) > 0
     assert ride.meta["source"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("cut", [9, 30, 100, 1000, 5000])
+def test_truncation_before_any_message_is_an_error(
+    tmp_path: Path, small_bytes: bytes, cut: int
+) -> None:
+    """Nothing to salvage: not a 0-row table (issue 13, item 9)."""
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(small_bytes[:cut])
+    for strict in (True, False):
+        with pytest.raises(
+            EmptyFileError, match=rf"no messages: only (the MCAP magic and a Header|{cut} bytes)"
+        ):
+            read_ride(path, strict=strict)
 
 
 def test_lenient_skips_a_bad_chunk_and_records_it(
     tmp_path: Path, small_bytes: bytes, small_ride: Path
 ) -> None:
     path = _from(flip_in_chunk)(tmp_path, small_bytes)
-    with pytest.warns(IngestWarning, match="CRC mismatch"):
+    with pytest.warns(IngestWarning) as caught:
         ride = read_ride(path, lenient=True)
+    assert "CRC mismatch" in str(caught[0].message)
     rep = ride.report
     assert rep["chunks_skipped"] == 1
-    assert [p["kind"] for p in rep["problems"]] == ["CrcMismatchError"]
+    kinds = [p["kind"] for p in rep["problems"]]
+    assert kinds[0] == "CrcMismatchError" and set(kinds[1:]) == {"IndexMismatchError"}
+    assert any("in the statistics" in p["message"] for p in rep["problems"])  # what was lost
     assert len(ride.signals) == len(read_ride(small_ride).signals)
 
 

@@ -14,7 +14,9 @@ strings as uint32 length (including the terminating NUL) then the bytes. The sam
 ROS 1 serialization (``plain``: little endian, packed, no encapsulation header).
 
 Each message is bounds-checked; a message that does not fit its declared length gets
-``status != 0`` and is left to the per-message decoder.
+``status != 0`` and is left to the per-message decoder. A message with bytes left over after its
+last field (more than CDR's final padding to 4 bytes; any for ROS 1) is not of this type at all
+(:data:`STATUS_TOO_LONG`): no decoder should read it.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 
 from axlebox.ingest.ros2msg import PRIMITIVE_SIZES, MsgDefs, normalize_type
 
-__all__ = ["CdrProgram", "compile_program", "decode_batch", "decode_into"]
+__all__ = ["STATUS_TOO_LONG", "CdrProgram", "compile_program", "decode_batch", "decode_into"]
 
 _DTYPE_CODES = {
     "bool": 0,
@@ -46,6 +48,8 @@ _DTYPE_CODES = {
 }
 #: Types with more leaves than this are left to the per-message decoder.
 MAX_LEAVES = 100_000
+#: decode status: the payload is longer than the type (plus CDR's final padding to 4 bytes)
+STATUS_TOO_LONG = 4
 
 
 @dataclass(frozen=True)
@@ -268,8 +272,12 @@ def _decode(  # type: ignore[no-untyped-def]
                     ok = False
                     break
                 pos += slen
-        if not ok:
+        if ok and length - pos > (0 if plain else 3):
+            status[i] = 4
+            ok = False
+        elif not ok:
             status[i] = 3
+        if not ok:
             for j in range(n_out):
                 res[j, at + i] = np.nan
     return status
@@ -288,7 +296,8 @@ def decode_into(
     ``out`` has one row per field of ``program`` (float64, C order) and at least
     ``at + len(data_start)`` columns. Returns the status per message: 0 decoded; 1 shorter than
     the encapsulation header; 2 encapsulation kind not plain CDR; 3 the message ends before its
-    fields do (the column is NaN for status != 0).
+    fields do; 4 (:data:`STATUS_TOO_LONG`) bytes are left after its last field (the column is
+    NaN for status != 0).
     """
     if out.shape[0] != len(program.fields) or out.shape[1] < at + data_start.shape[0]:
         raise ValueError(

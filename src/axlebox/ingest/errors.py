@@ -15,6 +15,7 @@ __all__ = [
     "CrcMismatchError",
     "DecodeError",
     "EmptyFileError",
+    "IndexMismatchError",
     "IngestError",
     "IngestWarning",
     "MissingTopicError",
@@ -43,7 +44,7 @@ class IngestError(DataError):
 
 
 class EmptyFileError(IngestError):
-    """The file has zero bytes."""
+    """The file holds no messages: zero bytes, only the magic, or the magic and a Header."""
 
     def __init__(self, path: str | PathLike[str] | None, problem: str = "") -> None:
         super().__init__(path, problem or "file is empty (0 bytes), expected an MCAP file")
@@ -63,6 +64,12 @@ class CorruptRecordError(IngestError):
 
 class CrcMismatchError(CorruptRecordError):
     """A chunk's CRC-32 does not match its contents (bit flip, bad copy)."""
+
+
+class IndexMismatchError(IngestError):
+    """The summary section disagrees with the data section: its CRC, the chunk index, the message
+    indexes, the statistics or its copies of Schema and Channel records. The data section (whose
+    chunks carry their own CRCs) wins; the disagreement is recorded, and refused in strict mode."""
 
 
 class SchemaError(IngestError):

@@ -4,7 +4,13 @@ For each channel whose topic the mapping knows, the fields its signals need (and
 stamp) are decoded: by :mod:`axlebox.ingest.cdr_fast` for fixed-layout ROS 2 (and ROS 1) types,
 a whole chunk at a time, otherwise by the per-message decoders of :mod:`axlebox.ingest.decoders`
 (ROS 2 CDR, protobuf, JSON; ROS 1 only in its fixed-layout types). Topics the mapping does not
-know are counted and listed, not decoded.
+know are counted and listed, not decoded. Every channel of a topic is merged (a recorder that
+restarts registers the topic again under a new channel id).
+
+Definitions: a Schema or Channel record of the data section wins over its copy in the summary
+section (the summary is only the fallback for a channel whose chunk was lost); a copy that
+differs is an :class:`~axlebox.ingest.errors.IndexMismatchError`, two data-section records with
+one id and different contents a :class:`~axlebox.ingest.errors.CorruptRecordError`.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from axlebox.ingest.cdr_fast import CdrProgram, compile_program, decode_into
+from axlebox.ingest.cdr_fast import STATUS_TOO_LONG, CdrProgram, compile_program, decode_into
 from axlebox.ingest.decoders import (
     DECODER_FACTORIES,
     DecoderFactory,
@@ -26,12 +32,18 @@ from axlebox.ingest.decoders import (
     field_getter,
     sequence_getter,
 )
-from axlebox.ingest.errors import DecodeError, SchemaError, UnknownEncodingError
+from axlebox.ingest.errors import (
+    CorruptRecordError,
+    DecodeError,
+    IndexMismatchError,
+    SchemaError,
+    UnknownEncodingError,
+)
 from axlebox.ingest.mapping import Mapping, TopicMap, default_mapping
 from axlebox.ingest.policy import Policy, Problem
 from axlebox.ingest.records import ChannelRecord, MetadataRecord, SchemaRecord
 from axlebox.ingest.ros2msg import parse_ros2msg
-from axlebox.ingest.scan import McapScanner, MessageBatch, group_channels
+from axlebox.ingest.scan import McapScanner, MessageBatch, SummaryDefinitions, group_channels
 
 __all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
 
@@ -130,6 +142,7 @@ class _Channel:
         self.rec = rec
         self.schema = schema
         self.tmap = tmap
+        self.from_summary = False  # defined by the summary only (so far)
         self.messages = 0
         self.checked = False
         self.skip = True
@@ -159,6 +172,8 @@ class _Decoder:
         self.fast = fast
         self.schemas: dict[int, SchemaRecord] = {}
         self.channels: dict[int, _Channel] = {}
+        self.summary_schemas: dict[int, SchemaRecord] = {}
+        self.summary_channels: dict[int, ChannelRecord] = {}
         self.metadata: dict[str, MappingProxyType[str, str]] = {}
         self._factories: list[DecoderFactory] | None = None
         self.counts: dict[int, int] = {}  # message counts per channel id (Statistics), a hint
@@ -170,17 +185,83 @@ class _Decoder:
         return self._factories
 
     # -- definitions ------------------------------------------------------------------------
+    def add_summary(self, defs: SummaryDefinitions) -> None:
+        self.summary_schemas = {r.id: r for r in defs.schemas}
+        self.summary_channels = {r.id: r for r in defs.channels}
+
+    def add_schema(self, rec: SchemaRecord) -> None:
+        known = self.schemas.get(rec.id)
+        if known is not None:
+            if known != rec:
+                self.policy.handle(
+                    CorruptRecordError(
+                        self.path,
+                        f"schema id {rec.id} is defined twice, differently: "
+                        f"{known.name!r}, then {rec.name!r}",
+                    )
+                )
+            return
+        copy = self.summary_schemas.get(rec.id)
+        if copy is not None and copy != rec:
+            self.policy.handle(
+                IndexMismatchError(
+                    self.path,
+                    f"the summary's Schema record {rec.id} ({copy.name!r}, {len(copy.data)} "
+                    f"bytes) differs from the data section's ({rec.name!r}, {len(rec.data)} "
+                    "bytes); the data section's is used",
+                )
+            )
+        self.schemas[rec.id] = rec
+
     def add_channel(self, rec: ChannelRecord) -> None:
-        if rec.id in self.channels:
+        known = self.channels.get(rec.id)
+        if known is not None and not known.from_summary:
+            if known.rec != rec:
+                self.policy.handle(
+                    CorruptRecordError(
+                        self.path,
+                        f"channel id {rec.id} is defined twice, differently: topic "
+                        f"{known.rec.topic!r}, then {rec.topic!r}",
+                    )
+                )
+            return
+        copy = self.summary_channels.get(rec.id)
+        if copy is not None and copy != rec:
+            self.policy.handle(
+                IndexMismatchError(
+                    self.path,
+                    f"the summary's Channel record {rec.id} (topic {copy.topic!r}, schema "
+                    f"{copy.schema_id}) differs from the data section's (topic {rec.topic!r}, "
+                    f"schema {rec.schema_id}); the data section's is used",
+                )
+            )
+        if known is not None:  # messages came first, read with the summary's copy
+            known.from_summary = False
+            if known.rec != rec:
+                self.policy.handle(
+                    IndexMismatchError(
+                        self.path,
+                        f"channel {rec.id}: {known.messages} messages before its Channel "
+                        f"record were read as topic {known.rec.topic!r} (the summary's copy)",
+                    )
+                )
             return
         self.channels[rec.id] = _Channel(rec, None, None)
+
+    def summary_only(self) -> list[_Channel]:
+        """Channels with messages that only the summary defines."""
+        return [c for c in self.channels.values() if c.from_summary and c.messages]
 
     def _setup(self, ch: _Channel) -> None:
         """Check schema and encoding and prepare decoding (at the channel's first message)."""
         ch.checked = True
         rec = ch.rec
         # resolved at the first message: definitions may come in any order before it
-        ch.schema = self.schemas.get(rec.schema_id) if rec.schema_id else None
+        ch.schema = (
+            self.schemas.get(rec.schema_id) or self.summary_schemas.get(rec.schema_id)
+            if rec.schema_id
+            else None
+        )
         ch.tmap = self.mapping.resolve(rec.topic, ch.schema.name if ch.schema else "")
         ch.skip = ch.tmap is None
         where = f"topic {rec.topic!r} (channel {rec.id})"
@@ -281,6 +362,10 @@ class _Decoder:
             cid = int(cid_)
             idx = None if len(ids) == 1 else order[starts[k] : starts[k + 1]]
             ch = self.channels.get(cid)
+            if ch is None and cid in self.summary_channels:
+                # its definition was in a chunk that was lost: the summary's copy stands in
+                ch = self.channels[cid] = _Channel(self.summary_channels[cid], None, None)
+                ch.from_summary = True
             if ch is None:
                 n = len(batch) if idx is None else idx.shape[0]
                 self.policy.handle(
@@ -312,6 +397,11 @@ class _Decoder:
             status = decode_into(ch.program, batch.buf, ds, dl, cols.vals, at)
             redo = np.flatnonzero(status)
             ch.fast += int(m - redo.shape[0])
+            if redo.shape[0]:
+                alien = redo[status[redo] == STATUS_TOO_LONG]
+                if alien.shape[0]:
+                    self._alien(ch, batch, at, alien, dl)
+                    redo = redo[status[redo] != STATUS_TOO_LONG]
         else:
             redo = np.arange(m)
         for k in redo.tolist():
@@ -324,6 +414,23 @@ class _Decoder:
         cols.log[at : at + m] = log
         cols.pub[at : at + m] = pub
         cols.n += m
+
+    def _alien(
+        self, ch: _Channel, batch: MessageBatch, at: int, which: np.ndarray, dl: np.ndarray
+    ) -> None:
+        """Messages longer than their type: records that are not this channel's messages (a
+        per-message decoder would read their first bytes and ignore the rest)."""
+        ch.failed += int(which.shape[0])
+        ch.failed_at.extend((at + which).tolist())
+        k = int(which[0])
+        self.policy.handle(
+            DecodeError(
+                self.path,
+                f"topic {ch.rec.topic!r}: {which.shape[0]} message(s) of the chunk at byte "
+                f"{batch.file_offset} are longer than {_sname(ch.schema)} (the first: "
+                f"{int(dl[k])} bytes, with bytes left after its last field): not of this type",
+            )
+        )
 
     def _slow_one(self, ch: _Channel, batch: MessageBatch, start: int, length: int) -> Any:
         """Decode one message with the per-message decoder; None when it fails."""
@@ -383,24 +490,40 @@ class _Decoder:
             by_topic.setdefault(ch.rec.topic, []).append(ch)
         out: dict[str, ChannelData] = {}
         unmapped: list[UnmappedTopic] = []
-        for topic, chans in by_topic.items():
-            first = chans[0]
-            total = sum(c.messages for c in chans)
-            if first.tmap is None:
-                if total:
-                    unmapped.append(
-                        UnmappedTopic(
-                            topic, _sname(first.schema), first.rec.message_encoding, total
-                        )
-                    )
+        for topic, every in by_topic.items():
+            chans = [c for c in every if c.checked]  # the channels with messages
+            if not chans:
                 continue
-            live = [c for c in chans if not c.skip and (c.wanted or c.array_fields) and c.cols.n]
+            mapped = [c for c in chans if c.tmap is not None]
+            if not mapped:
+                first = chans[0]
+                unmapped.append(
+                    UnmappedTopic(
+                        topic,
+                        _sname(first.schema),
+                        first.rec.message_encoding,
+                        sum(c.messages for c in chans),
+                    )
+                )
+                continue
+            first = mapped[0]
+            assert first.tmap is not None
+            live = [c for c in mapped if not c.skip and (c.wanted or c.array_fields) and c.cols.n]
             if not live:
                 continue
             wanted = live[0].wanted
-            live = [
+            same = [
                 c for c in live if c.wanted == wanted and c.array_fields == live[0].array_fields
             ]
+            for c in chans:
+                if c not in same and not c.skip:
+                    self.policy.note(
+                        "UnmergedChannel",
+                        f"topic {topic!r}: the {c.messages} messages of channel {c.rec.id} "
+                        f"({_sname(c.schema)!r}) are not merged with channel {live[0].rec.id} "
+                        f"({_sname(live[0].schema)!r}): another message type",
+                    )
+            live = same
             parts = []
             for c in live:
                 n = c.cols.n
@@ -412,15 +535,21 @@ class _Decoder:
                 if keep is not None:
                     vals, log_c, pub_c = vals[:, keep], log_c[keep], pub_c[keep]
                 parts.append((vals, log_c, pub_c))
+            perm: np.ndarray | None = None
             if len(parts) == 1:
                 vals, log, pub = parts[0]
-            else:
+            else:  # channels of one topic: back into recording (log time) order
                 vals = np.concatenate([p[0] for p in parts], axis=1)
                 log = np.concatenate([p[1] for p in parts])
                 pub = np.concatenate([p[2] for p in parts])
+                if (np.diff(log) < 0).any():
+                    perm = np.argsort(log, kind="stable")
+                    vals, log, pub = vals[:, perm], log[perm], pub[perm]
             fields = {wanted[j]: vals[j] for j in live[0].keep_rows}
             for base in live[0].array_fields:
                 rows = [r for c in live for r in c.arrays[base]]
+                if perm is not None:
+                    rows = [rows[i] for i in perm.tolist()]
                 width = max((len(r) for r in rows), default=0)
                 table = np.full((len(rows), width), np.nan)
                 for i, r in enumerate(rows):
@@ -506,7 +635,9 @@ def decode_file(
             elif isinstance(item, ChannelRecord):
                 dec.add_channel(item)
             elif isinstance(item, SchemaRecord):
-                dec.schemas.setdefault(item.id, item)
+                dec.add_schema(item)
+            elif isinstance(item, SummaryDefinitions):
+                dec.add_summary(item)
             elif isinstance(item, MetadataRecord):
                 dec.metadata[item.name] = item.metadata
     except FileNotFoundError as err:
@@ -521,6 +652,15 @@ def decode_file(
         from axlebox.ingest.errors import IngestError
 
         raise IngestError(p, f"cannot read the file: {err.strerror or err}") from err
+    if not scanner.chunks_skipped:
+        for ch in dec.summary_only():
+            pol.handle(
+                IndexMismatchError(
+                    p,
+                    f"channel {ch.rec.id} (topic {ch.rec.topic!r}) has {ch.messages} messages, "
+                    "but only the summary defines it, no Channel record of the data section",
+                )
+            )
     channels, unmapped = dec.channel_data()
     return DecodedFile(
         path=p,

@@ -4,6 +4,7 @@
 problem                default      ``strict``   ``lenient``
 =====================  ===========  ===========  ============
 truncated file         salvage      raise        salvage
+summary ≠ data         record       raise        record
 CRC mismatch           raise        raise        skip chunk
 corrupt record         raise        raise        skip / stop
 missing schema         raise        raise        skip channel
@@ -11,7 +12,10 @@ unknown encoding       raise        raise        skip channel
 undecodable message    raise        raise        drop message
 =====================  ===========  ===========  ============
 
-Empty files, non-MCAP files and missing required topics always raise: nothing can be salvaged.
+Empty files (no messages), non-MCAP files and missing required topics always raise: nothing can
+be salvaged. "summary ≠ data" (:class:`IndexMismatchError`): the summary fails the Footer's CRC, or its
+chunk index, statistics or definitions, or the message indexes, disagree with what was read. A
+data section CRC mismatch (DataEnd) is a CRC mismatch.
 Every problem that does not raise is kept as a :class:`Problem` and goes into the ingest report.
 """
 
@@ -22,13 +26,20 @@ from dataclasses import dataclass
 from os import PathLike
 
 from axlebox.errors import InputError
-from axlebox.ingest.errors import IngestError, IngestWarning, TruncatedFileError
+from axlebox.ingest.errors import (
+    IndexMismatchError,
+    IngestError,
+    IngestWarning,
+    TruncatedFileError,
+)
 
 __all__ = ["Policy", "Problem"]
 
 #: Problems the default mode records instead of raising (salvage is the useful default for
-#: files cut short by a power loss; everything else is a sign of a bad copy or a bad writer).
-TOLERATED_BY_DEFAULT: tuple[type[IngestError], ...] = (TruncatedFileError,)
+#: files cut short by a power loss; a summary that disagrees with the data is read past, since
+#: the data section is what the table is made of; everything else is a sign of a bad copy or a
+#: bad writer).
+TOLERATED_BY_DEFAULT: tuple[type[IngestError], ...] = (TruncatedFileError, IndexMismatchError)
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,18 @@ message.
 Every length read from the file is checked against what is there before it is used; a chunk's
 declared uncompressed size is capped (:data:`MAX_CHUNK_BYTES`) and checked against the
 compressed frame, so a corrupt length field can never cause a huge allocation.
+
+Integrity: chunk CRCs, the data section CRC (DataEnd, when the writer stored one) and the
+summary CRC (Footer) are checked. The summary is a copy, never the truth: it is only used when
+its CRC holds (or none was stored), and after the scan its chunk index, the message indexes
+after each chunk and its statistics are compared with what was actually read; every
+disagreement is an :class:`~axlebox.ingest.errors.IndexMismatchError` for the policy.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import struct
 import zlib
@@ -25,11 +32,14 @@ from typing import Any
 
 import numba
 import numpy as np
+from mcap.exceptions import EndOfFile
+from mcap.records import ChunkIndex, Statistics
 
 from axlebox.ingest.errors import (
     CorruptRecordError,
     CrcMismatchError,
     EmptyFileError,
+    IndexMismatchError,
     NotMcapError,
     TruncatedFileError,
     UnknownEncodingError,
@@ -39,10 +49,12 @@ from axlebox.ingest.records import (
     MAGIC,
     OP_CHANNEL,
     OP_CHUNK,
+    OP_CHUNK_INDEX,
     OP_DATA_END,
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE,
+    OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_SCHEMA,
     OP_STATISTICS,
@@ -58,13 +70,24 @@ from axlebox.ingest.records import (
     parse_schema,
 )
 
-__all__ = ["MAX_CHUNK_BYTES", "McapScanner", "MessageBatch", "group_channels", "walk_records"]
+__all__ = [
+    "MAX_CHUNK_BYTES",
+    "McapScanner",
+    "MessageBatch",
+    "SummaryDefinitions",
+    "group_channels",
+    "walk_records",
+]
 
 #: Largest decompressed chunk accepted (writers use ~1 MiB; 1 GiB means a corrupt field).
 MAX_CHUNK_BYTES = 1 << 30
 #: Top-level Message records (unchunked files) are gathered into batches of about this size.
 _BATCH_BYTES = 1 << 20
 _REC = struct.Struct("<BQ")
+_FOOTER = struct.Struct("<BQQQI")
+_DATA_END = struct.Struct("<BQI")
+#: The Footer's bytes that its summary CRC covers: opcode, length, summary start, offset start.
+_FOOTER_CRC_PART = RECORD_HEADER + 16
 
 # walker status codes
 _WALK_OK = 0
@@ -96,6 +119,21 @@ class MessageBatch:
         """The payload of message ``i`` as bytes (for the per-message decoders)."""
         s = int(self.data_start[i])
         return self.buf[s : s + int(self.data_length[i])].tobytes()
+
+
+@dataclass(frozen=True)
+class SummaryDefinitions:
+    """The Schema and Channel records repeated in the summary section (its CRC checked).
+
+    Yielded once, before the data section. They are a fallback only: a definition in the data
+    section replaces them, and one that differs is reported.
+    """
+
+    schemas: tuple[SchemaRecord, ...]
+    channels: tuple[ChannelRecord, ...]
+
+
+_Item = SchemaRecord | ChannelRecord | MetadataRecord | MessageBatch | SummaryDefinitions
 
 
 @numba.njit(cache=True, nogil=True)
@@ -275,6 +313,20 @@ class McapScanner:
         self.sha256 = ""
         #: channel id -> message count from the summary's Statistics (a hint; may be empty)
         self.channel_counts: dict[int, int] = {}
+        #: Message records found (whole chunks and top-level records)
+        self.messages = 0
+        self.statistics: Statistics | None = None
+        self.chunk_index: dict[int, ChunkIndex] = {}  # by chunk start offset
+        self._footer: tuple[int, int] | None = None  # (footer offset, summary start)
+        self._crc: int | None = None  # running data-section CRC, when DataEnd stores one
+        self._data_end_at: int | None = None  # where the DataEnd record ends
+        self._totals = np.zeros(0, np.int64)  # messages read per channel id
+        self._last_counts = self._totals
+        self._chunks_at: list[int] = []  # offsets of every Chunk record found
+        self._open_chunk: tuple[int, np.ndarray] | None = None  # awaiting its message indexes
+        self._index_counts: dict[int, int] = {}
+        self._topics: dict[int, str] = {}
+        self._definitions = 0
 
     # -- helpers ---------------------------------------------------------------------------
     def _corrupt(self, offset: int, what: str) -> CorruptRecordError:
@@ -283,6 +335,8 @@ class McapScanner:
     def _truncated(self, offset: int, what: str) -> None:
         self.truncated = True
         self.bytes_lost = self.file_size - offset
+        if not self.messages and not self._definitions:
+            return  # nothing was read: an empty log (raised once the scan ends), not a salvage
         self.policy.handle(
             TruncatedFileError(
                 self.path,
@@ -291,18 +345,28 @@ class McapScanner:
             )
         )
 
+    def _mismatch(self, what: str) -> None:
+        self.policy.handle(IndexMismatchError(self.path, what))
+
     def _defs(self, op: int, body: Any, offset: int) -> SchemaRecord | ChannelRecord | None:
+        self._definitions += 1
         try:
             if op == OP_SCHEMA:
                 return parse_schema(body)
             if op == OP_CHANNEL:
-                return parse_channel(body)
+                rec = parse_channel(body)
+                self._topics[rec.id] = rec.topic
+                return rec
         except _Malformed as err:
             self.policy.handle(self._corrupt(offset, str(err)))
         return None
 
     # -- iteration -------------------------------------------------------------------------
-    def __iter__(self) -> Iterator[SchemaRecord | ChannelRecord | MetadataRecord | MessageBatch]:
+    def __iter__(
+        self,
+    ) -> Iterator[
+        SchemaRecord | ChannelRecord | MetadataRecord | MessageBatch | SummaryDefinitions
+    ]:
         with open(self.path, "rb") as f:
             self.file_size = size = os.fstat(f.fileno()).st_size
             if size == 0:
@@ -319,16 +383,28 @@ class McapScanner:
                 f.seek(size - len(MAGIC))
                 self.complete = f.read(len(MAGIC)) == MAGIC
             if self.complete:
-                yield from self._summary_definitions(f, size)
+                summary = self._summary(f, size)
+                if summary is not None:
+                    yield summary
             f.seek(len(MAGIC))
             yield from self._records(f, size)
+            if self.truncated:
+                self._open_chunk = None  # its message indexes may be what was cut off
+            self._close_chunk()
             self._drain(f)
             self.sha256 = self._sha.hexdigest()
+        if self.messages == 0:
+            self._empty(size)
+        if self.complete and not self.truncated:
+            self._cross_check()
 
     def _read(self, f: Any, n: int) -> bytes:
-        """Read ``n`` bytes in file order, feeding the SHA-256 of the whole file."""
+        """Read ``n`` bytes in file order, feeding the SHA-256 of the whole file (and the data
+        section CRC while one is being checked)."""
         data: bytes = f.read(n)
         self._sha.update(data)
+        if self._crc is not None:
+            self._crc = zlib.crc32(data, self._crc)
         return data
 
     def _skip(self, f: Any, n: int) -> None:
@@ -344,52 +420,179 @@ class McapScanner:
         while self._read(f, 1 << 22):
             pass
 
-    def _summary_definitions(self, f: Any, size: int) -> Iterator[SchemaRecord | ChannelRecord]:
-        """Schema and Channel records repeated in the summary section, read first.
+    def _summary(self, f: Any, size: int) -> SummaryDefinitions | None:
+        """Read the Footer and the summary section; check the summary CRC.
 
-        With them a chunk skipped in lenient mode does not take the definitions of the later
-        chunks' channels with it. The summary is only a help: anything odd in it is ignored
-        (the data section is read in full anyway).
+        Returns the Schema and Channel records repeated in the summary, and keeps its chunk
+        index and statistics for :meth:`_cross_check`. A summary that fails its CRC or does not
+        parse is reported and not used at all (the data section is read in full anyway). Also
+        finds whether the DataEnd record stores a data-section CRC (then it is computed).
         """
         footer_at = size - len(MAGIC) - RECORD_HEADER - 20
-        if footer_at <= len(MAGIC):
-            return
+        if footer_at < len(MAGIC):
+            return None
         f.seek(footer_at)
-        raw = f.read(RECORD_HEADER + 20)
-        op, length, start = struct.unpack_from("<BQQ", raw)
-        if op != OP_FOOTER or length != 20 or not (len(MAGIC) < start < footer_at):
-            return
-        if footer_at - start > MAX_CHUNK_BYTES:
-            return
+        op, length, start, _offsets, crc = _FOOTER.unpack(f.read(_FOOTER.size))
+        if op != OP_FOOTER or length != 20:
+            self._mismatch(
+                f"the file ends with the MCAP magic, but no Footer record precedes it "
+                f"(byte {footer_at}: opcode 0x{op:02x}, length {length})"
+            )
+            self._crc = zlib.crc32(MAGIC)  # where DataEnd is is unknown: check its CRC anyway
+            return None
+        self._footer = (footer_at, start)
+        data_end = start or footer_at
+        if len(MAGIC) + _DATA_END.size <= data_end <= footer_at:
+            f.seek(data_end - _DATA_END.size)
+            op_e, len_e, crc_e = _DATA_END.unpack(f.read(_DATA_END.size))
+            if (op_e, len_e) != (OP_DATA_END, 4) or crc_e:
+                self._crc = zlib.crc32(MAGIC)
+        if start == 0:
+            return None
+        if not len(MAGIC) < start < footer_at or footer_at - start > MAX_CHUNK_BYTES:
+            self._mismatch(f"the Footer puts the summary at byte {start}, outside the file")
+            return None
         f.seek(start)
-        buf = np.frombuffer(f.read(footer_at - start), np.uint8)
-        _msg, other, _stop, _status = walk_records(buf, 0, buf.shape[0])
+        raw = f.read(footer_at + _FOOTER_CRC_PART - start)
+        if crc and zlib.crc32(raw) != crc:
+            self._mismatch(
+                f"summary CRC mismatch: Footer stores 0x{crc:08x}, the summary from byte "
+                f"{start} gives 0x{zlib.crc32(raw):08x}; the summary is not used"
+            )
+            return None
+        buf = np.frombuffer(raw, np.uint8)
+        msg, other, stop, status = walk_records(buf, 0, footer_at - start)
+        if status != _WALK_OK or msg[0].shape[0]:
+            self._mismatch(
+                f"the summary from byte {start} is not a sequence of summary records "
+                f"(stops at byte {start + int(stop)}); the summary is not used"
+            )
+            return None
+        schemas: dict[int, SchemaRecord] = {}
+        channels: dict[int, ChannelRecord] = {}
+        index: dict[int, ChunkIndex] = {}
+        stats = None
         for op_k, s, n in zip(*other, strict=True):
             body = buf[int(s) : int(s) + int(n)].tobytes()
-            if int(op_k) == OP_STATISTICS:
-                self._statistics(body, size)
-            elif int(op_k) in (OP_SCHEMA, OP_CHANNEL):
-                try:
-                    yield parse_schema(body) if int(op_k) == OP_SCHEMA else parse_channel(body)
-                except _Malformed:
-                    continue
+            at = start + int(s) - RECORD_HEADER
+            try:
+                if int(op_k) == OP_STATISTICS:
+                    stats = Statistics.read(_stream(body))
+                elif int(op_k) == OP_CHUNK_INDEX:
+                    ci = ChunkIndex.read(_stream(body))
+                    index[ci.chunk_start_offset] = ci
+                elif int(op_k) in (OP_SCHEMA, OP_CHANNEL):
+                    rec = parse_schema(body) if int(op_k) == OP_SCHEMA else parse_channel(body)
+                    known: dict[int, Any] = schemas if int(op_k) == OP_SCHEMA else channels
+                    if known.setdefault(rec.id, rec) != rec:
+                        self._mismatch(
+                            f"the summary defines {type(rec).__name__[:-6].lower()} id "
+                            f"{rec.id} twice, differently (byte {at})"
+                        )
+            except (_Malformed, EndOfFile, struct.error, UnicodeDecodeError) as err:
+                self._mismatch(f"summary record at byte {at} does not parse: {err or 'short'}")
+                return None
+        self.statistics = stats
+        self.chunk_index = index
+        if stats is not None and sum(stats.channel_message_counts.values()) <= size // 31:
+            # a capacity hint when plausible (31 bytes: the smallest Message record)
+            self.channel_counts.update(stats.channel_message_counts)
+        for rec in channels.values():
+            self._topics.setdefault(rec.id, rec.topic)
+        return SummaryDefinitions(tuple(schemas.values()), tuple(channels.values()))
 
-    def _statistics(self, body: bytes, size: int) -> None:
-        """Message counts per channel from the Statistics record: only a capacity hint, used
-        when they are plausible (no more messages than the file could hold)."""
-        fixed = struct.Struct("<QHIIIIQQI")
-        if len(body) < fixed.size:
+    def _message_index(self, body: bytes, offset: int) -> None:
+        """Count the entries of a MessageIndex record (for the chunk before it)."""
+        if self._open_chunk is None:
+            return  # its chunk was skipped (already reported) or it follows none
+        if len(body) < 6:
+            self._mismatch(f"message index at byte {offset} is shorter than its fixed fields")
             return
-        *_, map_len = fixed.unpack_from(body, 0)
-        pos = fixed.size
-        if map_len % 10 or pos + map_len > len(body):
+        cid, n = struct.unpack_from("<HI", body)
+        if n % 16 or 6 + n != len(body):
+            self._mismatch(f"message index at byte {offset} has a malformed entry list")
             return
-        counts = {}
-        for k in range(pos, pos + map_len, 10):
-            cid, count = struct.unpack_from("<HQ", body, k)
-            counts[cid] = count
-        if sum(counts.values()) <= size // 31:  # 31 bytes: the smallest Message record
-            self.channel_counts.update(counts)
+        if n:
+            self._index_counts[cid] = self._index_counts.get(cid, 0) + n // 16
+        return
+
+    def _close_chunk(self) -> None:
+        """Compare the message indexes that followed a chunk with the chunk's messages."""
+        if self._open_chunk is None:
+            return
+        at, counts = self._open_chunk
+        listed, self._index_counts, self._open_chunk = self._index_counts, {}, None
+        ci = self.chunk_index.get(at)
+        if not listed and (ci is None or ci.message_index_length == 0):
+            return  # a file without message indexes
+        held = {int(c): int(counts[c]) for c in np.flatnonzero(counts)}
+        if listed != held:
+            self._mismatch(
+                f"the message indexes after the chunk at byte {at} list {_counts(listed)}; "
+                f"the chunk holds {_counts(held)}"
+            )
+
+    def _empty(self, size: int) -> None:
+        """No Message record at all: nothing to make a table of (unless something was lost)."""
+        if self.chunks_skipped or any(
+            p.kind not in ("TruncatedFileError", "IndexMismatchError") for p in self.policy.problems
+        ):
+            return  # records were lost: the problems say so; an empty table with them
+        if size == len(MAGIC):
+            what = "the file is only the 8-byte MCAP magic"
+        elif self._definitions:
+            what = f"{self._definitions} Schema/Channel/Metadata records but no Message record"
+        elif self.profile or self.library or not self.truncated:
+            what = "only the MCAP magic and a Header record"
+        else:
+            what = f"only {size} bytes, cut before any message"
+        raise EmptyFileError(self.path, f"no messages: {what}, expected a ride log")
+
+    def _cross_check(self) -> None:
+        """Compare the summary (chunk index, statistics) and Footer with what was read."""
+        if self._footer is not None and self._data_end_at is not None:
+            footer_at, start = self._footer
+            if self._data_end_at != (start or footer_at):
+                where = f"the summary at byte {start}" if start else f"the Footer at {footer_at}"
+                self._mismatch(
+                    f"the data section ends at byte {self._data_end_at}, but {where} follows it "
+                    "(records were added or removed)"
+                )
+        read = {int(c): int(self._totals[c]) for c in np.flatnonzero(self._totals)}
+        st = self.statistics
+        if st is not None:
+            claimed = {c: n for c, n in st.channel_message_counts.items() if n}
+            if claimed and claimed != read:
+                diff = sorted(set(claimed) | set(read))
+                diff = [c for c in diff if claimed.get(c, 0) != read.get(c, 0)]
+                parts = [
+                    f"channel {c} ({self._topics.get(c, '?')!r}) "
+                    f"{claimed.get(c, 0)} in the statistics, {read.get(c, 0)} read"
+                    for c in diff[:3]
+                ]
+                more = f" and {len(diff) - 3} more channels" if len(diff) > 3 else ""
+                self._mismatch(f"message counts differ: {'; '.join(parts)}{more}")
+            elif st.message_count != self.messages:
+                self._mismatch(
+                    f"the statistics count {st.message_count} messages, {self.messages} were read"
+                )
+            if st.chunk_count != len(self._chunks_at):
+                self._mismatch(
+                    f"the statistics count {st.chunk_count} chunks, the data section holds "
+                    f"{len(self._chunks_at)}"
+                )
+        if self.chunk_index:
+            listed, found = set(self.chunk_index), set(self._chunks_at)
+            if listed != found:
+                lost = sorted(listed - found)
+                extra = sorted(found - listed)
+                self._mismatch(
+                    f"the chunk index lists {len(listed)} chunks, the data section holds "
+                    f"{len(found)}: {len(lost)} listed chunks not found"
+                    + (f" (first at byte {lost[0]})" if lost else "")
+                    + f", {len(extra)} found chunks not listed"
+                    + (f" (first at byte {extra[0]})" if extra else "")
+                )
 
     def _records(
         self, f: Any, size: int
@@ -399,6 +602,7 @@ class McapScanner:
         pending_at = pos
         seen_header = False
         while True:
+            crc_here = self._crc
             hdr = self._read(f, RECORD_HEADER)
             if len(hdr) < RECORD_HEADER:
                 if pending:
@@ -408,6 +612,8 @@ class McapScanner:
                     self._truncated(pos, "the file ends before the Footer record")
                 return
             op, length = _REC.unpack(hdr)
+            if op != OP_MESSAGE_INDEX and self._open_chunk is not None:
+                self._close_chunk()
             remaining = size - pos - RECORD_HEADER
             if op == 0 or 0x10 <= op < 0x80 or (not seen_header and op != OP_HEADER):
                 if pending:
@@ -439,13 +645,17 @@ class McapScanner:
                 yield from self._walk(np.frombuffer(bytes(pending), np.uint8), pending_at)
                 pending = bytearray()
             if op == OP_CHUNK:
+                self._chunks_at.append(pos)
                 body = self._read(f, length)
                 yield from self._chunk(memoryview(body), pos)
+            elif op == OP_MESSAGE_INDEX:
+                self._message_index(self._read(f, length), pos)
             elif op in (OP_SCHEMA, OP_CHANNEL):
                 rec = self._defs(op, self._read(f, length), pos)
                 if rec is not None:
                     yield rec
             elif op == OP_METADATA:
+                self._definitions += 1
                 try:
                     yield parse_metadata(self._read(f, length))
                 except _Malformed as err:
@@ -459,12 +669,31 @@ class McapScanner:
             elif op in (OP_DATA_END, OP_FOOTER):
                 # The data section is over; the summary repeats what was read. A file whose
                 # last bytes are not the magic lost (part of) its summary: still a truncation.
+                if op == OP_DATA_END:
+                    self._data_end(self._read(f, length), pos, crc_here)
                 if not self.complete:
                     self._truncated(pos, "the summary section is incomplete (data intact)")
                 return
             else:
                 self._skip(f, length)
             pos += RECORD_HEADER + length
+
+    def _data_end(self, body: bytes, offset: int, crc: int | None) -> None:
+        """Check the data section CRC that the DataEnd record stores (0: none stored)."""
+        self._crc = None
+        self._data_end_at = offset + RECORD_HEADER + len(body)
+        if len(body) < 4:
+            self.policy.handle(self._corrupt(offset, "DataEnd record shorter than its CRC"))
+            return
+        (stored,) = struct.unpack_from("<I", body)
+        if stored and crc is not None and stored != crc:
+            self.policy.handle(
+                CrcMismatchError(
+                    self.path,
+                    f"data section CRC mismatch: DataEnd at byte {offset} stores "
+                    f"0x{stored:08x}, the bytes before it give 0x{crc:08x}",
+                )
+            )
 
     def _chunk(self, body: memoryview, offset: int) -> Iterator[Any]:
         try:
@@ -516,6 +745,7 @@ class McapScanner:
                 return
         self.chunks += 1
         yield from self._walk(np.frombuffer(raw, np.uint8), offset)
+        self._open_chunk = (offset, self._last_counts)
 
     def _skip_chunk(self, err: CorruptRecordError) -> None:
         self.policy.handle(err)
@@ -536,6 +766,7 @@ class McapScanner:
                     yield parse_metadata(buf[s : s + n].tobytes())
                 except _Malformed as err:
                     self.policy.handle(self._corrupt(offset, str(err)))
+        self._count(msg[0])
         if msg[0].shape[0]:
             cid, log_t, pub_t, d_start, d_len = msg
             yield MessageBatch(buf, cid, log_t, pub_t, d_start, d_len, offset)
@@ -548,3 +779,28 @@ class McapScanner:
             self.policy.handle(
                 self._corrupt(offset, f"inside chunk, at byte {int(stop)} of the chunk: {what}")
             )
+
+    def _count(self, cid: np.ndarray) -> None:
+        """Messages per channel id of one walk (for the message index and statistics checks)."""
+        counts = np.bincount(cid) if cid.shape[0] else np.zeros(0, np.int64)
+        if counts.shape[0] > self._totals.shape[0]:
+            totals = np.zeros(counts.shape[0], np.int64)
+            totals[: self._totals.shape[0]] = self._totals
+            self._totals = totals
+        self._totals[: counts.shape[0]] += counts
+        self.messages += int(cid.shape[0])
+        self._last_counts = counts
+
+
+def _stream(body: bytes) -> Any:
+    """A bounded stream over one record body, for mcap's record readers."""
+    from mcap.data_stream import ReadDataStream
+
+    return ReadDataStream(io.BytesIO(body))
+
+
+def _counts(counts: dict[int, int]) -> str:
+    """``{3: 40, 5: 2}`` → ``"channel 3: 40, channel 5: 2"`` (at most 4 channels)."""
+    parts = [f"channel {c}: {n}" for c, n in sorted(counts.items())[:4]]
+    more = f", {len(counts) - 4} more" if len(counts) > 4 else ""
+    return (", ".join(parts) + more) or "no messages"
