@@ -50,6 +50,9 @@ __all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 #: Elements kept of a mapped sequence field (``data[*]``).
 MAX_ARRAY = 1024
+#: CDR encapsulation kinds (second byte of the header; the first is 0): CDR, PL_CDR, XCDR2 ones.
+_CDR_KINDS = np.zeros(256, bool)
+_CDR_KINDS[[0, 1, 2, 3, 6, 7, 8, 9, 10, 11]] = True
 #: Encodings whose messages cannot be read without a schema.
 _NEEDS_SCHEMA = frozenset({"cdr", "protobuf", "ros1", "flatbuffer"})
 
@@ -400,10 +403,19 @@ class _Decoder:
             if redo.shape[0]:
                 alien = redo[status[redo] == STATUS_TOO_LONG]
                 if alien.shape[0]:
-                    self._alien(ch, batch, at, alien, dl)
+                    self._alien(ch, batch, at, alien, dl, "bytes left after the last field")
                     redo = redo[status[redo] != STATUS_TOO_LONG]
         else:
             redo = np.arange(m)
+        if redo.shape[0] and ch.rec.message_encoding == "cdr":
+            # a per-message CDR decoder reads any bytes that are long enough, so a record that
+            # is not a message (a re-typed index) would become values: check the header first
+            s, n = ds[redo], dl[redo]
+            safe = np.where(n >= 4, s, 0)
+            cdr = (n >= 4) & (batch.buf[safe] == 0) & _CDR_KINDS[batch.buf[safe + 1]]
+            if not cdr.all():
+                self._alien(ch, batch, at, redo[~cdr], dl, "no CDR encapsulation header")
+                redo = redo[cdr]
         for k in redo.tolist():
             row = self._slow_one(ch, batch, int(ds[k]), int(dl[k]))
             if row is None:
@@ -416,19 +428,25 @@ class _Decoder:
         cols.n += m
 
     def _alien(
-        self, ch: _Channel, batch: MessageBatch, at: int, which: np.ndarray, dl: np.ndarray
+        self,
+        ch: _Channel,
+        batch: MessageBatch,
+        at: int,
+        which: np.ndarray,
+        dl: np.ndarray,
+        why: str,
     ) -> None:
-        """Messages longer than their type: records that are not this channel's messages (a
-        per-message decoder would read their first bytes and ignore the rest)."""
+        """Records that are not messages of the channel's type (a per-message decoder would read
+        their first bytes as values): failed, never decoded."""
         ch.failed += int(which.shape[0])
         ch.failed_at.extend((at + which).tolist())
-        k = int(which[0])
+        ch.cols.vals[:, at + which] = np.nan
         self.policy.handle(
             DecodeError(
                 self.path,
                 f"topic {ch.rec.topic!r}: {which.shape[0]} message(s) of the chunk at byte "
-                f"{batch.file_offset} are longer than {_sname(ch.schema)} (the first: "
-                f"{int(dl[k])} bytes, with bytes left after its last field): not of this type",
+                f"{batch.file_offset} are not of this type, {_sname(ch.schema)} (the first: "
+                f"{int(dl[int(which[0])])} bytes, {why})",
             )
         )
 
@@ -507,7 +525,9 @@ class _Decoder:
                 )
                 continue
             first = mapped[0]
-            assert first.tmap is not None
+            tmap = first.tmap
+            if tmap is None:  # (never: mapped) for the type checker
+                continue
             live = [c for c in mapped if not c.skip and (c.wanted or c.array_fields) and c.cols.n]
             if not live:
                 continue
@@ -516,7 +536,7 @@ class _Decoder:
                 c for c in live if c.wanted == wanted and c.array_fields == live[0].array_fields
             ]
             for c in chans:
-                if c not in same and not c.skip:
+                if c not in same and (c.tmap is None or not c.skip):  # skip + map: reported
                     self.policy.note(
                         "UnmergedChannel",
                         f"topic {topic!r}: the {c.messages} messages of channel {c.rec.id} "
@@ -575,7 +595,7 @@ class _Decoder:
                 topic=topic,
                 schema_name=_sname(first.schema),
                 message_encoding=first.rec.message_encoding,
-                topic_map=first.tmap,
+                topic_map=tmap,
                 log_time=log,
                 publish_time=pub,
                 header_time=header,

@@ -13,9 +13,9 @@ undecodable message    raise        raise        drop message
 =====================  ===========  ===========  ============
 
 Empty files (no messages), non-MCAP files and missing required topics always raise: nothing can
-be salvaged. "summary ≠ data" (:class:`IndexMismatchError`): the summary fails the Footer's CRC, or its
-chunk index, statistics or definitions, or the message indexes, disagree with what was read. A
-data section CRC mismatch (DataEnd) is a CRC mismatch.
+be salvaged. "summary ≠ data" (:class:`IndexMismatchError`): the summary fails the Footer's
+CRC, or its chunk index, statistics or definitions, or the message indexes, disagree with what
+was read. A data section CRC mismatch (DataEnd) is a CRC mismatch.
 Every problem that does not raise is kept as a :class:`Problem` and goes into the ingest report.
 """
 

@@ -527,9 +527,15 @@ class McapScanner:
             return  # a file without message indexes
         held = {int(c): int(counts[c]) for c in np.flatnonzero(counts)}
         if listed != held:
+            diff = [c for c in sorted(set(listed) | set(held)) if listed.get(c) != held.get(c)]
+            parts = [
+                f"channel {c}: {listed.get(c, 0)} indexed, {held.get(c, 0)} in the chunk"
+                for c in diff[:3]
+            ]
+            more = f" and {len(diff) - 3} more channels" if len(diff) > 3 else ""
             self._mismatch(
-                f"the message indexes after the chunk at byte {at} list {_counts(listed)}; "
-                f"the chunk holds {_counts(held)}"
+                f"the message indexes after the chunk at byte {at} disagree with it: "
+                f"{'; '.join(parts)}{more}"
             )
 
     def _empty(self, size: int) -> None:
@@ -797,10 +803,3 @@ def _stream(body: bytes) -> Any:
     from mcap.data_stream import ReadDataStream
 
     return ReadDataStream(io.BytesIO(body))
-
-
-def _counts(counts: dict[int, int]) -> str:
-    """``{3: 40, 5: 2}`` → ``"channel 3: 40, channel 5: 2"`` (at most 4 channels)."""
-    parts = [f"channel {c}: {n}" for c, n in sorted(counts.items())[:4]]
-    more = f", {len(counts) - 4} more" if len(counts) > 4 else ""
-    return (", ".join(parts) + more) or "no messages"
