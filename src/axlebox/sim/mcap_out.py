@@ -68,7 +68,7 @@ def write_ride(ride: SimulatedRide, path: Path | str, *, encoding: str = "ros2")
 
 
 def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
-    writer = Writer(stream, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
+    writer = Writer(stream, compression=CompressionType.ZSTD, enable_data_crcs=True)  # type: ignore[arg-type]
     writer.start(profile="ros2" if encoding == "ros2" else "", library=f"axlebox {__version__}")
     schema_ids: dict[str, int] = {}
     all_log, all_pub, all_seq, all_chan, payloads = [], [], [], [], []
