@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import struct
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cache
@@ -20,6 +21,8 @@ import pytest
 from mcap.writer import CompressionType, IndexType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
+from axlebox.ingest import RideTable
+from axlebox.ingest.records import MAGIC
 from tests.shared_data import SHARED_DATA
 
 #: Real MCAP files written by other programs (tests.shared_data: ``$AXLEBOX_SHARED_DATA`` or
@@ -205,13 +208,19 @@ def make_messages(
 
 
 def _writer(
-    path: Path, *, compression: str, chunked: bool, indexed: bool, chunk_size: int
+    path: Path,
+    *,
+    compression: str,
+    chunked: bool,
+    indexed: bool,
+    chunk_size: int,
+    data_crc: bool = False,
 ) -> tuple[Writer, Any]:
     f = open(path, "wb")  # noqa: SIM115 - closed by the caller
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
         compression
     ]
-    kw: dict[str, Any] = {}
+    kw: dict[str, Any] = {"enable_data_crcs": data_crc}
     if not indexed:
         kw = {
             "index_types": IndexType.NONE,
@@ -219,6 +228,7 @@ def _writer(
             "repeat_schemas": False,
             "use_statistics": False,
             "use_summary_offsets": False,
+            "enable_data_crcs": data_crc,
         }
     return Writer(f, chunk_size=chunk_size, compression=comp, use_chunking=chunked, **kw), f
 
@@ -250,10 +260,17 @@ def write_ros2(
     indexed: bool = True,
     chunk_size: int = 64 * 1024,
     metadata: bool = True,
+    data_crc: bool = False,
 ) -> Path:
-    """Write ``msgs`` as ROS 2 CDR with mcap's Writer and mcap-ros2-support's encoder."""
+    """Write ``msgs`` as ROS 2 CDR with mcap's Writer and mcap-ros2-support's encoder
+    (``data_crc``: also the data-section CRC, which mcap's Writer leaves out by default)."""
     w, f = _writer(
-        path, compression=compression, chunked=chunked, indexed=indexed, chunk_size=chunk_size
+        path,
+        compression=compression,
+        chunked=chunked,
+        indexed=indexed,
+        chunk_size=chunk_size,
+        data_crc=data_crc,
     )
     w.start(profile="ros2", library="axlebox-tests")
     schemas: dict[str, int] = {}
@@ -483,3 +500,71 @@ def small_ride(ride_dir: Path) -> Path:
 
 def iter_files(root: Path) -> Iterator[Path]:
     yield from sorted(root.rglob("*.mcap"))
+
+
+# -- MCAP bytes: records, Footer, summary (for mutations) ---------------------------------------
+def records(
+    data: bytes, start: int = len(MAGIC), end: int | None = None
+) -> list[tuple[int, int, int]]:
+    """(opcode, offset, body length) of the whole top-level records in ``data[start:end]``
+    (default: after the magic, up to the closing magic: data section, summary and Footer)."""
+    stop = len(data) - len(MAGIC) if end is None else end
+    out = []
+    pos = start
+    while pos + 9 <= stop:
+        op, n = struct.unpack_from("<BQ", data, pos)
+        if pos + 9 + n > stop:
+            break
+        out.append((op, pos, n))
+        pos += 9 + n
+    return out
+
+
+def footer(data: bytes) -> tuple[int, int]:
+    """``(footer offset, summary start)`` of a whole file."""
+    at = len(data) - len(MAGIC) - 29
+    return at, struct.unpack_from("<Q", data, at + 9)[0]
+
+
+def summary_records(data: bytes) -> list[tuple[int, int, int]]:
+    at, start = footer(data)
+    return records(data, start, at) if start else []
+
+
+def with_summary_crc(data: bytes, crc: int | None = None) -> bytes:
+    """``data`` with the Footer's summary CRC set to ``crc`` (None: recomputed, so that a
+    changed summary passes its CRC, as a writer would have made it)."""
+    at, start = footer(data)
+    if crc is None:
+        crc = zlib.crc32(data[start or at : at + 25])
+    return data[: at + 25] + struct.pack("<I", crc) + data[at + 29 :]
+
+
+def table_differences(a: RideTable, b: RideTable) -> list[str]:
+    """What differs between two ride tables, as short lines (empty: the same table).
+
+    Compared: the grid, distance, every signal's values where valid and its validity, units,
+    signal metadata (topic, field, scale), the ride and vehicle metadata and the unmapped topics
+    with their message counts; not the ``source`` block (another file is another file) or the
+    report's problems and timing statistics.
+    """
+    out: list[str] = []
+    if set(a.signals) != set(b.signals):
+        out.append(f"signals {sorted(set(a.signals) ^ set(b.signals))[:4]}")
+    if not np.array_equal(a.time, b.time):
+        out.append(f"time: {len(a.time)} vs {len(b.time)} rows")
+    elif not np.array_equal(a.distance, b.distance, equal_nan=True):
+        out.append("distance")
+    else:
+        for name in sorted(set(a.signals) & set(b.signals)):
+            va, vb = a.valid[name], b.valid[name]
+            if not np.array_equal(va, vb) or not np.array_equal(
+                a.signals[name][va], b.signals[name][vb]
+            ):
+                out.append(f"values of {name}")
+    for key in ("units", "signals", "ride", "vehicle_config", "vehicle", "ride_id", "route_id"):
+        if a.meta.get(key) != b.meta.get(key):
+            out.append(f"metadata {key}")
+    if a.report["unmapped_topics"] != b.report["unmapped_topics"]:
+        out.append("unmapped topics")
+    return out

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import struct
 import tracemalloc
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -16,7 +18,9 @@ from axlebox.errors import AxleboxError, ConfigError, DataError
 from axlebox.ingest import (
     CorruptRecordError,
     CrcMismatchError,
+    DecodeError,
     EmptyFileError,
+    IndexMismatchError,
     IngestWarning,
     MissingTopicError,
     NotMcapError,
@@ -25,20 +29,27 @@ from axlebox.ingest import (
     UnknownEncodingError,
     read_ride,
 )
-from axlebox.ingest.records import MAGIC, OP_CHUNK, OP_MESSAGE, parse_chunk_header
+from axlebox.ingest.records import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    parse_channel,
+    parse_chunk_header,
+)
 
-from .conftest import KINDS, _encoder, make_messages, write_ros2
-
-
-def records(data: bytes) -> list[tuple[int, int, int]]:
-    """(opcode, offset, body length) of the top-level records."""
-    out = []
-    pos = len(MAGIC)
-    while pos + 9 <= len(data) - len(MAGIC):
-        op, n = struct.unpack_from("<BQ", data, pos)
-        out.append((op, pos, n))
-        pos += 9 + n
-    return out
+from .conftest import (
+    KINDS,
+    _encoder,
+    footer,
+    make_messages,
+    records,
+    summary_records,
+    table_differences,
+    with_summary_crc,
+    write_ros2,
+)
 
 
 def first_chunk(data: bytes) -> tuple[int, int]:
@@ -394,3 +405,111 @@ def test_io_errors_become_ingest_errors(small_ride: Path, monkeypatch: pytest.Mo
     monkeypatch.setattr("axlebox.ingest.scan.open", refuse, raising=False)
     with pytest.raises(DataError, match="cannot read the file: Permission denied"):
         read_ride(small_ride)
+
+
+# -- the summary is a copy, the data section the truth (issue 13, items 1 and 3) -----------------
+def summary_channel_id_flipped(data: bytes) -> bytes:
+    """One bit of a summary Channel record's id flipped, so that it claims the id of another
+    channel of the same type (before the fix: two IMUs merged, a third dropped, 0 problems)."""
+    chans = [
+        (off, parse_channel(data[off + 9 : off + 9 + n]))
+        for op, off, n in summary_records(data)
+        if op == OP_CHANNEL
+    ]
+    schema = {c.id: c.schema_id for _, c in chans}
+    off, _ = next((o, c) for o, c in chans if schema.get(c.id ^ 1) == c.schema_id)
+    out = bytearray(data)
+    out[off + 9] ^= 1
+    return bytes(out)
+
+
+@pytest.mark.parametrize("crc", ["stored", "none stored"])
+def test_summary_that_disagrees_with_the_chunks_is_reported_and_the_chunks_win(
+    tmp_path: Path, small_bytes: bytes, small_ride: Path, crc: str
+) -> None:
+    data = summary_channel_id_flipped(small_bytes)
+    if crc == "none stored":  # a writer without CRCs: only the comparison with the chunks tells
+        data = with_summary_crc(data, 0)
+    path = tmp_path / "summary.mcap"
+    path.write_bytes(data)
+    match = (
+        "summary CRC mismatch"
+        if crc == "stored"
+        else r"summary defines channel id \d+ twice|differs from the data section's"
+    )
+    with pytest.warns(IngestWarning) as caught:
+        ride = read_ride(path)
+    assert any(re.search(match, str(w.message)) for w in caught)
+    assert table_differences(read_ride(small_ride), ride) == []
+    assert {p["kind"] for p in ride.report["problems"]} == {"IndexMismatchError"}
+    with pytest.raises(IndexMismatchError, match=match):
+        read_ride(path, strict=True)
+
+
+def chunk_removed(data: bytes) -> bytes:
+    """The second chunk and its message indexes cut out, the Footer moved to the summary's new
+    place and its CRC recomputed: only the indexes and statistics can tell what is missing."""
+    recs = records(data)
+    i = next(k for k, r in enumerate(recs) if r[0] == OP_CHUNK and k > 1)
+    j = i + 1
+    while recs[j][0] == OP_MESSAGE_INDEX:
+        j += 1
+    a, b = recs[i][1], recs[j][1]
+    out = bytearray(data[:a] + data[b:])
+    at, start = footer(bytes(out))
+    offsets = struct.unpack_from("<Q", out, at + 17)[0]
+    struct.pack_into("<QQ", out, at + 9, start - (b - a), offsets - (b - a))
+    return with_summary_crc(bytes(out))
+
+
+def test_a_removed_chunk_is_reported(tmp_path: Path, small_bytes: bytes, small_ride: Path) -> None:
+    path = tmp_path / "removed.mcap"
+    path.write_bytes(chunk_removed(small_bytes))
+    with pytest.warns(IngestWarning):
+        ride = read_ride(path)
+    assert table_differences(read_ride(small_ride), ride)  # a part of the ride is missing ...
+    messages = [p["message"] for p in ride.report["problems"]]
+    assert any("message counts differ" in m for m in messages)  # ... and the report says so
+    assert any("listed chunks not found" in m for m in messages)
+    with pytest.raises(IndexMismatchError):
+        read_ride(path, strict=True)
+
+
+def message_index_as_message(data: bytes, topic: str) -> bytes:
+    """The MessageIndex record of ``topic`` after the first chunk re-typed as a Message record."""
+    cid = next(
+        parse_channel(data[off + 9 : off + 9 + n]).id
+        for op, off, n in summary_records(data)
+        if op == OP_CHANNEL and parse_channel(data[off + 9 : off + 9 + n]).topic == topic
+    )
+    off = next(
+        off
+        for op, off, n in records(data)
+        if op == OP_MESSAGE_INDEX and struct.unpack_from("<H", data, off + 9)[0] == cid
+    )
+    out = bytearray(data)
+    out[off] = OP_MESSAGE
+    return bytes(out)
+
+
+@pytest.mark.parametrize("topic", ["/axlebox_fl/imu", "/frame/imu", "/vehicle/speed"])
+def test_a_record_that_is_not_a_message_of_its_channel_never_becomes_a_signal(
+    tmp_path: Path, ros2_ride: Path, topic: str
+) -> None:
+    """Before the fix: three all-zero gyro columns marked valid, 0 problems."""
+    path = tmp_path / "retyped.mcap"
+    path.write_bytes(message_index_as_message(ros2_ride.read_bytes(), topic))
+    with (
+        warnings.catch_warnings(),
+        pytest.raises(
+            DecodeError, match=f"topic '{topic}': .*(not of this type|does not decode as)"
+        ),
+    ):
+        warnings.simplefilter("ignore", IngestWarning)  # the message index disagrees first
+        read_ride(path)
+    with pytest.warns(IngestWarning) as caught:
+        ride = read_ride(path, lenient=True)
+    assert any(re.search("not of this type|does not decode as", str(w.message)) for w in caught)
+    assert table_differences(read_ride(ros2_ride), ride) == []
+    kinds = {p["kind"] for p in ride.report["problems"]}
+    assert kinds == {"DecodeError", "IndexMismatchError"}  # the count and the index disagree

@@ -23,8 +23,10 @@ from axlebox.ingest import (
 )
 
 from .conftest import (
+    KINDS,
     SHARED,
     Msg,
+    _encoder,
     make_messages,
     requires_shared,
     write_json,
@@ -391,3 +393,34 @@ def test_memory_is_bounded_by_chunks_not_file_size(tmp_path: Path) -> None:
     assert ride.report["unmapped_topics"][0]["topic"] == "/camera/raw"
     assert len(ride.signals) == 6
     assert peak < 12 * 2**20, f"peak {peak / 2**20:.1f} MiB"
+
+
+@pytest.mark.parametrize("first_has_messages", [False, True])
+def test_every_channel_of_a_topic_is_merged(tmp_path: Path, first_has_messages: bool) -> None:
+    """A recorder restart registers the topic again under a new channel id; the first channel
+    may have no messages (before the fix its topic was dropped as "unmapped")."""
+    from mcap.writer import Writer
+
+    msgs = make_messages(0.4, seed=5, topics={"/frame/imu": ("imu", 150.0)})
+    one = write_ros2(tmp_path / "one.mcap", msgs)
+    name, text, _ = KINDS["imu"]
+    path = tmp_path / "two.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=4096)
+        w.start("ros2", "test")
+        sid = w.register_schema(name, "ros2msg", text.encode())
+        first = w.register_channel("/frame/imu", "cdr", sid)
+        second = w.register_channel("/frame/imu", "cdr", sid)
+        half = len(msgs) // 2 if first_has_messages else 0
+        for k, m in enumerate(msgs):
+            cid = first if k < half else second
+            w.add_message(cid, m.log_time, _encoder("imu")(m.body), m.log_time)
+        w.finish()
+    ride = read_ride(path, strict=True)
+    assert ride.report["unmapped_topics"] == []
+    assert ride.report["channels"]["/frame/imu"]["samples"] == len(msgs)
+    whole = read_ride(one)
+    assert set(ride.signals) == set(whole.signals)
+    for name_ in whole.signals:
+        np.testing.assert_array_equal(ride.signals[name_], whole.signals[name_])
+        np.testing.assert_array_equal(ride.valid[name_], whole.valid[name_])
