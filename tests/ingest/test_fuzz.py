@@ -8,7 +8,8 @@ CRCs would leave it). For every mutant the result is one of
 
 - a one-line axlebox error naming the file;
 - a table identical to the original's (:func:`tests.ingest.conftest.table_differences`);
-- a table that differs, with a problem in its report that the original's has not.
+- a table that differs, with a problem (an error kind, not a note) in its report that the
+  original's has not.
 
 Never a silent difference. Also: no hang, bounded memory. ``FUZZ_EXAMPLES=10000`` runs a longer,
 random campaign; ``FUZZ_LOG=file`` appends one line per mutant (seed, mode, first mutation,
@@ -28,7 +29,7 @@ import zlib
 from functools import cache
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from axlebox.errors import AxleboxError
@@ -226,8 +227,8 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
     if not diffs:
         return "identical", ""
     kinds = {p["kind"] for p in ride.report["problems"]}
-    new = kinds - {p["kind"] for p in base.report["problems"]}
-    assert new, f"silent difference ({which}, {mode}): {diffs[:4]}"
+    new = {k for k in kinds - {p["kind"] for p in base.report["problems"]} if k.endswith("Error")}
+    assert new, f"silent difference ({which}, {mode}): {diffs[:4]}"  # notes (NoSpeed) don't count
     return "covered", ",".join(sorted(new))
 
 
@@ -243,6 +244,7 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
     ops=st.lists(mutation, min_size=1, max_size=3),
     mode=st.sampled_from(MODES),
 )
+@example(which="lz4", ops=[("run", 51, 2355)], mode="default")  # 151 MB lz4 buffer, found
 def test_mutated_files_give_an_error_the_same_table_or_a_reported_difference(
     tmp_path: Path, which: str, ops: list[tuple[str, int, int]], mode: str
 ) -> None:

@@ -269,6 +269,8 @@ def _decompress(compression: str, data: memoryview, size: int, scanner: Any) -> 
     if compression == "lz4":
         import lz4.frame
 
+        if size > 255 * len(data) + 1024:  # LZ4 expands one byte to 255 at most
+            raise _Malformed(f"lz4: {len(data)} compressed bytes cannot hold {size}")
         try:
             out: bytes = lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size)
         except (RuntimeError, ValueError, OSError) as err:
