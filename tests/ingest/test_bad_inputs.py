@@ -512,4 +512,5 @@ def test_a_record_that_is_not_a_message_of_its_channel_never_becomes_a_signal(
     assert any(re.search("not of this type|does not decode as", str(w.message)) for w in caught)
     assert table_differences(read_ride(ros2_ride), ride) == []
     kinds = {p["kind"] for p in ride.report["problems"]}
-    assert kinds == {"DecodeError", "IndexMismatchError"}  # the count and the index disagree
+    # the count and the index disagree; the stray record sits outside any chunk CRC
+    assert kinds == {"DecodeError", "IndexMismatchError", "NoCrc"}

@@ -9,7 +9,8 @@ CRCs would leave it). For every mutant the result is one of
 - a one-line axlebox error naming the file;
 - a table identical to the original's (:func:`tests.ingest.conftest.table_differences`);
 - a table that differs, with a problem (an error kind, not a note) in its report that the
-  original's has not.
+  original's has not; or, only for a file that stores no CRC at all (its report says
+  ``NoCrc``), a table whose message values differ, which nothing in the file can reveal.
 
 Never a silent difference. Also: no hang, bounded memory. ``FUZZ_EXAMPLES=10000`` runs a longer,
 random campaign; ``FUZZ_LOG=file`` appends one line per mutant (seed, mode, first mutation,
@@ -227,8 +228,13 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
     if not diffs:
         return "identical", ""
     kinds = {p["kind"] for p in ride.report["problems"]}
-    new = {k for k in kinds - {p["kind"] for p in base.report["problems"]} if k.endswith("Error")}
-    assert new, f"silent difference ({which}, {mode}): {diffs[:4]}"  # notes (NoSpeed) don't count
+    before = {p["kind"] for p in base.report["problems"]}
+    new = {k for k in kinds - before if k.endswith("Error")}  # notes (NoSpeed) don't count
+    if not new and "NoCrc" in before:
+        # a file without any CRC (rosbags-rs writes none): a changed payload byte is a valid
+        # message with other values, which no reader can tell; the original's report says so
+        return "unprotected", ""
+    assert new, f"silent difference ({which}, {mode}): {diffs[:4]}"
     return "covered", ",".join(sorted(new))
 
 

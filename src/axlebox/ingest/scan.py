@@ -329,6 +329,8 @@ class McapScanner:
         self._index_counts: dict[int, int] = {}
         self._topics: dict[int, str] = {}
         self._definitions = 0
+        self._unprotected = 0  # messages that no chunk CRC protects
+        self._data_crc_checked = False
 
     # -- helpers ---------------------------------------------------------------------------
     def _corrupt(self, offset: int, what: str) -> CorruptRecordError:
@@ -399,6 +401,12 @@ class McapScanner:
             self._empty(size)
         if self.complete and not self.truncated:
             self._cross_check()
+        if self._unprotected and not self._data_crc_checked:
+            self.policy.note(
+                "NoCrc",
+                f"{self._unprotected} messages are in chunks without CRC (or outside chunks) and "
+                "the file stores no data-section CRC: a changed byte in them cannot be detected",
+            )
 
     def _read(self, f: Any, n: int) -> bytes:
         """Read ``n`` bytes in file order, feeding the SHA-256 of the whole file (and the data
@@ -640,6 +648,7 @@ class McapScanner:
                     self._truncated(pos, what)
                 return
             if op == OP_MESSAGE:
+                self._unprotected += 1  # outside chunks: only a data-section CRC covers it
                 if not pending:
                     pending_at = pos
                 pending += hdr
@@ -694,6 +703,7 @@ class McapScanner:
             self.policy.handle(self._corrupt(offset, "DataEnd record shorter than its CRC"))
             return
         (stored,) = struct.unpack_from("<I", body)
+        self._data_crc_checked = bool(stored) and crc is not None
         if stored and crc is not None and stored != crc:
             self.policy.handle(
                 CrcMismatchError(
@@ -752,8 +762,11 @@ class McapScanner:
                 )
                 return
         self.chunks += 1
+        before = self.messages
         yield from self._walk(np.frombuffer(raw, np.uint8), offset)
         self._open_chunk = (offset, self._last_counts)
+        if not (self.verify_crc and ch.uncompressed_crc):
+            self._unprotected += self.messages - before
 
     def _skip_chunk(self, err: CorruptRecordError) -> None:
         self.policy.handle(err)
