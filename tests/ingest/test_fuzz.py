@@ -238,9 +238,9 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
     return "covered", ",".join(sorted(new))
 
 
-#: FUZZ_EXAMPLES=10000 for a longer, random run; the default is a fixed run of ~15-20 s.
+#: FUZZ_EXAMPLES=10000 for a longer, random run; the default is a fixed run of ~20 s.
 @settings(
-    max_examples=int(os.environ.get("FUZZ_EXAMPLES", "500")),
+    max_examples=int(os.environ.get("FUZZ_EXAMPLES", "1500")),
     deadline=None,
     derandomize="FUZZ_EXAMPLES" not in os.environ,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -251,6 +251,11 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
     mode=st.sampled_from(MODES),
 )
 @example(which="lz4", ops=[("run", 51, 2355)], mode="default")  # 151 MB lz4 buffer, found
+@example(  # the DataEnd (and its CRC) removed from an unchunked file: found
+    which="flat",
+    ops=[("drop_record", 9, 0), ("drop_record", 119, 0), ("drop_record", 1024, 0)],
+    mode="default",
+)
 def test_mutated_files_give_an_error_the_same_table_or_a_reported_difference(
     tmp_path: Path, which: str, ops: list[tuple[str, int, int]], mode: str
 ) -> None:

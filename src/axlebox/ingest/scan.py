@@ -688,6 +688,8 @@ class McapScanner:
                 # last bytes are not the magic lost (part of) its summary: still a truncation.
                 if op == OP_DATA_END:
                     self._data_end(self._read(f, length), pos, crc_here)
+                elif self.complete:  # a DataEnd (and the CRC it may hold) was removed
+                    self._mismatch(f"the Footer at byte {pos} follows no DataEnd record")
                 if not self.complete:
                     self._truncated(pos, "the summary section is incomplete (data intact)")
                 return
