@@ -384,7 +384,7 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     "methods",
     multiple=True,
     type=click.Choice(["miso", "fir", "siso"]),
-    help="Candidate method(s), best kept per input (default: miso).",
+    help="Candidate method(s), best cross-validated score kept per input (default: miso and fir).",
 )
 @click.option(
     "--structure",
@@ -406,7 +406,7 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     "validation",
     multiple=True,
     metavar="RIDE_ID[,…]",
-    help="Rides to validate on (default: every second ride by speed).",
+    help="Rides to validate on: a fixed split instead of cross-validation by whole rides.",
 )
 @_STATICS_VEHICLE
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
@@ -428,7 +428,7 @@ def fit(
 
     check_not_inputs([out_file], [*rides, vehicle_file])
     vehicle = _statics_vehicle(vehicle_file)
-    chosen = methods or ("miso",)
+    chosen = methods or FitOptions().methods
     outs = _split(outputs)
     siso_only = set(chosen) == {"siso"}
     if outs and "siso" in chosen and not siso_only:
@@ -463,7 +463,11 @@ def fit(
             {
                 "input": t.name,
                 "method": t.method,
+                "description": t.describe(),
                 "pearson": t.validation["pearson"],
+                "pearson_folds": t.validation.get("pearson_folds"),
+                "pearson_std": t.validation.get("pearson_std"),
+                "scheme": t.validation.get("scheme"),
                 "structure": t.validation.get("structure"),
             }
             for t in model.targets
@@ -472,16 +476,18 @@ def fit(
     if as_json:
         click.echo(json.dumps(summary, indent=2))
         return
-    click.echo(
-        f"wrote {out_file}: identified on {len(model.identification_rides)} rides, "
+    scheme = model.targets[0].validation.get("scheme", "")
+    how = (
         f"validated on {', '.join(model.validation_rides)}"
+        if model.validation_rides
+        else f"fitted on all {len(model.identification_rides)} rides, scores {scheme}"
     )
+    click.echo(f"wrote {out_file}: {how}")
     for t in model.targets:
-        structure = t.validation.get("structure")
-        extra = f" {structure}" if structure else ""
+        spread = t.validation.get("pearson_std")
+        pm = f" ± {100 * spread:.1f}" if spread else ""
         click.echo(
-            f"  {t.name:28s} {t.method}{extra}: validation Pearson "
-            f"{100 * t.validation['pearson']:.1f} %"
+            f"  {t.name:28s} {t.describe()}: Pearson {100 * t.validation['pearson']:.1f}{pm} %"
         )
 
 

@@ -98,20 +98,60 @@ def test_negative_seed_is_a_usage_error(tmp_path):
 
 
 def test_methods_are_compared_the_way_reconstruct_reports(tables):
+    """On a fixed split the kept model is the one validated: its score is what reconstruct
+    reports on the validation rides."""
     tabs, _ = tables
     res = fit_targets(
         tabs[:4],
         ["ws1_left.force.z"],
+        validation=[tabs[1].meta["ride_id"], tabs[3].meta["ride_id"]],
         options=FitOptions(
             methods=("miso", "siso"), structures=("arx",), max_order=4, lags=(5,), ridges=(1e-4,)
         ),
     )
     (target,) = res.targets
     assert target.method == "miso"  # the multi-channel inverse wins on validation rides
+    assert target.validation["scheme"] == "fixed split"
     model = ModelFile.from_fit(res, rate_hz=150.0)
     valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation]
     reported = np.mean([s.pearson for t in valid for s in score_ride(reconstruct_ride(t, model))])
     assert target.validation["pearson"] == pytest.approx(reported)
+
+
+def test_cross_validated_scores_are_those_of_refits_without_the_ride(tables):
+    """Each fold's score is reproduced by an independent fit (``fit_miso``) on the other rides,
+    scored like ``reconstruct``; the final model is fitted on all of them."""
+    from axlebox.process.miso import fit_miso
+    from axlebox.process.rides import filled, ride_speed
+
+    tabs, _ = tables
+    rides = tabs[:4]
+    opts = FitOptions(methods=("miso",), lags=(3,), ridges=(1e-4,))
+    (target,) = fit_targets(rides, ["ws1_left.force.z"], options=opts).targets
+    v = target.validation
+    assert v["scheme"] == "leave-one-ride-out" and v["refit_on_all_rides"]
+    assert v["folds"] == [[t.meta["ride_id"]] for t in rides]
+    spec = target.inverse.spec
+
+    def fit_on(train):
+        data = [
+            ({c: filled(t, c)[0] for c in spec.channels}, ride_speed(t), filled(t, target.name)[0])
+            for t in train
+        ]
+        inv = fit_miso(data, spec, ridge=1e-4, fs=150.0, target=target.name)
+        return dataclasses.replace(target, inverse=inv)
+
+    for i, ride in enumerate(rides):
+        fold = fit_on([t for j, t in enumerate(rides) if j != i])
+        (score,) = score_ride(reconstruct_ride(ride, ModelFile((fold,), 150.0, (), (), ())))
+        assert v["pearson_folds"][i] == pytest.approx(score.pearson, abs=1e-9)
+    assert v["pearson"] == pytest.approx(np.mean(v["pearson_folds"]))
+    final = fit_on(rides)
+    np.testing.assert_allclose(
+        final.inverse.coef / final.inverse.scale,
+        target.inverse.coef / target.inverse.scale,
+        rtol=1e-6,
+    )
 
 
 def test_reconstruct_refuses_to_overwrite_its_inputs(tables, tmp_path):

@@ -22,20 +22,37 @@ Methods (``METHODS``):
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import linalg, signal
 
 from axlebox.errors import AxleboxError, InputError
 from axlebox.ingest import RideTable
-from axlebox.process.invert import EN13848_BANDS, bandpass, filter_like, invert, pearson
+from axlebox.process.crossval import (
+    RIDGE_PATH,
+    FoldFit,
+    column_scale,
+    ride_folds,
+    ride_stats,
+    ridge_cv,
+)
+from axlebox.process.domain import fitted_domain
+from axlebox.process.invert import (
+    EN13848_BANDS,
+    bandpass,
+    filter_like,
+    invert,
+    pearson,
+)
+from axlebox.process.invert import METHODS as INVERT_METHODS
 from axlebox.process.invert import reconstruct as invert_reconstruct
-from axlebox.process.miso import FeatureSpec, feature_matrix, normal_equations
-from axlebox.process.rides import filled, ride_name, ride_speed
-from axlebox.process.sysid import PolyModel, arx_search, pem_search
+from axlebox.process.miso import FEATURES, FeatureSpec, MisoInverse, feature_matrix
+from axlebox.process.rides import filled, ride_name, ride_speed, within_reach
+from axlebox.process.sysid import ESTIMATORS, PolyModel, arx, arx_search, pem_search
 from axlebox.process.targets import Target, is_irregularity, speed_for, target_highpass
 
 __all__ = ["METHODS", "FitOptions", "default_channels", "fit_targets", "siso_output", "split_rides"]
@@ -52,26 +69,61 @@ _BOXES = {
 }
 
 
+_STRUCTURES = ("arx", "oe", "armax", "bj", "ararx")
+
+
 @dataclass(frozen=True)
 class FitOptions:
-    """Search space of :func:`fit_targets` (keyword-only everywhere)."""
+    """Search space of :func:`fit_targets` (keyword-only everywhere); checked on creation.
 
-    methods: tuple[str, ...] = ("miso",)
+    ``lags`` × ``kinds`` are the ``miso`` candidates, ``fir_lags`` the longest ``fir`` one
+    (half of it is tried too); ``ridges`` is the regularisation path every
+    candidate is cross-validated along; ``folds`` the most folds (leave-one-ride-out up to
+    that many rides).
+    """
+
+    methods: tuple[str, ...] = ("miso", "fir")
     lags: tuple[int, ...] = (5, 10)
-    ridges: tuple[float, ...] = (1e-5, 1e-4, 1e-3)
+    kinds: tuple[tuple[str, ...], ...] = (("acc", "vel", "disp", "vel_v"),)
+    ridges: tuple[float, ...] = RIDGE_PATH
     fir_lags: int = 40
     highpass_hz: float = 0.3
     structures: tuple[str, ...] = ("arx", "oe")
     max_order: int = 10
     max_delay: int = 2
     invert_method: str = "reflect"
+    folds: int = 5
 
     def __post_init__(self) -> None:
-        bad = [m for m in self.methods if m not in METHODS]
-        if bad or not self.methods:
+        def among(name: str, values: Sequence[str], valid: Sequence[str]) -> None:
+            bad = [v for v in values if v not in valid]
+            if bad or not values:
+                raise InputError(
+                    f"{name} must be among {', '.join(valid)}, got {list(values) or 'none'}"
+                )
+
+        among("methods", self.methods, METHODS)
+        among("structures", self.structures, _STRUCTURES)
+        among("invert_method", (self.invert_method,), sorted(INVERT_METHODS))
+        for kinds in self.kinds:
+            among("feature kinds", kinds, FEATURES)
+        if not self.kinds:
+            raise InputError("kinds must name at least one feature set")
+        if not self.lags or any(not 0 <= lag <= 200 for lag in self.lags):
+            raise InputError(f"lags must be 0 to 200, got {list(self.lags)}")
+        if not 1 <= self.fir_lags <= 400:
+            raise InputError(f"fir_lags must be 1 to 400, got {self.fir_lags}")
+        if not self.ridges or any(not (0 < r < np.inf) for r in self.ridges):
+            raise InputError(f"ridges must be positive and finite, got {list(self.ridges)}")
+        if not 0 < self.highpass_hz < np.inf:
+            raise InputError(f"highpass_hz must be positive, got {self.highpass_hz}")
+        if not 1 <= self.max_order <= 50 or not 0 <= self.max_delay <= 50:
             raise InputError(
-                f"methods must be among {', '.join(METHODS)}, got {list(self.methods)}"
+                f"max_order must be 1 to 50 and max_delay 0 to 50, got {self.max_order} "
+                f"and {self.max_delay}"
             )
+        if self.folds < 2:
+            raise InputError(f"folds must be >= 2, got {self.folds}")
 
 
 @dataclass(frozen=True)
@@ -90,6 +142,7 @@ class FitResult:
     identification: tuple[str, ...]
     validation: tuple[str, ...]
     candidates: tuple[Candidate, ...] = field(default_factory=tuple)
+    domain: Mapping[str, Any] = field(default_factory=dict)
 
 
 def split_rides(
@@ -150,105 +203,249 @@ def _reference(
     return u, ok
 
 
+def _scored_name(table: RideTable, name: str) -> str:
+    """What a reconstruction of ``name`` is scored against, as ``reconstruct`` scores it: the
+    true signal where the ride has one (a simulation), else the (measured) signal itself."""
+    truth = name if name.startswith("truth.") else f"truth.{name}"
+    return truth if truth in table.signals else name
+
+
+@dataclass(frozen=True)
+class _Fitted:
+    """One method's best candidate for one target: its cross-validated internal score, the
+    final target (refitted on every ride, or trained on the fixed split) and one target per
+    fold (trained without that fold's rides) for the scores ``reconstruct`` reports."""
+
+    score: float
+    target: Target
+    folds: tuple[Target | None, ...]  # None: the fold's refit failed (SISO: not invertible)
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _d1_band(table: RideTable) -> tuple[float, float] | None:
+    """EN 13848 D1 in Hz at the ride's mean speed (None: too slow to see any of it)."""
+    v = float(np.mean(np.abs(ride_speed(table))))
+    lo_m, hi_m = EN13848_BANDS["D1"]
+    band = (v / hi_m, min(v / lo_m, 0.45 * table.rate_hz))
+    return band if band[0] < band[1] else None
+
+
+def _bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
+    """:func:`~axlebox.process.invert.bandpass` along the first axis (every column at once)."""
+    sos = signal.butter(4, band, btype="bandpass", fs=fs, output="sos")
+    return np.asarray(signal.sosfiltfilt(sos, x, axis=0))
+
+
+def _candidates(
+    method: str, channels: tuple[str, ...], opts: FitOptions, speed_range: tuple[float, float]
+) -> tuple[FeatureSpec, list[FeatureSpec]]:
+    """The widest feature spec of a method and its candidates (column subsets of it)."""
+    if method == "fir":
+        lags = sorted({max(opts.fir_lags // 2, 1), opts.fir_lags})
+        widest = FeatureSpec(
+            channels, kinds=("acc",), lags=opts.fir_lags, highpass_hz=opts.highpass_hz
+        )
+        return widest, [dataclasses.replace(widest, lags=lag) for lag in lags]
+    union = tuple(k for k in FEATURES if any(k in ks for ks in opts.kinds))
+    widest = FeatureSpec(
+        channels,
+        kinds=union,
+        lags=max(opts.lags),
+        highpass_hz=opts.highpass_hz,
+        speed_range=speed_range,
+    )
+    cands = [
+        dataclasses.replace(widest, kinds=tuple(k for k in union if k in ks), lags=lag)
+        for lag in opts.lags
+        for ks in opts.kinds
+    ]
+    return widest, cands
+
+
+def _columns(widest: FeatureSpec, spec: FeatureSpec) -> NDArray[np.intp]:
+    """Where the columns of ``spec``'s feature matrix sit in ``widest``'s (same channels)."""
+    nc, nk = len(widest.channels), len(widest.kinds)
+    kpos = [widest.kinds.index(k) for k in spec.kinds]
+    return np.array(
+        [
+            (lag + widest.lags) * nk * nc + kp * nc + c
+            for lag in range(-spec.lags, spec.lags + 1)
+            for kp in kpos
+            for c in range(nc)
+        ],
+        dtype=np.intp,
+    )
+
+
 def _fit_multichannel(
     names: Sequence[str],
     method: str,
-    ident: Sequence[RideTable],
-    valid: Sequence[RideTable],
+    tables: Sequence[RideTable],
+    folds: Sequence[Sequence[int]],
+    refit: bool,
     channels: tuple[str, ...],
     opts: FitOptions,
     log: list[Candidate],
-) -> dict[str, tuple[float, Target]]:
-    """Best multi-channel inverse of every target: one Gram matrix per feature spec."""
-    fs = ident[0].rate_hz
-    if method == "fir":
-        specs = [
-            FeatureSpec(channels, kinds=("acc",), lags=opts.fir_lags, highpass_hz=opts.highpass_hz)
-        ]
-    else:
-        speeds = np.concatenate([np.abs(ride_speed(t)) for t in ident])
-        speed_range = (max(float(np.min(speeds)), 1.0), float(np.max(speeds)))
-        specs = [
-            FeatureSpec(channels, lags=lag, highpass_hz=opts.highpass_hz, speed_range=speed_range)
-            for lag in opts.lags
-        ]
-
-    def chans(t: RideTable) -> dict[str, FloatArray]:
-        return {c: filled(t, c)[0] for c in channels}
-
-    refs_id = {n: [_reference(t, n, opts.highpass_hz)[0] for t in ident] for n in names}
-    refs_val = {n: [_reference(t, n, opts.highpass_hz) for t in valid] for n in names}
-    best: dict[str, tuple[float, Target]] = {}
-    for spec in specs:
-        ne = normal_equations(
-            (
-                (
-                    feature_matrix(chans(t), speed_for(t, spec), spec, fs=fs),
-                    {n: refs_id[n][k] for n in names},
-                )
-                for k, t in enumerate(ident)
-            ),
-            spec,
+) -> dict[str, _Fitted]:
+    """Best multi-channel inverse of every target by cross-validation (:mod:`.crossval`)."""
+    fs = tables[0].rate_hz
+    speeds = np.concatenate([np.abs(ride_speed(t)) for t in tables])
+    speed_range = (max(float(np.min(speeds)), 1.0), max(float(np.max(speeds)), 1.0))
+    widest, cands = _candidates(method, channels, opts, speed_range)
+    stats = []
+    for t in tables:
+        chans = {c: filled(t, c)[0] for c in channels}
+        # scored where reconstruct gives a value: every channel valid over the whole window
+        covered = within_reach(
+            np.logical_and.reduce([filled(t, c)[1] for c in channels]), widest.lags
         )
-        val_feats = [feature_matrix(chans(t), speed_for(t, spec), spec, fs=fs) for t in valid]
-        for ridge in opts.ridges:
-            for name in names:
-                inv = ne.solve(name, ridge)
-                scores = []
-                for f, (u, ok) in zip(val_feats, refs_val[name], strict=True):
-                    keep = ok.copy()
-                    keep[: spec.lags] = keep[len(keep) - spec.lags :] = False
-                    scores.append(pearson(u[keep], inv.apply_features(f)[keep]))
-                r = float(np.mean(scores))
-                log.append(Candidate(name, method, f"lags={spec.lags} ridge={ridge:g}", r))
-                if name not in best or r > best[name][0]:
-                    best[name] = (
-                        r,
-                        Target(name=name, method=method, inverse=inv, highpass_hz=opts.highpass_hz),
-                    )
-    return best
+        feats = feature_matrix(chans, speed_for(t, widest), widest, fs=fs)
+        refs, scored = {}, {}
+        band = _d1_band(t)
+        banded = None
+        for n in names:
+            u, ok = _reference(t, n, opts.highpass_hz)
+            # scored as `reconstruct` scores: against the truth where the ride has it
+            scored_name = _scored_name(t, n)
+            ref, ok_ref = _reference(t, scored_name, opts.highpass_hz)
+            keep = ok & ok_ref & covered
+            edge = 0
+            if is_irregularity(n) and band is not None:
+                # in D1, as reported: the long waves dominate a profile's variance
+                banded = _bandpass_rows(feats, fs, band) if banded is None else banded
+                scored[n] = (banded, _bandpass_rows(ref, fs, band))
+                edge += int(fs / band[0])  # the band-pass's own ends
+            elif scored_name != n:
+                scored[n] = (feats, ref)
+            keep[:edge] = keep[max(len(keep) - edge, 0) :] = False
+            refs[n] = (u, keep)
+        stats.append(ride_stats(feats, refs, scored))
+        del feats, banded
+    n_all = sum(s.n for s in stats)
+    best: dict[str, tuple[FoldFit, FeatureSpec, NDArray[np.intp]]] = {}
+    for spec in cands:
+        cols = _columns(widest, spec)
+        for name, fit in ridge_cv(stats, folds, names, columns=cols, lambdas=opts.ridges).items():
+            lam = fit.lambdas[fit.best]
+            desc = f"lags={spec.lags} features={'+'.join(spec.kinds)} ridge={lam:.3g}"
+            log.append(Candidate(name, method, desc, fit.score))
+            if name not in best or fit.score > best[name][0].score:
+                best[name] = (fit, spec, cols)
+    out = {}
+    for name in names:
+        fit, spec, cols = best[name]
+        lam = fit.lambdas[fit.best]
+
+        def make(coef: FloatArray, scale: FloatArray, offset: float) -> Target:
+            inv = MisoInverse(spec, coef, scale, offset, lam, name)  # noqa: B023 - used at once
+            return Target(name=name, method=method, inverse=inv, highpass_hz=opts.highpass_hz)  # noqa: B023
+
+        per_fold = tuple(
+            make(w, d, o) for w, d, o in zip(fit.weights, fit.scales, fit.offsets, strict=True)
+        )
+        if refit:  # the final model sees every ride
+            d = column_scale(stats, cols)
+            ix = np.ix_(cols, cols)
+            g = sum(s.gram[ix] for s in stats) / np.outer(d, d)
+            g[np.diag_indices_from(g)] += lam * n_all
+            b = sum(s.rhs[name][cols] for s in stats) / d
+            coef = np.asarray(linalg.solve(g, b, assume_a="pos"), dtype=np.float64)
+            final = make(coef, d, sum(s.usum[name] for s in stats) / n_all)
+        else:
+            final = per_fold[0]
+        info = {"ridge": lam, "ridge_at_path_end": fit.at_edge, "lags": spec.lags}
+        out[name] = _Fitted(fit.score, final, per_fold, info)
+    return out
+
+
+def _siso_data(
+    name: str, rides: Sequence[RideTable], output: str, opts: FitOptions
+) -> tuple[FloatArray, FloatArray]:
+    """Output and input of the SISO identification, rides concatenated, each mean-free."""
+    # forces are identified raw; irregularities high-passed like the multi-channel target (their
+    # long waves dominate the variance but barely move the axle box). Measured on
+    # bench_reconstruct, ARX: D1 Pearson 87.0 / 78.9 % this way, 72.2 / 69.5 % on the raw profile.
+    ys, us = [], []
+    for t in rides:
+        y, _ = filled(t, output)
+        u, _ = _reference(t, name, opts.highpass_hz)
+        ys.append(y - y.mean())
+        us.append(u - u.mean())
+    return np.concatenate(ys), np.concatenate(us)
+
+
+def _siso_inverse(model: PolyModel, opts: FitOptions, fs: float) -> Any:
+    b, a = model.to_ba()
+    return invert(b, a, method=opts.invert_method, ts=1.0 / fs, highpass_hz=opts.highpass_hz)
+
+
+def _siso_target(
+    name: str,
+    rides: Sequence[RideTable],
+    output: str,
+    opts: FitOptions,
+    model: PolyModel,
+    structure: str,
+) -> Target:
+    return Target(
+        name=name,
+        method="siso",
+        inverse=_siso_inverse(model, opts, rides[0].rate_hz),
+        model=model,
+        output=output,
+        highpass_hz=opts.highpass_hz,
+        validation={"structure": structure},
+        offset=float(np.mean([filled(t, name)[0].mean() for t in rides])),
+    )
+
+
+def _siso_refit(
+    name: str,
+    rides: Sequence[RideTable],
+    output: str,
+    opts: FitOptions,
+    structure: str,
+    orders: dict[str, int],
+) -> Target | None:
+    """The chosen structure and orders estimated again on other rides (None: not invertible)."""
+    y, u = _siso_data(name, rides, output, opts)
+    estimator: Any = {"arx": arx, **ESTIMATORS}[structure]
+    desc = f"{structure}({', '.join(f'{k}={v}' for k, v in orders.items())})"
+    try:
+        model = estimator(y, u, **orders, Ts=1.0 / rides[0].rate_hz)
+        return _siso_target(name, rides, output, opts, model, desc)
+    except (AxleboxError, np.linalg.LinAlgError, FloatingPointError):
+        return None
 
 
 def _fit_siso(
     name: str,
+    tables: Sequence[RideTable],
+    folds: Sequence[Sequence[int]],
+    refit: bool,
     ident: Sequence[RideTable],
     valid: Sequence[RideTable],
     output: str,
     opts: FitOptions,
     log: list[Candidate],
-) -> tuple[float, Target]:
-    """Best inverted SISO model and its validation Pearson (vs the band-limited truth)."""
+) -> _Fitted:
+    """Best inverted SISO model: structure and orders chosen on the speed split (the paper's
+    setting) by the validation Pearson vs the band-limited truth, then estimated per fold
+    (for the cross-validated score) and on every ride (the final model)."""
     fs = ident[0].rate_hz
-    # forces are identified raw; irregularities high-passed like the multi-channel target (their
-    # long waves dominate the variance but barely move the axle box). Measured on
-    # bench_reconstruct, ARX: D1 Pearson 87.0 / 78.9 % this way, 72.2 / 69.5 % on the raw profile.
-    ys, us = [], []
-    for t in ident:
-        y, _ = filled(t, output)
-        u, _ = _reference(t, name, opts.highpass_hz)
-        ys.append(y - y.mean())
-        us.append(u - u.mean())
-    y_id, u_id = np.concatenate(ys), np.concatenate(us)
+    y_id, u_id = _siso_data(name, ident, output, opts)
     val = []
     for t in valid:
         y, _ = filled(t, output)
         u, ok = filled(t, name)
         # irregularities are selected inside EN 13848 D1 (in Hz at the ride's mean speed), where
         # they are scored; long waves dominate a profile's variance but not its accelerations
-        band = None
-        if is_irregularity(name):
-            v = float(np.mean(ride_speed(t)))
-            lo_m, hi_m = EN13848_BANDS["D1"]
-            band = (v / hi_m, min(v / lo_m, 0.45 * fs))
+        band = _d1_band(t) if is_irregularity(name) else None
         val.append((y - y.mean(), u - u.mean(), ok, band))
-
-    def invert_model(model: PolyModel) -> Any:
-        b, a = model.to_ba()
-        return invert(b, a, method=opts.invert_method, ts=1.0 / fs, highpass_hz=opts.highpass_hz)
 
     def criterion(model: PolyModel) -> float:
         try:
-            inv = invert_model(model)
+            inv = _siso_inverse(model, opts, fs)
             # compared with the true input band-limited the way the inverse band-limits
             rs = []
             for y, u, ok, band in val:
@@ -264,7 +461,7 @@ def _fit_siso(
     criterion.__name__ = "reconstructed_input_pearson"
     orders = range(1, opts.max_order + 1)
     delays = range(0, opts.max_delay + 1)
-    best: tuple[float, PolyModel, str] | None = None
+    best: tuple[float, PolyModel, str, str, dict[str, int]] | None = None
     for structure in opts.structures:
         try:
             if structure == "arx":
@@ -283,21 +480,25 @@ def _fit_siso(
         desc = f"{structure}({', '.join(f'{k}={v}' for k, v in res.best.orders.items())})"
         log.append(Candidate(name, "siso", desc, score))
         if np.isfinite(score) and (best is None or score > best[0]):
-            best = (score, res.model, desc)
+            best = (score, res.model, desc, structure, dict(res.best.orders))
     if best is None:
         raise InputError(f"no SISO model of {name!r} from {output!r} could be inverted")
-    model = best[1]
-    target = Target(
-        name=name,
-        method="siso",
-        inverse=invert_model(model),
-        model=model,
-        output=output,
-        highpass_hz=opts.highpass_hz,
-        validation={"structure": best[2]},
-        offset=float(np.mean([filled(t, name)[0].mean() for t in ident])),
+    score, model, desc, structure, chosen = best
+    per_fold = tuple(
+        _siso_refit(
+            name,
+            [t for i, t in enumerate(tables) if i not in held],
+            output,
+            opts,
+            structure,
+            chosen,
+        )
+        for held in folds
     )
-    return best[0], target
+    final = _siso_refit(name, tables, output, opts, structure, chosen) if refit else None
+    if final is None:
+        final = _siso_target(name, ident, output, opts, model, desc)
+    return _Fitted(score, final, per_fold, {})
 
 
 def _pem_grid(structure: str, opts: FitOptions) -> dict[str, range]:
@@ -314,21 +515,83 @@ def _pem_grid(structure: str, opts: FitOptions) -> dict[str, range]:
     return grids[structure]
 
 
-def _reported_score(target: Target, valid: Sequence[RideTable], *, rate_hz: float) -> float:
-    """Mean validation Pearson of a target as :func:`~.reconstruct.score_ride` reports it."""
+@dataclass(frozen=True)
+class _Report:
+    """Held-out scores as ``axlebox reconstruct`` reports them, per fold (mean over its
+    rides), and per held-out ride its mean speed and the RMS of the reconstruction error."""
+
+    folds: tuple[float, ...]
+    speeds: tuple[float, ...]
+    rms: tuple[float, ...]
+
+    @property
+    def score(self) -> float:
+        return float(np.mean(self.folds)) if self.folds else -np.inf
+
+
+def _cv_report(
+    fitted: Mapping[str, _Fitted],
+    tables: Sequence[RideTable],
+    folds: Sequence[Sequence[int]],
+    *,
+    highpass_hz: float,
+) -> dict[str, _Report]:
+    """Reconstruct every held-out ride with its fold's targets and score it like ``reconstruct``."""
     # imported here: reconstruct → modelfile → fit would otherwise be a cycle
     from axlebox.process.modelfile import ModelFile
-    from axlebox.process.reconstruct import reconstruct_ride, score_ride
+    from axlebox.process.reconstruct import recon_name, reconstruct_ride, score_ride
 
-    model = ModelFile((target,), rate_hz, (), (), ())
-    short = target.name.removeprefix("truth.")
-    scores = [
-        s.pearson
-        for t in valid
-        for s in score_ride(reconstruct_ride(t, model))
-        if s.target == short
-    ]
-    return float(np.mean(scores)) if scores else -np.inf
+    rate = tables[0].rate_hz
+    per_fold: dict[str, list[float]] = {n: [] for n in fitted}
+    speeds: dict[str, list[float]] = {n: [] for n in fitted}
+    rms: dict[str, list[float]] = {n: [] for n in fitted}
+    for f, held in enumerate(folds):
+        targets = tuple(t for fit in fitted.values() if (t := fit.folds[f]) is not None)
+        if not targets:
+            continue
+        model = ModelFile(targets, rate, (), (), ())
+        scores: dict[str, list[float]] = {}
+        for r in held:
+            table = reconstruct_ride(tables[r], model)
+            for sc in score_ride(table):
+                scores.setdefault(sc.target, []).append(sc.pearson)
+            for t in targets:
+                ref, ok_ref = _reference(tables[r], _scored_name(tables[r], t.name), highpass_hz)
+                rec, ok_rec = filled(table, recon_name(t.name))
+                ok = ok_ref & ok_rec
+                if ok.sum() > 1:
+                    speeds[t.name].append(float(np.mean(np.abs(ride_speed(tables[r])))))
+                    rms[t.name].append(float(np.sqrt(np.mean((ref[ok] - rec[ok]) ** 2))))
+        for t in targets:
+            got = scores.get(t.name.removeprefix("truth."))
+            if got:
+                per_fold[t.name].append(float(np.mean(got)))
+    return {n: _Report(tuple(per_fold[n]), tuple(speeds[n]), tuple(rms[n])) for n in fitted}
+
+
+def _uncertainty(report: _Report) -> dict[str, Any]:
+    """The standard deviation of a reconstruction as a function of speed, σ(v) = a + b·v, from
+    the held-out rides' error RMS (constant when their speeds do not spread)."""
+    v, e = np.asarray(report.speeds), np.asarray(report.rms)
+    if e.size == 0:
+        return {}
+    lo, hi = float(v.min()), float(v.max())
+    if e.size >= 3 and hi - lo > 0.1 * max(hi, 1.0):
+        b, a = np.polyfit(v, e, 1)
+    else:
+        a, b = float(np.sqrt(np.mean(e**2))), 0.0
+    # σ never below a quarter of the smallest error seen, at any clamped speed
+    floor = 0.25 * float(e.min())
+    if a + b * lo < floor or a + b * hi < floor:
+        a, b = float(np.sqrt(np.mean(e**2))), 0.0
+    return {
+        "model": "a + b*speed",
+        "a": float(a),
+        "b": float(b),
+        "speed_range_mps": [lo, hi],
+        "rides_rms": [float(x) for x in e],
+        "rides_speed_mps": [float(x) for x in v],
+    }
 
 
 def fit_targets(
@@ -340,7 +603,13 @@ def fit_targets(
     validation: Sequence[str] | None = None,
     options: FitOptions | None = None,
 ) -> FitResult:
-    """Fit a reconstruction of every target signal; select by validation-ride Pearson.
+    """Fit a reconstruction of every target signal; select by cross-validated Pearson.
+
+    Selection is by whole rides: leave-one-ride-out (or ``options.folds`` folds of rides),
+    every candidate of every method scored on rides it was not trained on; across methods by
+    the score ``axlebox reconstruct`` reports (raw reference, irregularities in EN 13848 D1).
+    The final model of each target is refitted on every ride. With ``validation`` the split
+    is fixed instead: trained on the other rides, scored on those.
 
     Parameters
     ----------
@@ -353,7 +622,7 @@ def fit_targets(
     outputs
         Output signal of the SISO method per target (default: the target's own axle box).
     validation
-        Ride ids to validate on (default: every second ride by speed).
+        Ride ids to validate on (a fixed split instead of cross-validation).
     """
     opts = options or FitOptions()
     if not targets:
@@ -369,42 +638,69 @@ def fit_targets(
     rates = {t.rate_hz for t in tables}
     if len(rates) != 1:
         raise InputError(f"rides must share one sample rate, got {sorted(rates)}")
+    if validation:
+        names = {ride_name(t) for t in valid}
+        folds: tuple[tuple[int, ...], ...] = (
+            tuple(i for i, t in enumerate(tables) if ride_name(t) in names),
+        )
+        scheme = "fixed split"
+    else:
+        speeds = [float(np.mean(np.abs(ride_speed(t)))) for t in tables]
+        folds = ride_folds(speeds, max_folds=opts.folds)
+        scheme = (
+            "leave-one-ride-out"
+            if all(len(f) == 1 for f in folds)
+            else f"{len(folds)}-fold by ride"
+        )
+    refit = not validation
     chans = tuple(channels) if channels else default_channels(ident[0])
     if outputs is not None and len(outputs) != len(targets):
         raise InputError(f"{len(outputs)} outputs for {len(targets)} targets")
     log: list[Candidate] = []
-    best: dict[str, tuple[float, Target]] = {}
+    best: dict[str, tuple[_Report, _Fitted]] = {}
     for method in opts.methods:
         if method == "siso":
             found = {}
             for i, name in enumerate(targets):
                 out = outputs[i] if outputs is not None else siso_output(name)
-                found[name] = _fit_siso(name, ident, valid, out, opts, log)
+                found[name] = _fit_siso(name, tables, folds, refit, ident, valid, out, opts, log)
         else:
-            found = _fit_multichannel(targets, method, ident, valid, chans, opts, log)
-        for name, (r, cand) in found.items():
-            if len(opts.methods) > 1:
-                # each method selects its own candidates by its own score; across methods,
-                # compare like `axlebox reconstruct` reports (raw reference, irregularities in D1)
-                r = _reported_score(cand, valid, rate_hz=ident[0].rate_hz)
-            if name not in best or r > best[name][0]:
-                best[name] = (r, cand)
+            found = _fit_multichannel(targets, method, tables, folds, refit, chans, opts, log)
+        reports = _cv_report(found, tables, folds, highpass_hz=opts.highpass_hz)
+        for name, fit in found.items():
+            rep = reports[name]
+            log.append(
+                Candidate(
+                    name, method, f"selected: {fit.target.describe()} (as reported)", rep.score
+                )
+            )
+            if name not in best or rep.score > best[name][0].score:
+                best[name] = (rep, fit)
     fitted = []
     for name in targets:
-        r, cand = best[name]
+        rep, fit = best[name]
         fitted.append(
             dataclasses.replace(
-                cand,
+                fit.target,
                 validation={
-                    **cand.validation,
-                    "pearson": r,
-                    "rides": [ride_name(t) for t in valid],
+                    **fit.target.validation,
+                    **fit.info,
+                    "pearson": rep.score,
+                    "pearson_folds": list(rep.folds),
+                    "pearson_std": float(np.std(rep.folds)) if rep.folds else None,
+                    "scheme": scheme,
+                    "folds": [[ride_name(tables[i]) for i in f] for f in folds],
+                    "refit_on_all_rides": refit,
+                    "rides": [ride_name(t) for t in (valid if validation else tables)],
                 },
+                uncertainty=_uncertainty(rep),
             )
         )
+    trained = ident if validation else tables
     return FitResult(
         tuple(fitted),
-        tuple(ride_name(t) for t in ident),
-        tuple(ride_name(t) for t in valid),
+        tuple(ride_name(t) for t in trained),
+        tuple(ride_name(t) for t in (valid if validation else ())),
         tuple(log),
+        fitted_domain(trained, default_channels(trained[0])),
     )

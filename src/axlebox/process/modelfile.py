@@ -62,11 +62,18 @@ class ModelFile:
     candidates: tuple[Candidate, ...]
     sha256: str = ""
     software_version: str = __version__
+    #: What the model was fitted on (:mod:`axlebox.process.domain`); empty: unknown
+    domain: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_fit(cls, result: FitResult, *, rate_hz: float) -> ModelFile:
         return cls(
-            result.targets, rate_hz, result.identification, result.validation, result.candidates
+            result.targets,
+            rate_hz,
+            result.identification,
+            result.validation,
+            result.candidates,
+            domain=result.domain,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -77,6 +84,7 @@ class ModelFile:
             "rate_hz": self.rate_hz,
             "identification_rides": list(self.identification_rides),
             "validation_rides": list(self.validation_rides),
+            "domain": dict(self.domain),
             "targets": [t.to_dict() for t in self.targets],
             "candidates": [
                 {
@@ -177,11 +185,43 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
             cands,
             hashlib.sha256(raw).hexdigest(),
             str(d.get("software_version", "")),
+            _domain(d.get("domain") or {}, where=p),
         )
     except ConfigError:
         raise
     except Exception as err:  # any malformed entry: the file is the problem
         raise ConfigError(f"{p}: invalid model file ({type(err).__name__}: {err})") from err
+
+
+def _domain(d: Any, *, where: Path) -> dict[str, Any]:
+    """The ``domain`` entry: speeds and wheel load as numbers, an RMS range per channel."""
+
+    def pair(x: Any, key: str) -> list[float]:
+        if (
+            not isinstance(x, list)
+            or len(x) != 2
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in x)
+            or not 0 <= x[0] <= x[1]
+        ):
+            raise ConfigError(f"{where}: domain.{key} must be [low, high] with 0 <= low <= high")
+        return [float(x[0]), float(x[1])]
+
+    if not isinstance(d, dict):
+        raise ConfigError(f"{where}: domain must be an object")
+    speed = d.get("speed_mps")
+    load = d.get("wheel_load_n")
+    rms = d.get("rms") or {}
+    if load is not None and (
+        isinstance(load, bool) or not isinstance(load, int | float) or load <= 0
+    ):
+        raise ConfigError(f"{where}: domain.wheel_load_n must be a positive number")
+    if not isinstance(rms, dict):
+        raise ConfigError(f"{where}: domain.rms must be an object")
+    return {
+        "speed_mps": None if speed is None else pair(speed, "speed_mps"),
+        "wheel_load_n": None if load is None else float(load),
+        "rms": {str(c): pair(v, f"rms.{c}") for c, v in rms.items()},
+    }
 
 
 def _check_values(value: Any, key: str, *, where: Path) -> None:

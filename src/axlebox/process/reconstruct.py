@@ -22,21 +22,25 @@ from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.ingest import RideTable
+from axlebox.process.domain import check_domain
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.modelfile import ModelFile
-from axlebox.process.rides import filled, ride_name, ride_speed, with_signals
+from axlebox.process.rides import filled, ride_name, ride_speed, with_signals, within_reach
 from axlebox.process.targets import is_irregularity
 
 __all__ = [
     "RECON_PREFIX",
+    "STD_SUFFIX",
     "TargetScore",
     "recon_name",
     "reconstruct_ride",
     "results_table",
     "score_ride",
+    "std_name",
 ]
 
 RECON_PREFIX = "recon."
+STD_SUFFIX = ".std"
 
 
 def recon_name(target: str) -> str:
@@ -46,6 +50,11 @@ def recon_name(target: str) -> str:
     ``truth.ws1_left.irr.z`` → ``recon.ws1_left.irr.z``.
     """
     return RECON_PREFIX + target.removeprefix("truth.")
+
+
+def std_name(target: str) -> str:
+    """Column of a reconstruction's standard deviation: ``recon.<signal>.std``."""
+    return recon_name(target) + STD_SUFFIX
 
 
 FloatArray = NDArray[np.float64]
@@ -63,6 +72,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
     if abs(table.rate_hz - model.rate_hz) > 1e-9:
         raise InputError(f"ride is sampled at {table.rate_hz} Hz, the model at {model.rate_hz} Hz")
     extra = {}
+    domain = {}
     for target in model.targets:
         needs = _needs(target)
         missing = [n for n in needs if n not in table.signals]
@@ -80,13 +90,13 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
                 AxleboxWarning,
                 stacklevel=2,
             )
-            extra[recon_name(target.name)] = (
-                np.full(len(table), np.nan),
-                np.zeros(len(table), bool),
-                unit,
-            )
+            columns = [recon_name(target.name)] + [std_name(target.name)] * bool(target.uncertainty)
+            for column in columns:
+                extra[column] = (np.full(len(table), np.nan), np.zeros(len(table), bool), unit)
             continue
-        ok = np.logical_and.reduce([filled(table, n)[1] for n in needs])
+        if model.domain:
+            domain[target.name] = check_domain(table, model.domain, needs)
+        ok = within_reach(np.logical_and.reduce([filled(table, n)[1] for n in needs]), target.reach)
         values = target.reconstruct(table)
         bad = ok & ~np.isfinite(values)
         if bad.any():  # never a NaN marked valid: an analyst would trust it
@@ -95,6 +105,18 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
                 f"finite at {int(bad.sum())} valid samples (an unstable inverse?)"
             )
         extra[recon_name(target.name)] = (values, ok, unit)
+        std = target.std(table)
+        if std is not None:  # the ±σ band of the reconstruction, from cross-validation
+            extra[std_name(target.name)] = (std, ok, unit)
+    outside = {name: d["reasons"] for name, d in domain.items() if not d["inside"]}
+    if outside:
+        first = next(iter(outside.values()))[0]
+        warnings.warn(
+            f"ride {ride_name(table)} lies outside the model's identification domain for "
+            f"{', '.join(outside)} ({first}); its reconstruction is an extrapolation",
+            AxleboxWarning,
+            stacklevel=2,
+        )
     speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
     hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
     band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
@@ -103,6 +125,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             "model_sha256": model.sha256,
             "targets": {t.name: t.method for t in model.targets},
             "structures": {t.name: t.describe() for t in model.targets},
+            "domain": domain,
             "observable": None
             if band is None
             else {
@@ -141,7 +164,7 @@ def score_ride(
     out = []
     ride = ride_name(table)
     for name in table.names:
-        if not name.startswith(RECON_PREFIX):
+        if not name.startswith(RECON_PREFIX) or name.endswith(STD_SUFFIX):
             continue
         target = name[len(RECON_PREFIX) :]
         truth = target if target.startswith("truth.") else "truth." + target

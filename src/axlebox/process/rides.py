@@ -29,6 +29,7 @@ __all__ = [
     "vehicle_of",
     "with_measured_forces",
     "with_signals",
+    "within_reach",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -66,6 +67,20 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
         return x, ok
     idx = np.arange(x.size)
     return np.interp(idx, idx[ok], x[ok]), ok
+
+
+def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:
+    """Samples whose whole window ``[t − reach, t + reach]`` is valid and inside the ride.
+
+    A two-sided filter of ±``reach`` samples is only as good as its inputs there: near a
+    gap or a ride's end it weighs bridged or missing samples.
+    """
+    if reach <= 0:
+        return ok.copy()
+    bad = np.concatenate([np.ones(reach, bool), ~ok, np.ones(reach, bool)]).astype(np.int64)
+    c = np.concatenate([[0], np.cumsum(bad)])
+    window = c[2 * reach + 1 :] - c[: -(2 * reach + 1)]
+    return np.asarray(window == 0)
 
 
 def ride_speed(table: RideTable) -> FloatArray:

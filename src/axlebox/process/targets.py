@@ -62,6 +62,8 @@ class Target:
     highpass_hz: float | None = None
     validation: Mapping[str, Any] = field(default_factory=dict)
     offset: float = 0.0  # siso: the identification mean of the input (the static load)
+    #: σ(v) = a + b·|v| of the reconstruction error, from cross-validation (empty: unknown)
+    uncertainty: Mapping[str, Any] = field(default_factory=dict)
 
     def reconstruct(self, table: RideTable) -> FloatArray:
         """The reconstructed input over the ride's grid, shape (n,)."""
@@ -73,6 +75,24 @@ class Target:
         y, _ = filled(table, self.output)
         return np.asarray(invert_reconstruct(self.inverse, y - y.mean())) + self.offset
 
+    @property
+    def reach(self) -> int:
+        """Samples the reconstruction looks ahead and back (a multi-channel inverse's lags)."""
+        return self.inverse.spec.lags if isinstance(self.inverse, MisoInverse) else 0
+
+    def std(self, table: RideTable) -> FloatArray | None:
+        """The standard deviation of the reconstruction error over the ride's grid, shape (n,):
+        ``a + b·|v|`` at the ride's speed, clamped to the fitted speeds (None: unknown)."""
+        if not self.uncertainty:
+            return None
+        a, b = float(self.uncertainty["a"]), float(self.uncertainty["b"])
+        lo, hi = self.uncertainty["speed_range_mps"]
+        if b == 0.0 or "vehicle.speed" not in table.signals:
+            v = np.full(len(table), 0.5 * (lo + hi))
+        else:
+            v = np.abs(filled(table, "vehicle.speed")[0])
+        return np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
+
     def describe(self) -> str:
         """Structure and orders in one line, e.g. ``arx(na=3, nb=10, nk=0), reflect``."""
         if isinstance(self.inverse, MisoInverse):
@@ -82,7 +102,7 @@ class Target:
                 f"{len(spec.channels)} channels, features {'+'.join(spec.kinds)})"
             )
         structure = self.validation.get("structure") or "polynomial model"
-        return f"{structure}, {self.inverse.method} inverse"
+        return f"siso {structure}, {self.inverse.method} inverse"
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -92,6 +112,8 @@ class Target:
             "highpass_hz": self.highpass_hz,
             "validation": dict(self.validation),
         }
+        if self.uncertainty:
+            out["uncertainty"] = dict(self.uncertainty)
         if self.model is not None:
             out["model"] = self.model.to_dict()
             out["output"] = self.output
@@ -119,8 +141,26 @@ class Target:
                 highpass_hz=d.get("highpass_hz"),
                 validation=dict(d.get("validation", {})),
                 offset=float(d.get("offset", 0.0)),
+                uncertainty=_uncertainty(d.get("uncertainty") or {}, where, str(d["name"])),
             )
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, ConfigError):
                 raise
             raise ConfigError(f"{where}: invalid target entry ({err!r})") from err
+
+
+def _uncertainty(d: Mapping[str, Any], where: str, name: str) -> dict[str, Any]:
+    """The ``uncertainty`` entry of a target, checked: σ(v) = a + b·v positive on its range."""
+    if not d:
+        return {}
+    try:
+        a, b = float(d["a"]), float(d["b"])
+        lo, hi = (float(x) for x in d["speed_range_mps"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{where}: invalid uncertainty of target {name!r} ({err!r})") from err
+    ok = all(np.isfinite([a, b, lo, hi])) and 0 <= lo <= hi and a + b * lo > 0 and a + b * hi > 0
+    if not ok:
+        raise ConfigError(
+            f"{where}: uncertainty of target {name!r} must be finite and positive on its speeds"
+        )
+    return dict(d)

@@ -1,0 +1,104 @@
+"""The identification domain of a model, and whether a ride lies inside it.
+
+An inverse fitted on one wagon, load and speed band is an extrapolation anywhere else: its
+numbers may look as good as ever and mean little. The model file records what it was fitted
+on — the speeds (2nd to 98th percentile of the identification samples), the static wheel load
+(from the rides' vehicle metadata, when they carry it) and the vibration level (RMS) of every
+channel — and each reconstruction says, per target, whether the ride is inside, and why not.
+
+Limits: a ride is outside when its mean speed, or more than a fifth of its samples, lies more
+than 10 % beyond the fitted speeds; when its static wheel load differs by more than 10 %; or
+when a channel the target uses vibrates at less than half or more than twice (RMS) what the
+identification rides showed.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from axlebox.errors import AxleboxError
+from axlebox.ingest import RideTable
+from axlebox.process.rides import SPEED, filled
+from axlebox.vehicle import vehicle_from_dict
+
+__all__ = ["check_domain", "fitted_domain"]
+
+SPEED_MARGIN = 1.1
+LOAD_TOLERANCE = 0.1
+RMS_FACTOR = 2.0
+SPEED_SHARE = 0.2
+
+
+def _wheel_load(table: RideTable) -> float | None:
+    """Static wheel load of the ride's vehicle (N), when its metadata names the vehicle."""
+    config = table.meta.get("vehicle_config") or {}
+    if not isinstance(config, Mapping) or not config.get("json"):
+        return None
+    try:
+        return float(
+            vehicle_from_dict(json.loads(str(config["json"])), source="ride").static_wheel_load
+        )
+    except (AxleboxError, ValueError, TypeError):
+        return None
+
+
+def _rms(table: RideTable, channel: str) -> float:
+    x = table.signals[channel][table.valid[channel]]
+    return float(np.std(x)) if x.size > 1 else float("nan")
+
+
+def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[str, Any]:
+    """The domain of identification rides: speeds, static wheel load, RMS per channel."""
+    speeds = np.concatenate(
+        [np.abs(filled(t, SPEED)[0]) for t in tables if SPEED in t.signals] or [np.zeros(0)]
+    )
+    loads = [_wheel_load(t) for t in tables]
+    known = [q for q in loads if q is not None]
+    rms: dict[str, list[float]] = {}
+    for c in channels:
+        values = [_rms(t, c) for t in tables if c in t.signals]
+        values = [v for v in values if np.isfinite(v)]
+        if values:
+            rms[c] = [min(values), max(values)]
+    return {
+        "speed_mps": None
+        if speeds.size == 0
+        else [float(np.percentile(speeds, 2)), float(np.percentile(speeds, 98))],
+        "wheel_load_n": float(np.mean(known)) if known and len(known) == len(loads) else None,
+        "rms": rms,
+    }
+
+
+def check_domain(
+    table: RideTable, domain: Mapping[str, Any], channels: Sequence[str]
+) -> dict[str, Any]:
+    """``{"inside": bool, "reasons": [...]}`` of a ride for a target using ``channels``."""
+    reasons = []
+    fitted = domain.get("speed_mps")
+    if fitted is not None and SPEED in table.signals:
+        lo, hi = fitted[0] / SPEED_MARGIN, fitted[1] * SPEED_MARGIN
+        v = np.abs(filled(table, SPEED)[0])
+        outside = float(np.mean((v < lo) | (v > hi)))
+        mean = float(np.mean(v))
+        if not lo <= mean <= hi or outside > SPEED_SHARE:
+            reasons.append(
+                f"speed {mean:.1f} m/s on average, {100 * outside:.0f} % of the ride outside "
+                f"the fitted {fitted[0]:.1f}–{fitted[1]:.1f} m/s"
+            )
+    load, fitted_load = _wheel_load(table), domain.get("wheel_load_n")
+    if load is not None and fitted_load and abs(load / fitted_load - 1) > LOAD_TOLERANCE:
+        reasons.append(
+            f"static wheel load {load / 1e3:.1f} kN, fitted on {fitted_load / 1e3:.1f} kN"
+        )
+    for c in channels:
+        band = domain.get("rms", {}).get(c)
+        if band is None or c not in table.signals:
+            continue
+        value = _rms(table, c)
+        if np.isfinite(value) and not band[0] / RMS_FACTOR <= value <= band[1] * RMS_FACTOR:
+            reasons.append(f"{c} vibrates at {value:.3g} RMS, fitted {band[0]:.3g}–{band[1]:.3g}")
+    return {"inside": not reasons, "reasons": reasons}

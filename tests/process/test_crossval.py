@@ -1,0 +1,115 @@
+"""Cross-validation from sufficient statistics equals the direct computation: each fold's ridge
+solution is the one ``lstsq`` finds on the training rides alone, and each score is the Pearson
+correlation of the held-out ride's reconstruction, computed sample by sample."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from axlebox.errors import InputError
+from axlebox.process.crossval import RIDGE_PATH, ride_folds, ride_stats, ridge_cv
+
+
+def _rides(seed: int, n_rides: int = 4, p: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    theta = rng.normal(size=p)
+    out = []
+    for r in range(n_rides):
+        n = 200 + 37 * r
+        f = rng.normal(size=(n, p)) * rng.uniform(0.5, 3.0, p)
+        out.append((f, f @ theta + 0.5 * rng.normal(size=n) + 3.0))
+    return out
+
+
+def _direct(train, lam):
+    """Ridge with columns standardised on the training rides: the textbook normal equations."""
+    f = np.vstack([x for x, _ in train])
+    scale = f.std(axis=0)
+    f = f / scale
+    u = np.concatenate([y - y.mean() for _, y in train])
+    a = f.T @ f + lam * f.shape[0] * np.eye(f.shape[1])
+    return np.linalg.solve(a, f.T @ u), scale
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fold_solutions_and_scores_equal_the_direct_computation(seed: int) -> None:
+    rides = _rides(seed)
+    keeps = [np.arange(len(y)) % 7 != 0 for _, y in rides]  # some rows not scored
+    stats = [ride_stats(f, {"u": (y, k)}) for (f, y), k in zip(rides, keeps, strict=True)]
+    folds = ride_folds([1.0, 2.0, 3.0, 4.0])
+    lambdas = (1e-6, 1e-3, 1e-1, 3.0)
+    (fit,) = ridge_cv(stats, folds, ["u"], lambdas=lambdas).values()
+    for f_i, (held,) in enumerate(folds):
+        train = [rides[i] for i in range(len(rides)) if i != held]
+        f_held, u_held = rides[held]
+        for j, lam in enumerate(lambdas):
+            theta, scale = _direct(train, lam)
+            pred = (f_held / scale) @ theta
+            keep = keeps[held]
+            r = np.corrcoef(pred[keep], u_held[keep])[0, 1]
+            assert fit.scores[f_i, j] == pytest.approx(r, abs=1e-9)
+        theta, scale = _direct(train, lambdas[fit.best])
+        np.testing.assert_allclose(fit.weights[f_i], theta)
+        np.testing.assert_allclose(fit.scales[f_i], scale)
+        train_u = np.concatenate([y for _, y in train])
+        assert fit.offsets[f_i] == pytest.approx(train_u.mean())
+    assert fit.best == int(np.argmax(fit.scores.mean(axis=0)))
+
+
+def test_a_column_subset_is_the_smaller_feature_set() -> None:
+    rides = _rides(5, p=8)
+    stats = [ride_stats(f, {"u": (y, np.ones(len(y), bool))}) for f, y in rides]
+    cols = np.array([0, 2, 5])
+    sub = [ride_stats(f[:, cols], {"u": (y, np.ones(len(y), bool))}) for f, y in rides]
+    folds = ride_folds([1.0, 2.0, 3.0, 4.0])
+    a = ridge_cv(stats, folds, ["u"], columns=cols)["u"]
+    b = ridge_cv(sub, folds, ["u"])["u"]
+    np.testing.assert_allclose(a.scores, b.scores, atol=1e-12)
+
+
+def test_scores_on_other_versions_of_features_and_input() -> None:
+    """``scored``: the score of a filtered version (here: every value doubled, then shifted)."""
+    f, y = _rides(3)[0]
+    plain = ride_stats(f, {"u": (y, np.ones(len(y), bool))})
+    other = ride_stats(f, {"u": (y, np.ones(len(y), bool))}, {"u": (2 * f + 1, 2 * y + 5)})
+    np.testing.assert_array_equal(plain.rhs["u"], other.rhs["u"])
+    np.testing.assert_allclose(other.kcross["u"], (2 * f + 1).T @ (2 * y + 5))
+
+
+def test_the_path_spans_ten_decades() -> None:
+    assert RIDGE_PATH[0] == pytest.approx(1e-9) and RIDGE_PATH[-1] == pytest.approx(10.0)
+    assert len(RIDGE_PATH) == 31
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 50.0), min_size=2, max_size=30), st.integers(2, 8))
+def test_folds_partition_the_rides_by_whole_rides(speeds: list[float], k: int) -> None:
+    folds = ride_folds(speeds, max_folds=k)
+    flat = sorted(i for f in folds for i in f)
+    assert flat == list(range(len(speeds)))  # every ride held out exactly once
+    assert len(folds) == min(len(speeds), k)
+    if len(speeds) > k:  # round-robin by speed: fold sizes differ by at most one
+        sizes = [len(f) for f in folds]
+        assert max(sizes) - min(sizes) <= 1
+
+
+def test_folds_need_two_rides() -> None:
+    with pytest.raises(InputError, match="at least 2 rides"):
+        ride_folds([1.0])
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.booleans(), min_size=1, max_size=60), st.integers(0, 8))
+def test_within_reach_is_the_window_rule(ok: list[bool], reach: int) -> None:
+    from axlebox.process.rides import within_reach
+
+    a = np.array(ok)
+    got = within_reach(a, reach)
+    want = [
+        t - reach >= 0 and t + reach < a.size and bool(a[t - reach : t + reach + 1].all())
+        for t in range(a.size)
+    ]
+    assert got.tolist() == want
