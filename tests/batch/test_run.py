@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -596,3 +597,29 @@ def test_kill_9_of_the_batch_takes_its_forkserver_and_workers_with_it(
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_the_report_counts_rides_outside_the_models_domain(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    from axlebox.sim import simulate_fleet
+    from axlebox.vehicle import builtin_vehicle
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    shutil.copy(sorted(fleet["rides"].glob("*.mcap"))[0], logs / "a.mcap")
+    (loaded,) = simulate_fleet(
+        logs,
+        rides=1,
+        seed=9,
+        duration_s=5.0,
+        vehicle=builtin_vehicle("y25-loaded"),
+        vehicle_id="heavy",
+    )
+    report = run_batch([logs], fleet["model"], tmp_path / "out", workers=1)
+    assert len(report.ok) == 2
+    d = report.to_dict()
+    assert d["outside_domain"] == 1
+    (heavy,) = [r for r in report.ok if r.source == str(loaded)]
+    assert set(heavy.outside_domain) == {"ws1_left.force.z", "ws1_left.force.y"}
+    assert "1 rides outside the model's identification domain" in report.summary()

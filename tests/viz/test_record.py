@@ -13,7 +13,7 @@ import pytest
 from axlebox.errors import AxleboxError, ConfigError, DataError, InputError
 from axlebox.ingest import read_ride_table
 from axlebox.viz import APPLICATION_ID, plan_plots, write_recording, write_recordings
-from axlebox.viz.bands import with_observable_truth
+from axlebox.viz.bands import with_observable_truth, with_uncertainty_band
 from axlebox.viz.record import series_key
 from tests.viz.conftest import make_ride
 from tests.viz.rrd import blueprint_views, read, scalars, strip, text
@@ -103,13 +103,20 @@ def test_demo_reconstruction_round_trip(demo, siso_model, tmp_path):
     assert out == tmp_path / "viz" / f"{recon.stem}.rrd"
     info, entities = read(out)
     assert info["recording_id"] == table.ride_id
-    _check_series(with_observable_truth(table), entities)
+    _check_series(with_uncertainty_band(with_observable_truth(table)), entities)
+    band = ("reconstructed − 1.96σ", "reconstructed + 1.96σ")
     for side in ("left", "right"):
         names = entities[f"/force/ws1_{side}/z"].static["SeriesLines:names"]
-        assert names == [f"{r} ws1_{side}.force.z" for r in ("measured", "reconstructed", "truth")]
+        roles = ("measured", "reconstructed", *band, "truth")
+        assert names == [f"{r} ws1_{side}.force.z" for r in roles]
+        _, values, _ = scalars(entities[f"/force/ws1_{side}/z"])
+        std = table.signals[f"recon.ws1_{side}.force.z.std"]
+        np.testing.assert_allclose(values[:, 3] - values[:, 1], 1.96 * std, rtol=1e-9)
+        np.testing.assert_allclose(values[:, 1] - values[:, 2], 1.96 * std, rtol=1e-9)
         names = entities[f"/irregularity/ws1_{side}/z"].static["SeriesLines:names"]
         assert names == [
             f"reconstructed ws1_{side}.irr.z",
+            *(f"{r} ws1_{side}.irr.z" for r in band),
             f"truth ws1_{side}.irr.z",
             f"truth in the observable band ws1_{side}.irr.z",
         ]

@@ -85,6 +85,7 @@ class BatchReport:
             },
             "samples": samples,
             "messages": messages,
+            "outside_domain": sum(1 for r in ok if r.outside_domain),
             "stage_s": {k: round(v, 3) for k, v in self.stage_seconds().items()},
             "throughput": {
                 "rides_per_s": round(len(ok) / wall, 3),
@@ -111,6 +112,11 @@ class BatchReport:
             f"{d['throughput']['rides_per_s']:.2f} rides/s, "
             f"{d['throughput']['messages_per_s']:.0f} messages/s",
         ]
+        if d["outside_domain"]:
+            lines.append(
+                f"  {d['outside_domain']} rides outside the model's identification domain "
+                "(reconstructions are extrapolations; see outside_domain in report.json)"
+            )
         if d["stage_s"]:
             stages = ", ".join(f"{k} {v:.1f} s" for k, v in d["stage_s"].items())
             lines.append(f"  worker time per stage: {stages}")

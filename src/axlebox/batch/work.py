@@ -111,6 +111,7 @@ class RideResult:
     warnings: tuple[str, ...] = ()
     worker: str = ""
     peak_rss_mb: float = 0.0
+    outside_domain: tuple[str, ...] = ()  # targets whose identification domain the ride leaves
 
     @property
     def ok(self) -> bool:
@@ -132,6 +133,7 @@ class RideResult:
             "warnings": list(self.warnings),
             "worker": self.worker,
             "peak_rss_mb": self.peak_rss_mb,
+            "outside_domain": list(self.outside_domain),
         }
 
 
@@ -260,6 +262,8 @@ def process_ride(task: RideTask) -> RideResult:
             table = replace(table, meta=MappingProxyType(meta))
             with clock.stage("reconstruct"):
                 table = reconstruct_ride(with_measured_forces(table), model)
+            domain = table.meta["reconstruction"].get("domain") or {}
+            outside = tuple(name for name, d in domain.items() if not d["inside"])
             with clock.stage("write"):
                 rel, target = _output(out, RIDES_DIR, task.name, ".parquet")
                 write_ride_table(table, target)
@@ -305,6 +309,7 @@ def process_ride(task: RideTask) -> RideResult:
         warnings=tuple(_warning_lines(caught)),
         worker=_worker(),
         peak_rss_mb=_peak_rss_mb(),
+        outside_domain=outside,
     )
 
 

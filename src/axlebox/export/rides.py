@@ -82,6 +82,7 @@ def ride_row(table: RideTable) -> pa.Table:
     obs = observability(table) or {}
     cov = obs.get("coverage") or {}
     fractions = [float(np.mean(v)) for v in table.valid.values()] if n else []
+    domain = rec.get("domain") or {}
     source = table.meta.get("source") or {}
     row: dict[str, Any] = {
         "ride_id": str(table.meta.get("ride_id", "")),
@@ -113,6 +114,8 @@ def ride_row(table: RideTable) -> pa.Table:
         "coverage_d2": cov.get("D2"),
         "coverage_d3": cov.get("D3"),
         "observable": obs.get("text"),
+        "domain_inside": all(d["inside"] for d in domain.values()) if domain else None,
+        "domain_reasons": [f"{k}: {r}" for k, d in domain.items() for r in d["reasons"]],
         "scores": _scores(table),
         "problems": problems,
         "problem_count": len(problems),

@@ -120,6 +120,18 @@ RIDES_COLUMNS: tuple[Column, ...] = (
     Column("coverage_d3", _F, "1", "observable fraction of D3 (70-150 m)"),
     Column("observable", _S, "", "the observable band in words"),
     Column(
+        "domain_inside",
+        _B,
+        "",
+        "every target's ride inside the model's identification domain (null: no domain)",
+    ),
+    Column(
+        "domain_reasons",
+        pa.list_(_S),
+        "",
+        "why a target is outside: '<target>: <reason>' (speed, load, vehicle, vibration)",
+    ),
+    Column(
         "scores",
         pa.list_(SCORE_TYPE),
         "",

@@ -28,6 +28,8 @@ DEMO_TARGETS = (
     "ws1_right.force.y",
     "truth.ws1_left.irr.z",
     "truth.ws1_right.irr.z",
+    "truth.ws1_left.irr.y",
+    "truth.ws1_right.irr.y",
 )
 
 

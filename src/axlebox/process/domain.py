@@ -3,17 +3,20 @@
 An inverse fitted on one wagon, load and speed band is an extrapolation anywhere else: its
 numbers may look as good as ever and mean little. The model file records what it was fitted
 on — the speeds (2nd to 98th percentile of the identification samples), the static wheel load
-(from the rides' vehicle metadata, when they carry it) and the vibration level (RMS) of every
-channel — and each reconstruction says, per target, whether the ride is inside, and why not.
+and every parameter of the vehicle (from the rides' vehicle metadata, when they carry it) and
+the vibration level (RMS) of every channel — and each reconstruction says, per target, whether
+the ride is inside, and why not.
 
 Limits: a ride is outside when its mean speed, or more than a fifth of its samples, lies more
-than 10 % beyond the fitted speeds; when its static wheel load differs by more than 10 %; or
-when a channel the target uses vibrates at less than half or more than twice (RMS) what the
-identification rides showed.
+than 10 % beyond the fitted speeds; when its static wheel load differs by more than 10 %; when
+a vehicle parameter its metadata records differs by more than 1 % (another damper friction,
+another spring); or when a channel the target uses vibrates at less than half or more than
+twice (RMS) what the identification rides showed.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -23,7 +26,7 @@ import numpy as np
 from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
 from axlebox.process.rides import SPEED, filled
-from axlebox.vehicle import vehicle_from_dict
+from axlebox.vehicle import Vehicle, vehicle_from_dict
 
 __all__ = ["check_domain", "fitted_domain"]
 
@@ -31,19 +34,39 @@ SPEED_MARGIN = 1.1
 LOAD_TOLERANCE = 0.1
 RMS_FACTOR = 2.0
 SPEED_SHARE = 0.2
+PARAMETER_TOLERANCE = 0.01
 
 
-def _wheel_load(table: RideTable) -> float | None:
-    """Static wheel load of the ride's vehicle (N), when its metadata names the vehicle."""
+def _vehicle(table: RideTable) -> Vehicle | None:
+    """The ride's vehicle, when its metadata carries the parameters (quietly None otherwise)."""
     config = table.meta.get("vehicle_config") or {}
     if not isinstance(config, Mapping) or not config.get("json"):
         return None
     try:
-        return float(
-            vehicle_from_dict(json.loads(str(config["json"])), source="ride").static_wheel_load
-        )
+        return vehicle_from_dict(json.loads(str(config["json"])), source="ride")
     except (AxleboxError, ValueError, TypeError):
         return None
+
+
+def _wheel_load(table: RideTable) -> float | None:
+    """Static wheel load of the ride's vehicle (N), when its metadata names the vehicle."""
+    v = _vehicle(table)
+    return None if v is None else float(v.static_wheel_load)
+
+
+def _parameters(table: RideTable) -> dict[str, float] | None:
+    """The vehicle's numeric parameters, flat (``suspension.friction_coefficient`` …); the
+    switched-off structures are 0."""
+    v = _vehicle(table)
+    if v is None:
+        return None
+    flat = {}
+    for section, values in dataclasses.asdict(v).items():
+        if isinstance(values, dict):
+            for key, value in values.items():
+                if isinstance(value, int | float) and not isinstance(value, bool):
+                    flat[f"{section}.{key}"] = float(value)
+    return flat
 
 
 def _rms(table: RideTable, channel: str) -> float:
@@ -64,11 +87,14 @@ def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[
         values = [v for v in values if np.isfinite(v)]
         if values:
             rms[c] = [min(values), max(values)]
+    params = [_parameters(t) for t in tables]
+    same = params[0] is not None and all(p == params[0] for p in params)
     return {
         "speed_mps": None
         if speeds.size == 0
         else [float(np.percentile(speeds, 2)), float(np.percentile(speeds, 98))],
         "wheel_load_n": float(np.mean(known)) if known and len(known) == len(loads) else None,
+        "vehicle": params[0] if same else None,
         "rms": rms,
     }
 
@@ -94,6 +120,21 @@ def check_domain(
         reasons.append(
             f"static wheel load {load / 1e3:.1f} kN, fitted on {fitted_load / 1e3:.1f} kN"
         )
+    fitted_params, params = domain.get("vehicle"), _parameters(table)
+    if fitted_params and params:
+        changed = [
+            f"{k} {params.get(k, 0.0):g} (fitted {v:g})"
+            for k, v in sorted(fitted_params.items())
+            if abs(params.get(k, 0.0) - v) > PARAMETER_TOLERANCE * max(abs(v), 1e-12)
+        ]
+        changed += [
+            f"{k} {v:g} (fitted 0)"
+            for k, v in sorted(params.items())
+            if k not in fitted_params and v
+        ]
+        if changed:
+            more = f" and {len(changed) - 3} more" if len(changed) > 3 else ""
+            reasons.append(f"another vehicle: {', '.join(changed[:3])}{more}")
     for c in channels:
         band = domain.get("rms", {}).get(c)
         if band is None or c not in table.signals:

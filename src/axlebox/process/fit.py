@@ -522,7 +522,11 @@ class _Report:
 
     folds: tuple[float, ...]
     speeds: tuple[float, ...]
-    rms: tuple[float, ...]
+    errors: tuple[FloatArray, ...]  # reconstruction − reference on the valid samples
+
+    @property
+    def rms(self) -> tuple[float, ...]:
+        return tuple(float(np.sqrt(np.mean(e**2))) for e in self.errors)
 
     @property
     def score(self) -> float:
@@ -544,7 +548,7 @@ def _cv_report(
     rate = tables[0].rate_hz
     per_fold: dict[str, list[float]] = {n: [] for n in fitted}
     speeds: dict[str, list[float]] = {n: [] for n in fitted}
-    rms: dict[str, list[float]] = {n: [] for n in fitted}
+    errors: dict[str, list[FloatArray]] = {n: [] for n in fitted}
     for f, held in enumerate(folds):
         targets = tuple(t for fit in fitted.values() if (t := fit.folds[f]) is not None)
         if not targets:
@@ -561,17 +565,21 @@ def _cv_report(
                 ok = ok_ref & ok_rec
                 if ok.sum() > 1:
                     speeds[t.name].append(float(np.mean(np.abs(ride_speed(tables[r])))))
-                    rms[t.name].append(float(np.sqrt(np.mean((ref[ok] - rec[ok]) ** 2))))
+                    errors[t.name].append(rec[ok] - ref[ok])
         for t in targets:
             got = scores.get(t.name.removeprefix("truth."))
             if got:
                 per_fold[t.name].append(float(np.mean(got)))
-    return {n: _Report(tuple(per_fold[n]), tuple(speeds[n]), tuple(rms[n])) for n in fitted}
+    return {n: _Report(tuple(per_fold[n]), tuple(speeds[n]), tuple(errors[n])) for n in fitted}
 
 
 def _uncertainty(report: _Report) -> dict[str, Any]:
-    """The standard deviation of a reconstruction as a function of speed, σ(v) = a + b·v, from
-    the held-out rides' error RMS (constant when their speeds do not spread)."""
+    """The standard deviation of a reconstruction as a function of speed, σ(v) = a + b·v.
+
+    Fitted to the held-out rides' error RMS against their mean speeds (constant when the
+    speeds do not spread), then scaled so that ±1.96 σ holds 95 % of the held-out errors (a
+    split-conformal calibration: the errors are neither Gaussian nor stationary within a ride).
+    """
     v, e = np.asarray(report.speeds), np.asarray(report.rms)
     if e.size == 0:
         return {}
@@ -584,11 +592,16 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
     floor = 0.25 * float(e.min())
     if a + b * lo < floor or a + b * hi < floor:
         a, b = float(np.sqrt(np.mean(e**2))), 0.0
+    ratios = np.concatenate(
+        [np.abs(err) / (a + b * speed) for err, speed in zip(report.errors, v, strict=True)]
+    )
+    scale = float(np.quantile(ratios, 0.95)) / 1.96 if ratios.size else 1.0
     return {
         "model": "a + b*speed",
-        "a": float(a),
-        "b": float(b),
+        "a": float(a * scale),
+        "b": float(b * scale),
         "speed_range_mps": [lo, hi],
+        "calibration": scale,
         "rides_rms": [float(x) for x in e],
         "rides_speed_mps": [float(x) for x in v],
     }

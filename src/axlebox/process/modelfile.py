@@ -217,9 +217,16 @@ def _domain(d: Any, *, where: Path) -> dict[str, Any]:
         raise ConfigError(f"{where}: domain.wheel_load_n must be a positive number")
     if not isinstance(rms, dict):
         raise ConfigError(f"{where}: domain.rms must be an object")
+    vehicle = d.get("vehicle")
+    if vehicle is not None and (
+        not isinstance(vehicle, dict)
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vehicle.values())
+    ):
+        raise ConfigError(f"{where}: domain.vehicle must map parameter names to numbers")
     return {
         "speed_mps": None if speed is None else pair(speed, "speed_mps"),
         "wheel_load_n": None if load is None else float(load),
+        "vehicle": None if vehicle is None else {str(k): float(v) for k, v in vehicle.items()},
         "rms": {str(c): pair(v, f"rms.{c}") for c, v in rms.items()},
     }
 

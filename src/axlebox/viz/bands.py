@@ -9,7 +9,9 @@ that band, as ``truth_band.<place>.irr.<axis>``, next to the reconstruction.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -17,9 +19,10 @@ import numpy as np
 from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import bandpass
+from axlebox.process.reconstruct import RECON_PREFIX, STD_SUFFIX
 from axlebox.process.rides import SPEED, filled, with_signals
 
-__all__ = ["BAND_PREFIX", "observable_hz", "with_observable_truth"]
+__all__ = ["BAND_PREFIX", "observable_hz", "with_observable_truth", "with_uncertainty_band"]
 
 #: Prefix of the band-passed true signals.
 BAND_PREFIX = "truth_band."
@@ -71,3 +74,31 @@ def with_observable_truth(table: RideTable) -> RideTable:
     if not extra:
         return table
     return with_signals(table, extra)
+
+
+def with_uncertainty_band(table: RideTable) -> RideTable:
+    """The table with every ``recon.<signal>.std`` drawn as its ±1.96 σ band: the columns
+    ``recon_low.<signal>`` and ``recon_high.<signal>`` in its place (95 % of the true values lie
+    inside, by the fit's calibration on held-out rides)."""
+    stds = [n for n in table.signals if n.startswith(RECON_PREFIX) and n.endswith(STD_SUFFIX)]
+    if not stds:
+        return table
+    extra: dict[str, tuple[Any, Any, str]] = {}
+    for name in stds:
+        base = name[len(RECON_PREFIX) : -len(STD_SUFFIX)]
+        rec = RECON_PREFIX + base
+        if rec not in table.signals:
+            continue
+        ok = table.valid[rec] & table.valid[name]
+        half = 1.96 * table.signals[name]
+        unit = table.units.get(rec, "")
+        extra[f"recon_low.{base}"] = (table.signals[rec] - half, ok, unit)
+        extra[f"recon_high.{base}"] = (table.signals[rec] + half, ok, unit)
+    kept = [n for n in table.signals if n not in stds]
+    plain = dataclasses.replace(
+        table,
+        signals=MappingProxyType({n: table.signals[n] for n in kept}),
+        valid=MappingProxyType({n: table.valid[n] for n in kept}),
+        units=MappingProxyType({n: table.units[n] for n in kept}),
+    )
+    return with_signals(plain, extra)

@@ -36,7 +36,7 @@ from axlebox.atomic import atomic_path
 from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.modelfile import ModelFile, load_model
-from axlebox.viz.bands import with_observable_truth
+from axlebox.viz.bands import with_observable_truth, with_uncertainty_band
 from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
 from axlebox.viz.charts import Curve, log_chart
 from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, model_summary
@@ -439,7 +439,7 @@ def write_recording(
     if out.is_dir():
         raise InputError(f"{out}: is a directory; give the .rrd file to write")
     tl = timelines(table)
-    table = with_observable_truth(table)
+    table = with_uncertainty_band(with_observable_truth(table))
     mf = _as_model(model)
     plots = plan_plots(table)
     comparisons = plan_spectra(table, plots) if spectra else ()

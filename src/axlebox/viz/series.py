@@ -7,7 +7,8 @@ Grouping
 A signal ``[recon.|truth.|truth_band.]<place>.<quantity>[.<axis>…]`` has a *role*:
 ``reconstructed`` (``recon.``), ``truth`` (``truth.``, the simulator's ground truth),
 ``truth_band`` (the truth band-passed to what the ride makes observable, see
-:mod:`axlebox.viz.bands`) or ``measured``.
+:mod:`axlebox.viz.bands`), ``band_low``/``band_high`` (``recon_low.``/``recon_high.``: the
+reconstruction ∓ 1.96 σ of its ``recon.<signal>.std``) or ``measured``.
 
 * forces and irregularities: one plot per place and axis, the roles side by side
   (``/force/ws1_left/z`` = measured, reconstructed, truth), coloured by role;
@@ -48,6 +49,8 @@ ROLE_COLORS: dict[str, tuple[int, int, int]] = {
     "reconstructed": (255, 127, 14),
     "truth": (44, 160, 44),
     "truth_band": (152, 223, 138),
+    "band_low": (255, 187, 120),
+    "band_high": (255, 187, 120),
 }
 #: How a role reads in a legend.
 ROLE_LABELS = {
@@ -55,6 +58,8 @@ ROLE_LABELS = {
     "reconstructed": "reconstructed",
     "truth": "truth",
     "truth_band": "truth in the observable band",
+    "band_low": "reconstructed − 1.96σ",
+    "band_high": "reconstructed + 1.96σ",
 }
 
 #: Axis colours for plots that show the axes of one place: x red, y green, z blue.
@@ -65,8 +70,21 @@ AXIS_COLORS: dict[str, tuple[int, int, int]] = {
 }
 _OTHER_COLORS = ((148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34))
 
-_PREFIX_ROLE = {"recon": "reconstructed", "truth": "truth", "truth_band": "truth_band"}
-_ROLE_ORDER = {"measured": 0, "reconstructed": 1, "truth": 2, "truth_band": 3}
+_PREFIX_ROLE = {
+    "recon": "reconstructed",
+    "truth": "truth",
+    "truth_band": "truth_band",
+    "recon_low": "band_low",
+    "recon_high": "band_high",
+}
+_ROLE_ORDER = {
+    "measured": 0,
+    "reconstructed": 1,
+    "band_low": 2,
+    "band_high": 3,
+    "truth": 4,
+    "truth_band": 5,
+}
 
 #: Quantity (second name part) → entity-path group; unknown quantities keep their own name.
 QUANTITY_GROUPS: dict[str, str] = {

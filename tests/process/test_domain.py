@@ -1,0 +1,112 @@
+"""The identification domain and the uncertainty band: a ride of another load, vehicle or
+speed is called outside (with the reason, a warning, and the rides dataset says so); a ride of
+the fitted configuration is inside; the ±1.96 σ band holds 95 % of errors drawn like the
+held-out ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from axlebox.errors import AxleboxWarning
+from axlebox.process.fit import FitOptions, _Report, _uncertainty, fit_targets
+from axlebox.process.modelfile import ModelFile, load_model, save_model
+from axlebox.process.pipeline import load_rides
+from axlebox.process.reconstruct import reconstruct_ride, std_name
+from axlebox.sim import simulate_fleet
+from axlebox.vehicle import builtin_vehicle
+
+TARGET = "ws1_left.force.z"
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory: pytest.TempPathFactory):
+    base = tmp_path_factory.mktemp("domain")
+    kw = {"duration_s": 6.0, "vehicle": builtin_vehicle("y25"), "route_length_m": 3000.0}
+    train = load_rides(
+        list(simulate_fleet(base / "fit", rides=3, seed=1, speed_kmh=(40, 60), **kw))
+    )
+    res = fit_targets(train, [TARGET], options=FitOptions(methods=("miso",), lags=(3,)))
+    model = ModelFile.from_fit(res, rate_hz=150.0)
+    save_model(model, base / "m.json")
+
+    def rides(name: str, **more: object):
+        args = {**kw, "seed": 5, "speed_kmh": (45, 55), "track_offset_m": 1500.0, **more}
+        return load_rides(list(simulate_fleet(base / name, rides=1, **args)))[0]
+
+    return load_model(base / "m.json"), rides
+
+
+def test_the_domain_is_in_the_model_file(fitted) -> None:
+    model, _ = fitted
+    d = model.domain
+    lo, hi = d["speed_mps"]
+    assert 40 / 3.6 * 0.9 < lo < hi < 60 / 3.6 * 1.1
+    assert d["wheel_load_n"] == pytest.approx(builtin_vehicle("y25").static_wheel_load)
+    assert d["vehicle"]["suspension.friction_coefficient"] == pytest.approx(0.08)
+    assert set(d["rms"]) >= {"axlebox_fl.acc.z", "frame.acc.z"}
+
+
+def test_a_ride_of_the_fitted_configuration_is_inside(fitted) -> None:
+    model, rides = fitted
+    out = reconstruct_ride(rides("same"), model)
+    assert out.meta["reconstruction"]["domain"][TARGET] == {"inside": True, "reasons": []}
+    std = out.signals[std_name(TARGET)][out.valid[std_name(TARGET)]]
+    assert std.size and (std > 0).all()
+
+
+@pytest.mark.parametrize(
+    ("shift", "reason"),
+    [
+        ({"vehicle": builtin_vehicle("y25-loaded")}, "static wheel load"),
+        (
+            {
+                "vehicle": builtin_vehicle("y25").updated(
+                    {"suspension": {"friction_coefficient": 0.12}}
+                )
+            },
+            "another vehicle: suspension.friction_coefficient 0.12 (fitted 0.08)",
+        ),
+        ({"speed_kmh": (110, 120)}, "outside the fitted"),
+    ],
+    ids=["loaded", "friction", "fast"],
+)
+def test_a_shifted_ride_is_outside_with_its_reason(fitted, shift, reason) -> None:
+    model, rides = fitted
+    ride = rides("shift", **shift)
+    with pytest.warns(AxleboxWarning, match="outside the model's identification domain"):
+        out = reconstruct_ride(ride, model)
+    d = out.meta["reconstruction"]["domain"][TARGET]
+    assert d["inside"] is False
+    assert any(reason in r for r in d["reasons"]), d["reasons"]
+
+
+def test_the_rides_dataset_says_whether_a_ride_was_inside(fitted) -> None:
+    from axlebox.export.rides import ride_row
+
+    model, rides = fitted
+    with pytest.warns(AxleboxWarning):
+        out = reconstruct_ride(rides("loaded", vehicle=builtin_vehicle("y25-loaded")), model)
+    row = ride_row(out).to_pylist()[0]
+    assert row["domain_inside"] is False
+    assert row["domain_reasons"][0].startswith(f"{TARGET}: static wheel load")
+    row = ride_row(reconstruct_ride(rides("same"), model)).to_pylist()[0]
+    assert row["domain_inside"] is True and row["domain_reasons"] == []
+
+
+def test_the_band_holds_95_percent_of_errors_like_the_held_out_ones() -> None:
+    """Errors σ(v) = 1 + 0.1·v, heavier-tailed than Gaussian (Student t, 5 dof): the calibrated
+    band must hold 95 % of fresh errors at any speed, not the Gaussian 1.96 σ's share."""
+    rng = np.random.default_rng(0)
+    speeds = np.array([10.0, 15.0, 20.0, 25.0, 30.0])
+
+    def errors(v: float, n: int) -> np.ndarray:
+        return (1 + 0.1 * v) * rng.standard_t(5, n) / np.sqrt(5 / 3)
+
+    rep = _Report((0.9,) * 5, tuple(speeds), tuple(errors(v, 4000) for v in speeds))
+    u = _uncertainty(rep)
+    for v in (12.0, 28.0):
+        sigma = u["a"] + u["b"] * v
+        fresh = errors(v, 20_000)
+        assert np.mean(np.abs(fresh) <= 1.96 * sigma) == pytest.approx(0.95, abs=0.01)
+    assert u["b"] > 0  # speed-dependent
