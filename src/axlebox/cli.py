@@ -141,8 +141,42 @@ def cli(debug: bool) -> None:
 @click.option(
     "--vehicle",
     "vehicle_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Vehicle TOML (default: the built-in empty Fals wagon).",
+    metavar="FILE|NAME",
+    help="Vehicle TOML, or a built-in wagon: fals (default: the empty Fals, linear "
+    "suspension), y25 (Lenoir friction dampers, two-stage springs), y25-loaded.",
+)
+@click.option(
+    "--friction-coefficient",
+    type=_Number(0.0, 0.5),
+    help="Lenoir damper friction coefficient μ (0 to 0.5; default: the vehicle's).",
+)
+@click.option("--track-seed", type=click.IntRange(min=0), help="Another line (default: --seed).")
+@click.option(
+    "--track-offset-m",
+    type=_Number(0.0, 1e6),
+    default=0.0,
+    show_default=True,
+    help="Start this far along the line (another stretch; 0 to 1e6 m).",
+)
+@click.option(
+    "--route-length-m",
+    type=_Number(1.0, 1e6),
+    help="Length of the line (fix it to compare stretches of one line; 1 to 1e6 m).",
+)
+@click.option(
+    "--acc-errors",
+    nargs=3,
+    type=_Number(0.0, 0.2),
+    metavar="SCALE CROSS MISALIGN",
+    help="Accelerometer installation errors (std): scale, cross-axis, misalignment in rad "
+    "(each 0 to 0.2; default off). Drawn per vehicle id.",
+)
+@click.option(
+    "--strain-gain-error",
+    type=_Number(0.0, 0.2),
+    default=0.0,
+    show_default=True,
+    help="Strain-gauge gain error (std) of the measured forces (0 to 0.2).",
 )
 @click.option(
     "--track-class",
@@ -174,19 +208,39 @@ def simulate(
     speed_kmh: str,
     speed_variation: float,
     encoding: str,
-    vehicle_file: Path | None,
+    vehicle_file: str | None,
     track_class: str,
     drop_rate: float,
     jitter_ms: float,
     vehicle_id: str,
+    friction_coefficient: float | None,
+    track_seed: int | None,
+    track_offset_m: float,
+    route_length_m: float | None,
+    acc_errors: tuple[float, float, float] | None,
+    strain_gain_error: float,
     as_json: bool,
 ) -> None:
     """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth."""
     from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
+    from axlebox.vehicle import BUILTIN_VEHICLES, builtin_vehicle
 
-    vehicle = load_vehicle(vehicle_file)
+    if vehicle_file in BUILTIN_VEHICLES and not Path(vehicle_file).exists():
+        vehicle = builtin_vehicle(vehicle_file)
+    else:
+        vehicle = load_vehicle(None if vehicle_file is None else Path(vehicle_file))
+    if friction_coefficient is not None:
+        vehicle = vehicle.updated({"suspension": {"friction_coefficient": friction_coefficient}})
     low, high = _parse_range(speed_kmh, name="--speed-kmh", bounds=(1.0, 200.0))
-    sensors = SensorOptions(drop_rate=drop_rate, jitter_s=jitter_ms * 1e-3)
+    scale, cross, misalign = acc_errors or (0.0, 0.0, 0.0)
+    sensors = SensorOptions(
+        drop_rate=drop_rate,
+        jitter_s=jitter_ms * 1e-3,
+        acc_scale_error=scale,
+        acc_cross_axis=cross,
+        acc_misalignment=misalign,
+        strain_gain_error=strain_gain_error,
+    )
     written = []
     with _progress(rides, "simulating") as advance:
         for path in simulate_fleet(
@@ -201,6 +255,9 @@ def simulate(
             track_class=track_class,
             sensors=sensors,
             vehicle_id=vehicle_id,
+            track_seed=track_seed,
+            track_offset_m=track_offset_m,
+            route_length_m=route_length_m,
         ):
             written.append(path)
             advance(path.name)

@@ -65,3 +65,24 @@ def test_a_vehicle_id_cannot_write_outside_out(tmp_path):
         (md,) = [m for m in make_reader(f).iter_metadata() if m.name == "axlebox.ride"]
     assert md.metadata["vehicle"] == "../../evil"
     assert md.metadata["ride_id"] == "../../evil-r000"
+
+
+def test_simulate_a_built_in_wagon_with_other_friction_and_sensor_errors(tmp_path):
+    import json
+
+    from axlebox.ingest import read_ride
+
+    res = CliRunner().invoke(
+        cli,
+        [
+            "simulate", "--out", str(tmp_path), "--rides", "1", "--duration", "3",
+            "--vehicle", "y25", "--friction-coefficient", "0.1",
+            "--acc-errors", "0.02", "0.01", "0.01", "--strain-gain-error", "0.02",
+        ],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    (path,) = tmp_path.glob("*.mcap")
+    meta = read_ride(path).meta
+    vehicle = json.loads(meta["vehicle_config"]["json"])
+    assert vehicle["suspension"]["friction_coefficient"] == 0.1
+    assert vehicle["suspension"]["second_stage_stiffness"] > 0  # the Y25 coil nest
