@@ -13,11 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from axlebox.batch.work import export_function
-
 RIDES = 4
 DURATION_S = 5.0
-HAS_EXPORT = export_function() is not None
 
 
 @pytest.fixture(scope="session")

@@ -19,7 +19,7 @@ from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, RideTask, run_bat
 from axlebox.ingest import file_sha256, read_ride_table
 from axlebox.paths import safe_name
 from axlebox.process.modelfile import load_model
-from tests.batch.conftest import HAS_EXPORT, RIDES
+from tests.batch.conftest import RIDES
 
 Tree = Callable[[Path], dict[str, bytes]]
 
@@ -203,10 +203,6 @@ def test_bad_options(
 
 
 def test_viz_writes_one_recording_per_ride(fleet: dict[str, Path], tmp_path: Path) -> None:
-    from axlebox.batch.work import viz_function
-
-    if viz_function() is None:
-        pytest.skip("axlebox.viz.write_recording not there yet")
     one = sorted(fleet["rides"].glob("*.mcap"))[:1]
     out = tmp_path / "out"
     report = run_batch(one, fleet["model"], out, workers=1, viz=True)
@@ -234,7 +230,6 @@ def test_a_torn_manifest_line_is_ignored(tmp_path: Path) -> None:
     assert m.entries == {} and m.torn_lines == 2
 
 
-@pytest.mark.skipif(not HAS_EXPORT, reason="axlebox.export.export_ride not there yet")
 def test_export_outputs_are_in_the_manifest(
     logs: Path, fleet: dict[str, Path], tmp_path: Path
 ) -> None:
@@ -246,7 +241,6 @@ def test_export_outputs_are_in_the_manifest(
         assert all((out / o).is_file() for o in r.outputs)
 
 
-@pytest.mark.skipif(not HAS_EXPORT, reason="axlebox.export.export_ride not there yet")
 def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
     logs: Path, fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -432,8 +426,7 @@ def test_the_same_ride_id_from_another_log_in_a_later_run_overwrites_nothing(
     assert {p: (out / p).read_bytes() for p in kept} == kept  # nothing of the first replaced
     (note,) = [n for n in b.notes if "is taken by" in n]
     assert note.startswith(f"{other}: ride id fals-01-r000 of vehicle fals-01 is taken by {first}")
-    if HAS_EXPORT:
-        assert _rows(out, "rides") == 2
+    assert _rows(out, "rides") == 2
     again = run_batch([first, other], fleet["model"], out, workers=1)  # stable names
     assert len(again.skipped) == 2 and not [n for n in again.notes if "is taken by" in n]
 
@@ -455,10 +448,9 @@ def test_the_same_ride_id_on_another_date_keeps_both_date_partitions(
     assert a.ok[0].name == "vehicle=fals-01/date=2026-01-01/fals-01-r000"
     assert b.ok[0].name.startswith("vehicle=fals-01/date=2026-01-02/fals-01-r000-")
     assert all((out / o).is_file() for r in (a, b) for o in r.ok[0].outputs)
-    if HAS_EXPORT:
-        dates = {p.parent.name for p in (out / "datasets" / "samples").rglob("*.parquet")}
-        assert dates == {"date=2026-01-01", "date=2026-01-02"}
-        assert _rows(out, "rides") == 2
+    dates = {p.parent.name for p in (out / "datasets" / "samples").rglob("*.parquet")}
+    assert dates == {"date=2026-01-01", "date=2026-01-02"}
+    assert _rows(out, "rides") == 2
 
 
 def _change_in_place(path: Path) -> None:

@@ -46,11 +46,9 @@ from axlebox.batch.work import (
     VIZ_DIR,
     RideResult,
     RideTask,
-    export_function,
     failed_result,
     one_line,
     process_ride,
-    viz_function,
 )
 from axlebox.errors import InputError
 from axlebox.paths import check_not_inputs, output_path
@@ -350,7 +348,7 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     viz: bool = False,
-    export: bool | None = None,
+    export: bool = True,
     segment_m: float = 200.0,
     retries: int = 2,
     verify: bool = False,
@@ -376,9 +374,8 @@ def run_batch(
         ``out_dir``, ``model`` and the logs must be at the same paths on the workers.
     viz : bool
         Also write a Rerun recording per ride.
-    export : bool, optional
-        Export to the analysts' datasets; default (None): when ``axlebox.export`` provides
-        ``export_ride`` (the report says when it did not).
+    export : bool
+        Export to the analysts' datasets (default).
     segment_m : float
         Track-segment length of the export.
     retries : int
@@ -418,15 +415,6 @@ def run_batch(
     model_path = Path(model).resolve()
     model_file = load_model(model_path)
     notes: list[str] = []
-    export_ride = export_function()
-    if export is None:
-        export = export_ride is not None
-        if not export:
-            notes.append("export skipped: axlebox.export has no export_ride yet")
-    elif export and export_ride is None:
-        raise BatchError("export requested but axlebox.export has no export_ride")
-    if viz and viz_function() is None:
-        raise BatchError("--viz requested but axlebox.viz has no write_recording")
     n_workers = workers or os.cpu_count() or 1
     engine = f"dask {scheduler}" if scheduler else f"process pool, {n_workers} workers"
     options = {"export": export, "viz": viz, "segment_m": float(segment_m)}

@@ -40,10 +40,8 @@ __all__ = [
     "VIZ_DIR",
     "RideResult",
     "RideTask",
-    "export_function",
     "failed_result",
     "process_ride",
-    "viz_function",
 ]
 
 RIDES_DIR = "rides"
@@ -156,26 +154,6 @@ def failed_result(task: RideTask, error: str, **kw: Any) -> RideResult:
     return RideResult(task.key, task.source, task.name, "failed", error=error, **kw)
 
 
-def export_function() -> Callable[..., Any] | None:
-    """``axlebox.export.export_ride`` if the export stage provides it, else None."""
-    try:
-        from axlebox import export
-    except ImportError:
-        return None
-    fn = getattr(export, "export_ride", None)
-    return fn if callable(fn) else None
-
-
-def viz_function() -> Callable[..., Any] | None:
-    """``axlebox.viz.write_recording`` if the viz stage provides it, else None."""
-    try:
-        from axlebox import viz
-    except ImportError:
-        return None
-    fn = getattr(viz, "write_recording", None)
-    return fn if callable(fn) else None
-
-
 _MODELS: dict[tuple[str, str], Any] = {}
 
 
@@ -269,16 +247,14 @@ def process_ride(task: RideTask) -> RideResult:
                 write_ride_table(table, target)
                 outputs.append(rel)
             if task.export:
-                export_ride = export_function()
-                if export_ride is None:
-                    raise RuntimeError("axlebox.export.export_ride is not available")
+                from axlebox.export import export_ride
+
                 with clock.stage("export"):
                     written = export_ride(table, out / DATASETS_DIR, segment_m=task.segment_m)
                 outputs.extend(Path(p).resolve().relative_to(out).as_posix() for p in written)
             if task.viz:
-                write_recording = viz_function()
-                if write_recording is None:
-                    raise RuntimeError("axlebox.viz.write_recording is not available")
+                from axlebox.viz import write_recording
+
                 with clock.stage("viz"):
                     rel, target = _output(out, VIZ_DIR, task.name, ".rrd")
                     _write_atomic(lambda p: write_recording(table, p, model=model), target)
