@@ -53,9 +53,11 @@ LABELS = {
     "truth.ws1_left.irr.y": "alignment (D1)",
 }
 METHODS = {
-    "default (miso, fir by CV)": FitOptions(),
+    "default (miso, fir, narx by CV)": FitOptions(),
+    "miso, fir by CV": FitOptions(methods=("miso", "fir")),
     "miso": FitOptions(methods=("miso",)),
     "fir": FitOptions(methods=("fir",)),
+    "narx": FitOptions(methods=("narx",)),
 }
 ROUTE_M = 12_000.0
 SENSORS = SensorOptions(

@@ -5,14 +5,20 @@ sorted by speed, every second one validates — so validation speeds lie between
 speeds). Every candidate is scored by the Pearson correlation of the **reconstructed input** on
 the validation rides (the paper's main criterion); the best one per target is kept.
 
-Methods (``METHODS``):
+Methods (``METHODS``; ``miso``, ``fir`` and ``narx`` compared by default, the best kept per
+target):
 
-``miso`` (default)
+``miso``
     :class:`~axlebox.process.miso.MisoInverse` over every accelerometer and the gyro, with
     integrated (velocity, displacement) and speed-scaled features; lags and ridge selected.
 ``fir``
     the naive two-sided FIR least-squares inverse over the same channels (accelerations only,
     long lags) — the floor.
+``narx``
+    the ``miso`` features plus physics-informed nonlinear regressors per axle box (relative
+    axle-box–car-body motion from the frame IMU and the vehicle's lever arms, friction-damper
+    ``tanh`` terms, second-stage spring hinges, load-scaled creep; see
+    :mod:`axlebox.process.miso`), linear in the parameters: the same ridge path and CV.
 ``siso``
     the paper: a direct polynomial model from the input to the acceleration of the input's own
     axle box (``arx``, ``oe``, ``armax``, ``bj`` … searched over orders), inverted with the
@@ -50,15 +56,29 @@ from axlebox.process.invert import (
 )
 from axlebox.process.invert import METHODS as INVERT_METHODS
 from axlebox.process.invert import reconstruct as invert_reconstruct
-from axlebox.process.miso import FEATURES, FeatureSpec, MisoInverse, feature_matrix
-from axlebox.process.rides import filled, ride_name, ride_speed, within_reach
+from axlebox.process.miso import (
+    ALL_FEATURES,
+    CORNER_FEATURES,
+    FEATURES,
+    FRAME_CHANNELS,
+    FeatureSpec,
+    MisoInverse,
+    corner_spec,
+    feature_matrix,
+)
+from axlebox.process.rides import filled, ride_name, ride_speed, vehicle_of, within_reach
 from axlebox.process.sysid import ESTIMATORS, PolyModel, arx, arx_search, pem_search
 from axlebox.process.targets import Target, is_irregularity, speed_for, target_highpass
 
 __all__ = ["METHODS", "FitOptions", "default_channels", "fit_targets", "siso_output", "split_rides"]
 
 FloatArray = NDArray[np.float64]
-METHODS = ("miso", "fir", "siso")
+METHODS = ("miso", "fir", "narx", "siso")
+#: The ``narx`` candidates' feature sets: the ``miso`` kinds with the corner kinds
+NARX_KINDS = (
+    (*FEATURES, "rel_vel", "rel_disp", "friction", "friction_disp"),
+    (*FEATURES, *CORNER_FEATURES),
+)
 _BOXES = {
     "ws1_left": "axlebox_fl",
     "ws1_right": "axlebox_fr",
@@ -70,6 +90,7 @@ _BOXES = {
 
 
 _STRUCTURES = ("arx", "oe", "armax", "bj", "ararx")
+_CORNERS = ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr")
 
 
 @dataclass(frozen=True)
@@ -77,16 +98,24 @@ class FitOptions:
     """Search space of :func:`fit_targets` (keyword-only everywhere); checked on creation.
 
     ``lags`` × ``kinds`` are the ``miso`` candidates, ``fir_lags`` the longest ``fir`` one
-    (half of it is tried too); ``ridges`` is the regularisation path every
+    (half of it is tried too), ``narx_lags`` × ``narx_kinds`` the ``narx`` ones (with
+    ``friction_widths`` and ``stages`` of :class:`~axlebox.process.miso.FeatureSpec`, the lever
+    arms from ``vehicle``, default the vehicle the first ride names); ``ridges`` is the
+    regularisation path every
     candidate is cross-validated along; ``folds`` the most folds (leave-one-ride-out up to
     that many rides).
     """
 
-    methods: tuple[str, ...] = ("miso", "fir")
+    methods: tuple[str, ...] = ("miso", "fir", "narx")
     lags: tuple[int, ...] = (5, 10)
     kinds: tuple[tuple[str, ...], ...] = (("acc", "vel", "disp", "vel_v"),)
     ridges: tuple[float, ...] = RIDGE_PATH
     fir_lags: int = 40
+    narx_lags: tuple[int, ...] = (3, 5)
+    narx_kinds: tuple[tuple[str, ...], ...] = NARX_KINDS
+    friction_widths: tuple[float, ...] = (0.001, 0.003, 0.01)
+    stages: tuple[float, ...] = (0.005, 0.01, 0.015)
+    vehicle: Any = field(default=None, compare=False)
     highpass_hz: float = 0.3
     structures: tuple[str, ...] = ("arx", "oe")
     max_order: int = 10
@@ -107,10 +136,19 @@ class FitOptions:
         among("invert_method", (self.invert_method,), sorted(INVERT_METHODS))
         for kinds in self.kinds:
             among("feature kinds", kinds, FEATURES)
-        if not self.kinds:
-            raise InputError("kinds must name at least one feature set")
-        if not self.lags or any(not 0 <= lag <= 200 for lag in self.lags):
-            raise InputError(f"lags must be 0 to 200, got {list(self.lags)}")
+        for kinds in self.narx_kinds:
+            among("narx feature kinds", kinds, ALL_FEATURES)
+        if not self.kinds or not self.narx_kinds:
+            raise InputError("kinds and narx_kinds must name at least one feature set each")
+        for name, lags in (("lags", self.lags), ("narx_lags", self.narx_lags)):
+            if not lags or any(not 0 <= lag <= 200 for lag in lags):
+                raise InputError(f"{name} must be 0 to 200, got {list(lags)}")
+        for name, values, low in (
+            ("friction_widths", self.friction_widths, 1e-6),
+            ("stages", self.stages, 0.0),
+        ):
+            if not values or any(not low <= v <= 1.0 for v in values):
+                raise InputError(f"{name} must be numbers in [{low:g}, 1], got {list(values)}")
         if not 1 <= self.fir_lags <= 400:
             raise InputError(f"fir_lags must be 1 to 400, got {self.fir_lags}")
         if not self.ridges or any(not (0 < r < np.inf) for r in self.ridges):
@@ -237,7 +275,11 @@ def _bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> Float
 
 
 def _candidates(
-    method: str, channels: tuple[str, ...], opts: FitOptions, speed_range: tuple[float, float]
+    method: str,
+    channels: tuple[str, ...],
+    opts: FitOptions,
+    speed_range: tuple[float, float],
+    vehicle: Any = None,
 ) -> tuple[FeatureSpec, list[FeatureSpec]]:
     """The widest feature spec of a method and its candidates (column subsets of it)."""
     if method == "fir":
@@ -246,35 +288,57 @@ def _candidates(
             channels, kinds=("acc",), lags=opts.fir_lags, highpass_hz=opts.highpass_hz
         )
         return widest, [dataclasses.replace(widest, lags=lag) for lag in lags]
-    union = tuple(k for k in FEATURES if any(k in ks for ks in opts.kinds))
-    widest = FeatureSpec(
-        channels,
-        kinds=union,
-        lags=max(opts.lags),
-        highpass_hz=opts.highpass_hz,
-        speed_range=speed_range,
+    sets, lag_set = (
+        (opts.narx_kinds, opts.narx_lags) if method == "narx" else (opts.kinds, opts.lags)
     )
+    order = ALL_FEATURES if method == "narx" else FEATURES
+    union = tuple(k for k in order if any(k in ks for ks in sets))
+    common: dict[str, Any] = {
+        "kinds": union,
+        "lags": max(lag_set),
+        "highpass_hz": opts.highpass_hz,
+        "speed_range": speed_range,
+    }
+    if method == "narx":
+        widest = corner_spec(
+            channels,
+            vehicle,
+            corners=_CORNERS,
+            widths=opts.friction_widths,
+            stages=opts.stages,
+            **common,
+        )
+    else:
+        widest = FeatureSpec(channels, **common)
     cands = [
         dataclasses.replace(widest, kinds=tuple(k for k in union if k in ks), lags=lag)
-        for lag in opts.lags
-        for ks in opts.kinds
+        for lag in lag_set
+        for ks in sets
     ]
     return widest, cands
 
 
 def _columns(widest: FeatureSpec, spec: FeatureSpec) -> NDArray[np.intp]:
-    """Where the columns of ``spec``'s feature matrix sit in ``widest``'s (same channels)."""
-    nc, nk = len(widest.channels), len(widest.kinds)
-    kpos = [widest.kinds.index(k) for k in spec.kinds]
+    """Where the columns of ``spec``'s feature matrix sit in ``widest``'s (same channels,
+    corners, widths and stages; a subset of its kinds, as many lags or fewer)."""
+    k_all, offset = widest.base_width, widest.offsets()
     return np.array(
         [
-            (lag + widest.lags) * nk * nc + kp * nc + c
+            (lag + widest.lags) * k_all + offset[k] + j
             for lag in range(-spec.lags, spec.lags + 1)
-            for kp in kpos
-            for c in range(nc)
+            for k in spec.kinds
+            for j in range(widest.width(k))
         ],
         dtype=np.intp,
     )
+
+
+def _narx_lacks(channels: Sequence[str], opts: FitOptions) -> list[str]:
+    """The channels ``narx``'s corner kinds need that ``channels`` lacks."""
+    needed = [*FRAME_CHANNELS, *(f"{c}.acc.z" for c in _CORNERS)]
+    if any("creep" in ks for ks in opts.narx_kinds):
+        needed += [f"{c}.acc.y" for c in _CORNERS]
+    return [c for c in needed if c not in channels]
 
 
 def _fit_multichannel(
@@ -291,7 +355,10 @@ def _fit_multichannel(
     fs = tables[0].rate_hz
     speeds = np.concatenate([np.abs(ride_speed(t)) for t in tables])
     speed_range = (max(float(np.min(speeds)), 1.0), max(float(np.max(speeds)), 1.0))
-    widest, cands = _candidates(method, channels, opts, speed_range)
+    vehicle = None
+    if method == "narx":
+        vehicle = opts.vehicle if opts.vehicle is not None else vehicle_of(tables[0])
+    widest, cands = _candidates(method, channels, opts, speed_range, vehicle)
     stats = []
     for t in tables:
         chans = {c: filled(t, c)[0] for c in channels}
@@ -677,6 +744,11 @@ def fit_targets(
             for i, name in enumerate(targets):
                 out = outputs[i] if outputs is not None else siso_output(name)
                 found[name] = _fit_siso(name, tables, folds, refit, ident, valid, out, opts, log)
+        elif method == "narx" and len(opts.methods) > 1 and (lacks := _narx_lacks(chans, opts)):
+            # a default method: left out where the channels cannot carry it
+            for name in targets:
+                log.append(Candidate(name, method, f"skipped: no {', '.join(lacks)}", np.nan))
+            continue
         else:
             found = _fit_multichannel(targets, method, tables, folds, refit, chans, opts, log)
         reports = _cv_report(found, tables, folds, highpass_hz=opts.highpass_hz)

@@ -26,6 +26,37 @@ Feature kinds (``FEATURES``):
 
 The physics behind the choice: a wheel end obeys ``Q = m_u·a_z + F_s`` exactly; ``F_s`` is a
 linear function of relative displacement and velocity, which these features span.
+
+Corner kinds (``CORNER_FEATURES``, the ``narx`` method: regressors that are nonlinear functions of
+the measured signals, fitted linearly in the parameters, in the spirit of MATLAB's ``nlarx``). Per
+axle box ``i`` (``corners``, at ``x_i`` forward and ``y_i`` left of the car body's CG) the
+relative velocity and displacement between the axle box and the car body above it, the body's
+motion there from the frame IMU at ``frame_x`` (``frame.acc.z = z̈_c − x_f·θ̈ + g``,
+``frame.gyro.y = θ̇``, ``frame.gyro.x = φ̇``; the body's vertical at (x, y) is ``z_c − x·θ + y·φ``):
+
+.. math::
+
+    Δv_i = ∫(a_{z,i} − a_{z,f}) − (x_f − x_i)\,θ̇ − y_i\,φ̇, \qquad Δd_i = ∫Δv_i
+
+(the same zero-phase high-passed integrator, by the trapezoidal rule; the gyro through the
+same high-pass), then
+
+``rel_vel`` / ``rel_disp``
+    ``Δv_i`` and ``Δd_i``;
+``friction``
+    ``tanh(Δv_i/ε)`` for every ``ε`` in ``widths``: a Lenoir damper's friction force
+    ``μ·|F_spring|·tanh(Δv/ε)`` at the static spring force;
+``friction_disp``
+    ``Δd_i·tanh(Δv_i/ε)``: its part that grows with the dynamic spring force;
+``stage``
+    ``max(Δd_i − c, 0)`` and ``max(−Δd_i − c, 0)`` for every ``c`` in ``stages``: a second
+    spring stage (or a bump stop) engaging ``c`` beyond the mean deflection;
+``creep``
+    ``vel_v`` of the axle box's lateral acceleration times ``Δd_i``: Kalker's creep force
+    scaled with the wheel load, ``f₂₂·(Q/Q₀)^{2/3}·ẏ/V``, to first order in the load.
+
+A corner kind's block has one column per corner (per width, per stage and side) instead of one
+per channel; the nonlinear ones are mean-removed per ride like the channels.
 """
 
 from __future__ import annotations
@@ -41,11 +72,16 @@ from scipy import signal
 from axlebox.errors import InputError
 
 __all__ = [
+    "ALL_FEATURES",
+    "CORNER_FEATURES",
     "FEATURES",
+    "FRAME_CHANNELS",
     "FeatureSpec",
     "MisoInverse",
     "NormalEquations",
     "base_features",
+    "corner_motion",
+    "corner_spec",
     "feature_matrix",
     "fit_miso",
     "normal_equations",
@@ -53,11 +89,19 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 FEATURES = ("acc", "vel", "disp", "vel_v")
+CORNER_FEATURES = ("rel_vel", "rel_disp", "friction", "friction_disp", "stage", "creep")
+ALL_FEATURES = FEATURES + CORNER_FEATURES
+#: The frame IMU channels the corner kinds read (bounce acceleration, pitch and roll rate)
+FRAME_CHANNELS = ("frame.acc.z", "frame.gyro.y", "frame.gyro.x")
+#: Largest lever arm (m) and friction width (m/s) / stage offset (m) a spec may hold
+_MAX_ARM = 50.0
+_MAX_WIDTH = 1.0
 
 
 @dataclass(frozen=True)
 class FeatureSpec:
-    """What the inverse looks at: channels, feature kinds, lags, integrator high-pass."""
+    """What the inverse looks at: channels, feature kinds, lags, integrator high-pass, and for
+    the corner kinds the axle boxes' positions (so a reconstruction needs no vehicle file)."""
 
     channels: tuple[str, ...]
     kinds: tuple[str, ...] = ("acc", "vel", "disp", "vel_v")
@@ -67,25 +111,96 @@ class FeatureSpec:
     #: |speed| is clamped to this range (m/s) in ``vel_v``: the identification rides' speeds,
     #: so stops and crawling do not extrapolate the 1/V scaling far outside what was fitted
     speed_range: tuple[float, float] = (1.0, 100.0)
+    #: axle-box channel prefixes of the corner kinds (``axlebox_fl`` …), with their positions
+    #: from the car body's CG: ``corner_x`` forward, ``corner_y`` left (m)
+    corners: tuple[str, ...] = ()
+    corner_x: tuple[float, ...] = ()
+    corner_y: tuple[float, ...] = ()
+    #: the frame IMU's position forward of the CG (m)
+    frame_x: float = 0.0
+    #: ε of the ``friction`` kinds (m/s) and the offsets c of the ``stage`` kind (m)
+    widths: tuple[float, ...] = (0.001, 0.003, 0.01)
+    stages: tuple[float, ...] = (0.005, 0.01, 0.015)
 
     def __post_init__(self) -> None:
         if not self.channels:
             raise InputError("a multi-channel inverse needs at least one channel")
-        bad = [k for k in self.kinds if k not in FEATURES]
-        if bad or not self.kinds:
-            raise InputError(f"feature kinds must be among {', '.join(FEATURES)}, got {bad}")
+        bad = [k for k in self.kinds if k not in ALL_FEATURES]
+        if bad or not self.kinds or len(set(self.kinds)) != len(self.kinds):
+            raise InputError(
+                f"feature kinds must be among {', '.join(ALL_FEATURES)} (each once), "
+                f"got {list(self.kinds)}"
+            )
         if self.lags < 0:
             raise InputError(f"lags must be >= 0, got {self.lags}")
         if not self.highpass_hz > 0:
             raise InputError(f"highpass_hz must be positive, got {self.highpass_hz}")
+        self._check_corners()
+
+    def _check_corners(self) -> None:
+        nc = len(self.corners)
+        if len(self.corner_x) != nc or len(self.corner_y) != nc:
+            raise InputError(
+                f"corner_x and corner_y need one position per corner ({nc}), got "
+                f"{len(self.corner_x)} and {len(self.corner_y)}"
+            )
+        arms = (*self.corner_x, *self.corner_y, self.frame_x)
+        if not all(isinstance(a, int | float) and abs(a) <= _MAX_ARM for a in arms):
+            raise InputError(f"lever arms must be finite, within ±{_MAX_ARM:g} m, got {arms}")
+        for name, values in (("widths", self.widths), ("stages", self.stages)):
+            low = 0.0 if name == "stages" else 1e-6
+            if not values or not all(low <= v <= _MAX_WIDTH for v in values):
+                raise InputError(
+                    f"{name} must be a non-empty list of numbers in [{low:g}, {_MAX_WIDTH:g}], "
+                    f"got {list(values)}"
+                )
+        if not self.has_corner_kinds:
+            return
+        if not nc:
+            raise InputError(
+                f"feature kinds {', '.join(k for k in self.kinds if k in CORNER_FEATURES)} "
+                f"need the corners (axle boxes) and their positions"
+            )
+        needed = [*FRAME_CHANNELS, *(f"{c}.acc.z" for c in self.corners)]
+        if "creep" in self.kinds:
+            needed += [f"{c}.acc.y" for c in self.corners]
+        missing = [c for c in needed if c not in self.channels]
+        if missing:
+            raise InputError(f"the corner kinds need the channels {', '.join(missing)}")
+
+    @property
+    def has_corner_kinds(self) -> bool:
+        return any(k in CORNER_FEATURES for k in self.kinds)
+
+    def width(self, kind: str) -> int:
+        """Columns of one kind's block in the base features (before lagging)."""
+        nc = len(self.corners)
+        return {
+            "friction": nc * len(self.widths),
+            "friction_disp": nc * len(self.widths),
+            "stage": 2 * nc * len(self.stages),
+        }.get(kind, nc if kind in CORNER_FEATURES else len(self.channels))
+
+    @property
+    def base_width(self) -> int:
+        """Columns of the base features: every kind's block side by side."""
+        return sum(self.width(k) for k in self.kinds)
+
+    def offsets(self) -> dict[str, int]:
+        """Where each kind's block starts in the base features."""
+        out, at = {}, 0
+        for k in self.kinds:
+            out[k] = at
+            at += self.width(k)
+        return out
 
     @property
     def n_features(self) -> int:
         """Columns of the regression matrix."""
-        return len(self.channels) * len(self.kinds) * (2 * self.lags + 1)
+        return self.base_width * (2 * self.lags + 1)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "channels": list(self.channels),
             "kinds": list(self.kinds),
             "lags": self.lags,
@@ -93,25 +208,131 @@ class FeatureSpec:
             "speed_ref": self.speed_ref,
             "speed_range": list(self.speed_range),
         }
+        if self.corners:
+            out |= {
+                "corners": list(self.corners),
+                "corner_x": list(self.corner_x),
+                "corner_y": list(self.corner_y),
+                "frame_x": self.frame_x,
+                "widths": list(self.widths),
+                "stages": list(self.stages),
+            }
+        return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> FeatureSpec:
         lo, hi = d.get("speed_range", (1.0, 100.0))
+        defaults = cls.__dataclass_fields__
+
+        def floats(key: str) -> tuple[float, ...]:
+            if key not in d:
+                return tuple(defaults[key].default)  # type: ignore[arg-type]
+            return tuple(float(v) for v in d[key])
+
         return cls(
-            channels=tuple(d["channels"]),
-            kinds=tuple(d["kinds"]),
+            channels=tuple(str(c) for c in d["channels"]),
+            kinds=tuple(str(k) for k in d["kinds"]),
             lags=int(d["lags"]),
             highpass_hz=float(d["highpass_hz"]),
             speed_ref=float(d["speed_ref"]),
             speed_range=(float(lo), float(hi)),
+            corners=tuple(str(c) for c in d.get("corners", ())),
+            corner_x=tuple(float(v) for v in d.get("corner_x", ())),
+            corner_y=tuple(float(v) for v in d.get("corner_y", ())),
+            frame_x=float(d.get("frame_x", 0.0)),
+            widths=floats("widths"),
+            stages=floats("stages"),
         )
+
+
+def corner_spec(
+    channels: Sequence[str],
+    vehicle: Any,
+    *,
+    corners: Sequence[str] = ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr"),
+    **kw: Any,
+) -> FeatureSpec:
+    """A spec whose corner geometry is the vehicle's (:class:`axlebox.vehicle.Vehicle`): axle
+    boxes fl, fr, rl, rr at ``x = ±wheelbase/2`` (+ front), ``y = ±suspension_half_spacing``
+    (+ left), the frame IMU at ``geometry.frame_sensor_x``."""
+    geo = vehicle.geometry
+    a, b = geo.wheelbase / 2, geo.suspension_half_spacing
+    pos = {"fl": (a, b), "fr": (a, -b), "rl": (-a, b), "rr": (-a, -b)}
+    unknown = [c for c in corners if c.rpartition("_")[2] not in pos]
+    if unknown:
+        raise InputError(f"corners must end in _fl, _fr, _rl or _rr, got {unknown}")
+    xy = [pos[c.rpartition("_")[2]] for c in corners]
+    return FeatureSpec(
+        tuple(channels),
+        corners=tuple(corners),
+        corner_x=tuple(float(x) for x, _ in xy),
+        corner_y=tuple(float(y) for _, y in xy),
+        frame_x=float(geo.frame_sensor_x),
+        **kw,
+    )
 
 
 def _integrate(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """High-passed running integral (zero phase), column-wise."""
+    return _highpass(np.cumsum(x, axis=0) / fs, fs, highpass_hz)
+
+
+def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
+    """The integrator's zero-phase high-pass alone, column-wise."""
     sos = signal.butter(2, highpass_hz, "highpass", fs=fs, output="sos")
     padlen = min(x.shape[0] - 1, 3 * int(fs / highpass_hz))
-    return np.asarray(signal.sosfiltfilt(sos, np.cumsum(x, axis=0) / fs, axis=0, padlen=padlen))
+    return np.asarray(signal.sosfiltfilt(sos, x, axis=0, padlen=padlen))
+
+
+def corner_motion(x: FloatArray, spec: FeatureSpec, *, fs: float) -> tuple[FloatArray, FloatArray]:
+    """Relative velocity and displacement (axle box − car body above it), (n, corners) each.
+
+    ``x``: the (n, channels) matrix of ``spec.channels``, mean removed (module docstring).
+    """
+    col = {c: i for i, c in enumerate(spec.channels)}
+    box = x[:, [col[f"{c}.acc.z"] for c in spec.corners]]
+    a_f, w_pitch, w_roll = (x[:, col[c]] for c in FRAME_CHANNELS)
+    rates = _highpass(np.column_stack([w_pitch, w_roll]), fs, spec.highpass_hz)
+    pitch_arm = spec.frame_x - np.asarray(spec.corner_x)
+    roll_arm = np.asarray(spec.corner_y)
+    dv = (
+        _trapezoid(box - a_f[:, None], fs, spec.highpass_hz)
+        - np.outer(rates[:, 0], pitch_arm)
+        - np.outer(rates[:, 1], roll_arm)
+    )
+    return dv, _trapezoid(dv, fs, spec.highpass_hz)
+
+
+def _trapezoid(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
+    """:func:`_integrate` by the trapezoidal rule: no half-sample lead over the gyro's rates
+    it is combined with (the rectangle rule's lead is 0.17 rad at 8 Hz and 150 Hz, which
+    lags absorb in a linear fit but ``tanh(Δv/ε)`` would not)."""
+    return _highpass(np.cumsum(x, axis=0) / fs - x / (2 * fs), fs, highpass_hz)
+
+
+def _corner_blocks(
+    x: FloatArray, ratio: FloatArray, spec: FeatureSpec, *, fs: float
+) -> dict[str, FloatArray]:
+    """The corner kinds' blocks (module docstring), nonlinear ones mean-removed."""
+    dv, dd = corner_motion(x, spec, fs=fs)
+    blocks: dict[str, FloatArray] = {"rel_vel": dv, "rel_disp": dd}
+    kinds = set(spec.kinds)
+    if {"friction", "friction_disp"} & kinds:
+        tanh = [np.tanh(dv / eps) for eps in spec.widths]
+        blocks["friction"] = np.hstack(tanh)
+        blocks["friction_disp"] = np.hstack([dd * t for t in tanh])
+    if "stage" in kinds:
+        blocks["stage"] = np.hstack(
+            [np.maximum(s * dd - c, 0.0) for c in spec.stages for s in (1.0, -1.0)]
+        )
+    if "creep" in kinds:
+        col = {c: i for i, c in enumerate(spec.channels)}
+        lateral = _integrate(x[:, [col[f"{c}.acc.y"] for c in spec.corners]], fs, spec.highpass_hz)
+        blocks["creep"] = lateral * ratio[:, None] * dd
+    for k in ("friction", "friction_disp", "stage", "creep"):
+        if k in blocks:
+            blocks[k] = blocks[k] - blocks[k].mean(axis=0)
+    return blocks
 
 
 def feature_matrix(
@@ -124,7 +345,7 @@ def feature_matrix(
     channels
         Signal name → (n,) array for every ``spec.channels`` entry; no NaN (fill gaps first).
     speed
-        Forward speed per sample, m/s, shape (n,) (used by ``vel_v``).
+        Forward speed per sample, m/s, shape (n,) (used by ``vel_v`` and ``creep``).
     fs
         Sample rate, Hz.
     """
@@ -143,8 +364,8 @@ def feature_matrix(
 def base_features(
     channels: Mapping[str, ArrayLike], speed: ArrayLike, spec: FeatureSpec, *, fs: float
 ) -> FloatArray:
-    """The (n, channels × kinds) features before lagging: column block ``kinds[j]`` holds every
-    channel's feature of that kind. :func:`feature_matrix` is this at every lag."""
+    """The (n, ``spec.base_width``) features before lagging: column block ``kinds[j]`` holds every
+    channel's (or corner's) feature of that kind. :func:`feature_matrix` is this at every lag."""
     missing = [c for c in spec.channels if c not in channels]
     if missing:
         raise InputError(f"ride lacks the channels {', '.join(missing)} the inverse needs")
@@ -159,13 +380,15 @@ def base_features(
         raise InputError(f"speed must have shape ({n},), got {v.shape}")
     x = x - x.mean(axis=0)
     blocks: dict[str, FloatArray] = {"acc": x}
+    lo, hi = spec.speed_range
+    speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
+    ratio = spec.speed_ref / speed_abs
     if {"vel", "disp", "vel_v"} & set(spec.kinds):
         blocks["vel"] = _integrate(x, fs, spec.highpass_hz)
         blocks["disp"] = _integrate(blocks["vel"], fs, spec.highpass_hz)
-        lo, hi = spec.speed_range
-        speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
-        ratio = spec.speed_ref / speed_abs
         blocks["vel_v"] = blocks["vel"] * ratio[:, None]
+    if spec.has_corner_kinds:
+        blocks |= _corner_blocks(x, ratio, spec, fs=fs)
     return np.hstack([blocks[k] for k in spec.kinds])
 
 

@@ -4,7 +4,7 @@ Layout (``schema = "axlebox.model"``, ``schema_version = 1``)::
 
     {"schema": "axlebox.model", "schema_version": 1, "software_version": "…",
      "rate_hz": 150.0, "identification_rides": […], "validation_rides": […],
-     "targets": [ {"name": "ws1_left.force.z", "method": "miso" | "fir" | "siso",
+     "targets": [ {"name": "ws1_left.force.z", "method": "miso" | "fir" | "narx" | "siso",
                    "inverse": {…}, "model": {…PolyModel…, siso only}, "output": "…",
                    "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]}} ],
      "candidates": [ {"target": …, "method": …, "description": …, "pearson": …} ]}

@@ -7,6 +7,7 @@ bridges when the rides have them.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from os import PathLike
@@ -53,8 +54,13 @@ def fit_files(
     progress: Callable[[str], None] | None = None,
     vehicle: Vehicle | None = None,
 ) -> ModelFile:
-    """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file."""
+    """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file.
+
+    ``vehicle`` (default: the one each ride names) gives the measured forces' axle and lever
+    arms and ``narx``'s axle-box positions."""
     tables = load_rides(paths, progress=progress, vehicle=vehicle)
+    if vehicle is not None:
+        options = dataclasses.replace(options or FitOptions(), vehicle=vehicle)
     result = fit_targets(
         tables, targets, channels=channels, outputs=outputs, validation=validation, options=options
     )

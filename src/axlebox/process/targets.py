@@ -28,8 +28,8 @@ FloatArray = NDArray[np.float64]
 
 
 def speed_for(table: RideTable, spec: FeatureSpec) -> FloatArray:
-    """The ride's speed where the features use it (``vel_v``), else zeros (none needed)."""
-    if "vel_v" in spec.kinds:
+    """The ride's speed where the features use it (``vel_v``, ``creep``), else zeros."""
+    if {"vel_v", "creep"} & set(spec.kinds):
         return ride_speed(table)
     return np.zeros(len(table))
 
@@ -49,7 +49,7 @@ def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArr
 class Target:
     """How one input signal is reconstructed, with its validation scores.
 
-    ``method`` is ``miso`` / ``fir`` (a :class:`MisoInverse` in ``inverse``) or ``siso``
+    ``method`` is ``miso`` / ``fir`` / ``narx`` (a :class:`MisoInverse` in ``inverse``) or ``siso``
     (a direct :class:`PolyModel` from ``output`` to the input's axle box, inverted by an
     :class:`Inverse`).
     """
@@ -124,7 +124,7 @@ class Target:
     def from_dict(cls, d: Mapping[str, Any], *, where: str) -> Target:
         try:
             method = str(d["method"])
-            if method in ("miso", "fir"):
+            if method in ("miso", "fir", "narx"):
                 inverse: MisoInverse | Inverse = MisoInverse.from_dict(d["inverse"])
                 model = None
             elif method == "siso":
