@@ -84,3 +84,11 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     )
     assert res.returncode == 1
     assert res.stderr.startswith("axlebox: error: ") and res.stderr.count("\n") == 1
+
+
+def test_the_fit_method_choices_are_the_librarys() -> None:
+    from axlebox import cli as cli_module
+    from axlebox.process.fit import METHODS, FitOptions
+
+    assert cli_module.FIT_METHODS == METHODS
+    assert FitOptions().methods == cli_module.DEFAULT_FIT_METHODS

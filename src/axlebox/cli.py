@@ -28,6 +28,11 @@ from axlebox.paths import check_not_inputs
 if TYPE_CHECKING:
     from axlebox.vehicle import Vehicle
 
+#: ``fit --method`` choices and default (axlebox.process.fit.METHODS / FitOptions().methods;
+#: written out so that ``axlebox --help`` does not import the numerics)
+FIT_METHODS = ("miso", "fir", "narx", "siso")
+DEFAULT_FIT_METHODS = ("miso", "fir", "narx")
+
 
 def _internal_error_line(err: BaseException) -> str:
     text = " ".join(str(err).split()) or repr(err)
@@ -440,8 +445,9 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     "--method",
     "methods",
     multiple=True,
-    type=click.Choice(["miso", "fir", "siso"]),
-    help="Candidate method(s), best cross-validated score kept per input (default: miso and fir).",
+    type=click.Choice(FIT_METHODS),
+    help="Candidate method(s), best cross-validated score kept per input (default: "
+    f"{', '.join(DEFAULT_FIT_METHODS)}; siso where asked).",
 )
 @click.option(
     "--structure",
