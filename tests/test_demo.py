@@ -6,6 +6,7 @@ from click.testing import CliRunner
 
 from axlebox.cli import cli
 from axlebox.demo import run_full_demo
+from tests.fast_fit import FAST
 
 
 @pytest.fixture(scope="module")
@@ -17,6 +18,7 @@ def demo(tmp_path_factory):
         train_duration_s=10.0,
         test_rides=1,
         test_duration_s=20.0,
+        options=FAST,
     )
 
 

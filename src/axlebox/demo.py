@@ -40,8 +40,9 @@ def run_full_demo(
 ) -> FullDemo:
     """Run the demo under ``out_dir``: rides/, tables/, model.json, recon/, dataset/, rrd/.
 
-    ``sizes`` (``train_rides``, ``train_duration_s``, ``test_rides``, ``test_duration_s`` of
-    :func:`axlebox.process.demo.run_demo`) shrink the fleet, for tests.
+    ``sizes`` (``train_rides``, ``train_duration_s``, ``test_rides``, ``test_duration_s`` and
+    ``options`` of :func:`axlebox.process.demo.run_demo`) shrink the fleet and the search, for
+    tests.
     """
     out = Path(out_dir)
     result = run_demo(out, seed=seed, say=say, **sizes)

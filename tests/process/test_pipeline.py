@@ -65,7 +65,17 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
     runner = CliRunner()
     res = runner.invoke(
         cli,
-        ["fit", *train, "--input", "ws1_left.force.z", "--out", str(tmp_path / "m.json"), "--json"],
+        [
+            "fit",
+            *train,
+            "--input",
+            "ws1_left.force.z",
+            "--method",
+            "miso",
+            "--out",
+            str(tmp_path / "m.json"),
+            "--json",
+        ],
     )
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)

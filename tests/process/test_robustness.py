@@ -16,6 +16,7 @@ from axlebox.process.modelfile import ModelFile, load_model, save_model
 from axlebox.process.reconstruct import reconstruct_ride, score_ride
 from axlebox.process.rides import with_measured_forces
 from axlebox.vehicle import G
+from tests.fast_fit import FAST
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +30,7 @@ def tables(tmp_path_factory):
         train_duration_s=10.0,
         test_rides=1,
         test_duration_s=20.0,
+        options=FAST,
     )
     return [with_measured_forces(read_ride_table(p)) for p in demo.tables], demo
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from axlebox.ingest import RideTable
+from tests.fast_fit import FAST
 
 T0_NS = 1_767_279_600_000_000_000  # 2026-01-01 15:00 UTC
 
@@ -61,7 +62,13 @@ def demo(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("viz-demo")
     return run_demo(
-        out, seed=3, train_rides=6, train_duration_s=12.0, test_rides=1, test_duration_s=30.0
+        out,
+        seed=3,
+        train_rides=6,
+        train_duration_s=12.0,
+        test_rides=1,
+        test_duration_s=30.0,
+        options=FAST,
     )
 
 

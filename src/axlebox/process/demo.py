@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from axlebox.ingest import ingest_file
+from axlebox.process.fit import FitOptions
 from axlebox.process.pipeline import fit_files, reconstruct_files
 from axlebox.process.reconstruct import results_table
 from axlebox.sim import simulate_fleet
@@ -54,8 +55,13 @@ def run_demo(
     test_rides: int = 2,
     test_duration_s: float = 60.0,
     say: Callable[[str], None] = lambda line: None,
+    options: FitOptions | None = None,
 ) -> DemoResult:
-    """Run the demo pipeline under ``out_dir`` (rides/, tables/, model.json, recon/)."""
+    """Run the demo pipeline under ``out_dir`` (rides/, tables/, model.json, recon/).
+
+    ``options``: the fit's search (default :class:`~axlebox.process.fit.FitOptions`); tests of
+    the plumbing pass a smaller one.
+    """
     out = Path(out_dir)
     say(f"simulating {train_rides} rides of {train_duration_s:g} s at 30-100 km/h ...")
     train = list(
@@ -83,7 +89,7 @@ def run_demo(
     tables = [ingest_file(p, out / "tables") for p in (*train, *test)]
     say(f"fitting {len(DEMO_TARGETS)} reconstructions (identify + select + invert) ...")
     model_path = out / "model.json"
-    model = fit_files(tables[:train_rides], model_path, targets=DEMO_TARGETS)
+    model = fit_files(tables[:train_rides], model_path, targets=DEMO_TARGETS, options=options)
     say("reconstructing the test rides from accelerations alone ...")
     done = reconstruct_files(tables[train_rides:], model_path, out / "recon")
     lines = [
