@@ -96,7 +96,7 @@ def test_recorded_acceleration_is_scale_cross_rotation_times_true(rides_with_and
         # R is a rotation; M·Rᵀ = S·C: C has a unit diagonal, so diag(M·Rᵀ) is 1 + s
         np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-14)
         assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-14)
-        angle = Rotation.from_matrix(r).magnitude()
+        angle = Rotation.from_matrix(np.array(r)).magnitude()  # scipy < 1.14 wants it writable
         assert 0 < angle < 0.2
         sc = m @ r.T
         scale = np.diag(sc)
