@@ -110,3 +110,59 @@ def test_the_band_holds_95_percent_of_errors_like_the_held_out_ones() -> None:
         fresh = errors(v, 20_000)
         assert np.mean(np.abs(fresh) <= 1.96 * sigma) == pytest.approx(0.95, abs=0.01)
     assert u["b"] > 0  # speed-dependent
+
+
+def _strip(table, *names):
+    import dataclasses
+    from types import MappingProxyType
+
+    keep = [n for n in table.signals if n not in names]
+    return dataclasses.replace(
+        table,
+        signals=MappingProxyType({n: table.signals[n] for n in keep}),
+        valid=MappingProxyType({n: table.valid[n] for n in keep}),
+        units=MappingProxyType({n: table.units[n] for n in keep}),
+    )
+
+
+@pytest.fixture(scope="module")
+def plain_rides(tmp_path_factory: pytest.TempPathFactory):
+    base = tmp_path_factory.mktemp("plain")
+    return load_rides(list(simulate_fleet(base, rides=3, seed=2, duration_s=5.0)))
+
+
+def test_rides_without_a_speed_signal_still_fit(plain_rides) -> None:
+    """fir needs no speed: folds, scores and σ fall back to what is known (a constant σ)."""
+    rides = [_strip(t, "vehicle.speed") for t in plain_rides]
+    res = fit_targets(rides, [TARGET], options=FitOptions(methods=("fir",), fir_lags=10))
+    (target,) = res.targets
+    assert np.isfinite(target.validation["pearson"])
+    assert target.uncertainty["b"] == 0.0
+
+
+def test_a_ride_that_scores_nothing_does_not_stop_the_fit(plain_rides) -> None:
+    """One ride whose accelerometer is never valid over a whole window: no score from it."""
+    import dataclasses
+    from types import MappingProxyType
+
+    bad = plain_rides[0]
+    valid = dict(bad.valid)
+    valid["axlebox_fl.acc.z"] = np.arange(len(bad)) % 7 != 0  # a gap every 7 samples
+    rides = [dataclasses.replace(bad, valid=MappingProxyType(valid)), *plain_rides[1:]]
+    res = fit_targets(rides, [TARGET], options=FitOptions(methods=("miso",), lags=(5,)))
+    (target,) = res.targets
+    assert np.isfinite(target.validation["pearson"])
+    assert len(target.validation["pearson_folds"]) == 2  # the unscorable ride's fold left out
+
+
+def test_a_model_file_without_a_domain_says_nothing_about_it(fitted, tmp_path) -> None:
+    import json
+
+    model, rides = fitted
+    d = json.loads(json.dumps(model.to_dict()))
+    del d["domain"]
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    old = load_model(tmp_path / "old.json")
+    assert old.domain == {}
+    out = reconstruct_ride(rides("old-file", vehicle=builtin_vehicle("y25-loaded")), old)
+    assert out.meta["reconstruction"]["domain"] == {}

@@ -20,6 +20,7 @@ assigned round-robin by speed (each fold spans the speed range).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -161,13 +162,20 @@ class FoldFit:
 
     @property
     def score(self) -> float:
-        """Mean held-out Pearson at the best λ."""
-        return float(np.mean(self.scores[:, self.best]))
+        """Mean held-out Pearson at the best λ (over the folds that score; NaN: none does)."""
+        return float(_fold_mean(self.scores[:, self.best : self.best + 1])[0])
 
     @property
     def at_edge(self) -> bool:
         """The best λ is an end of the path (the path should be longer)."""
         return self.best in (0, len(self.lambdas) - 1)
+
+
+def _fold_mean(scores: FloatArray) -> FloatArray:
+    """Mean over the folds (rows) that score, per column; NaN where none does."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.asarray(np.nanmean(scores, axis=0))
 
 
 def column_scale(stats: Sequence[RideStats], columns: NDArray[np.intp]) -> FloatArray:
@@ -189,7 +197,10 @@ def _pearson_from_stats(
     u1: float,
     u2: float,
 ) -> FloatArray:
-    """Pearson of ``Φw`` (every column of ``w``) with ``u`` over the kept rows, from sums."""
+    """Pearson of ``Φw`` (every column of ``w``) with ``u`` over the kept rows, from sums;
+    NaN where the ride has fewer than two kept rows (it scores nothing)."""
+    if n < 2:
+        return np.full(w.shape[1], np.nan)
     sp = ks1 @ w
     spp = np.einsum("pj,pj->j", w, kgram @ w)
     spu = kcross @ w
@@ -257,12 +268,14 @@ def ridge_cv(
                 )
                 for r in held
             ]
-            scores[t][f] = np.mean(per_ride, axis=0)
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN: the fold scores nothing
+                scores[t][f] = np.nanmean(per_ride, axis=0)
             offset = (total_u[t] - sum(stats[r].usum[t] for r in held)) / n_train
             picks[t].append((theta, d, float(offset)))
     out = {}
     for t in targets:
-        best = int(np.argmax(scores[t].mean(axis=0)))
+        best = int(np.argmax(np.nan_to_num(_fold_mean(scores[t]), nan=-np.inf)))
         out[t] = FoldFit(
             tuple(float(x) for x in lam),
             scores[t],

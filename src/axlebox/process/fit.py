@@ -66,7 +66,14 @@ from axlebox.process.miso import (
     corner_spec,
     feature_matrix,
 )
-from axlebox.process.rides import filled, ride_name, ride_speed, vehicle_of, within_reach
+from axlebox.process.rides import (
+    SPEED,
+    filled,
+    ride_name,
+    ride_speed,
+    vehicle_of,
+    within_reach,
+)
 from axlebox.process.sysid import ESTIMATORS, PolyModel, arx, arx_search, pem_search
 from axlebox.process.targets import Target, is_irregularity, speed_for, target_highpass
 
@@ -260,9 +267,18 @@ class _Fitted:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+def _mean_speed(table: RideTable) -> float:
+    """The ride's mean |speed| in m/s; NaN without a speed signal."""
+    if SPEED not in table.signals or not table.valid[SPEED].any():
+        return float("nan")
+    return float(np.mean(np.abs(ride_speed(table))))
+
+
 def _d1_band(table: RideTable) -> tuple[float, float] | None:
-    """EN 13848 D1 in Hz at the ride's mean speed (None: too slow to see any of it)."""
-    v = float(np.mean(np.abs(ride_speed(table))))
+    """EN 13848 D1 in Hz at the ride's mean speed (None: no speed, or none of it visible)."""
+    v = _mean_speed(table)
+    if not v > 0:
+        return None
     lo_m, hi_m = EN13848_BANDS["D1"]
     band = (v / hi_m, min(v / lo_m, 0.45 * table.rate_hz))
     return band if band[0] < band[1] else None
@@ -353,7 +369,8 @@ def _fit_multichannel(
 ) -> dict[str, _Fitted]:
     """Best multi-channel inverse of every target by cross-validation (:mod:`.crossval`)."""
     fs = tables[0].rate_hz
-    speeds = np.concatenate([np.abs(ride_speed(t)) for t in tables])
+    moving = [np.abs(ride_speed(t)) for t in tables if np.isfinite(_mean_speed(t))]
+    speeds = np.concatenate(moving) if moving else np.array([1.0, 100.0])
     speed_range = (max(float(np.min(speeds)), 1.0), max(float(np.max(speeds)), 1.0))
     vehicle = None
     if method == "narx":
@@ -368,7 +385,7 @@ def _fit_multichannel(
         )
         feats = feature_matrix(chans, speed_for(t, widest), widest, fs=fs)
         refs, scored = {}, {}
-        band = _d1_band(t)
+        band = _d1_band(t) if any(is_irregularity(n) for n in names) else None
         banded = None
         for n in names:
             u, ok = _reference(t, n, opts.highpass_hz)
@@ -377,7 +394,9 @@ def _fit_multichannel(
             ref, ok_ref = _reference(t, scored_name, opts.highpass_hz)
             keep = ok & ok_ref & covered
             edge = 0
-            if is_irregularity(n) and band is not None:
+            if is_irregularity(n) and band is None:
+                keep[:] = False  # no D1 at this speed: reconstruct reports no score either
+            elif is_irregularity(n) and band is not None:
                 # in D1, as reported: the long waves dominate a profile's variance
                 banded = _bandpass_rows(feats, fs, band) if banded is None else banded
                 scored[n] = (banded, _bandpass_rows(ref, fs, band))
@@ -390,14 +409,16 @@ def _fit_multichannel(
         del feats, banded
     n_all = sum(s.n for s in stats)
     best: dict[str, tuple[FoldFit, FeatureSpec, NDArray[np.intp]]] = {}
+    ranks: dict[str, float] = {}
     for spec in cands:
         cols = _columns(widest, spec)
         for name, fit in ridge_cv(stats, folds, names, columns=cols, lambdas=opts.ridges).items():
             lam = fit.lambdas[fit.best]
             desc = f"lags={spec.lags} features={'+'.join(spec.kinds)} ridge={lam:.3g}"
             log.append(Candidate(name, method, desc, fit.score))
-            if name not in best or fit.score > best[name][0].score:
-                best[name] = (fit, spec, cols)
+            score = fit.score if np.isfinite(fit.score) else -np.inf  # NaN: no fold scored
+            if name not in ranks or score > ranks[name]:
+                best[name], ranks[name] = (fit, spec, cols), score
     out = {}
     for name in names:
         fit, spec, cols = best[name]
@@ -617,6 +638,9 @@ def _cv_report(
     speeds: dict[str, list[float]] = {n: [] for n in fitted}
     errors: dict[str, list[FloatArray]] = {n: [] for n in fitted}
     for f, held in enumerate(folds):
+        for name, fit in fitted.items():
+            if fit.folds[f] is None:  # the fold's refit failed (SISO): its worst score
+                per_fold[name].append(-1.0)
         targets = tuple(t for fit in fitted.values() if (t := fit.folds[f]) is not None)
         if not targets:
             continue
@@ -624,14 +648,20 @@ def _cv_report(
         scores: dict[str, list[float]] = {}
         for r in held:
             table = reconstruct_ride(tables[r], model)
-            for sc in score_ride(table):
-                scores.setdefault(sc.target, []).append(sc.pearson)
+            try:
+                for sc in score_ride(table):
+                    scores.setdefault(sc.target, []).append(sc.pearson)
+            except AxleboxError:  # e.g. a constant reference: this ride gives no score
+                pass
             for t in targets:
+                column = recon_name(t.name)
+                if not table.valid[column].any():
+                    continue
                 ref, ok_ref = _reference(tables[r], _scored_name(tables[r], t.name), highpass_hz)
-                rec, ok_rec = filled(table, recon_name(t.name))
+                rec, ok_rec = filled(table, column)
                 ok = ok_ref & ok_rec
                 if ok.sum() > 1:
-                    speeds[t.name].append(float(np.mean(np.abs(ride_speed(tables[r])))))
+                    speeds[t.name].append(_mean_speed(tables[r]))
                     errors[t.name].append(rec[ok] - ref[ok])
         for t in targets:
             got = scores.get(t.name.removeprefix("truth."))
@@ -648,8 +678,11 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
     split-conformal calibration: the errors are neither Gaussian nor stationary within a ride).
     """
     v, e = np.asarray(report.speeds), np.asarray(report.rms)
-    if e.size == 0:
+    if e.size == 0 or not e.max() > 0:
         return {}
+    errors = list(report.errors)
+    if not np.isfinite(v).all():  # rides without speed: a constant σ
+        v = np.zeros_like(e)
     lo, hi = float(v.min()), float(v.max())
     if e.size >= 3 and hi - lo > 0.1 * max(hi, 1.0):
         b, a = np.polyfit(v, e, 1)
@@ -660,9 +693,11 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
     if a + b * lo < floor or a + b * hi < floor:
         a, b = float(np.sqrt(np.mean(e**2))), 0.0
     ratios = np.concatenate(
-        [np.abs(err) / (a + b * speed) for err, speed in zip(report.errors, v, strict=True)]
+        [np.abs(err) / (a + b * speed) for err, speed in zip(errors, v, strict=True)]
     )
     scale = float(np.quantile(ratios, 0.95)) / 1.96 if ratios.size else 1.0
+    if not (np.isfinite(scale) and scale > 0 and np.isfinite([a, b]).all()):
+        return {}
     return {
         "model": "a + b*speed",
         "a": float(a * scale),
@@ -672,6 +707,14 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
         "rides_rms": [float(x) for x in e],
         "rides_speed_mps": [float(x) for x in v],
     }
+
+
+def _rank(report: _Report, fit: _Fitted) -> tuple[bool, float]:
+    """Order of candidates across methods: the reported score where there is one, else (never
+    above one that has it) the internal cross-validated score."""
+    if np.isfinite(report.score):
+        return True, report.score
+    return False, fit.score if np.isfinite(fit.score) else -np.inf
 
 
 def fit_targets(
@@ -725,7 +768,7 @@ def fit_targets(
         )
         scheme = "fixed split"
     else:
-        speeds = [float(np.mean(np.abs(ride_speed(t)))) for t in tables]
+        speeds = [np.nan_to_num(_mean_speed(t)) for t in tables]
         folds = ride_folds(speeds, max_folds=opts.folds)
         scheme = (
             "leave-one-ride-out"
@@ -759,7 +802,7 @@ def fit_targets(
                     name, method, f"selected: {fit.target.describe()} (as reported)", rep.score
                 )
             )
-            if name not in best or rep.score > best[name][0].score:
+            if name not in best or _rank(rep, fit) > _rank(*best[name]):
                 best[name] = (rep, fit)
     fitted = []
     for name in targets:

@@ -208,6 +208,8 @@ def _domain(d: Any, *, where: Path) -> dict[str, Any]:
 
     if not isinstance(d, dict):
         raise ConfigError(f"{where}: domain must be an object")
+    if not d:  # a model file from before the domain was recorded: unknown, not "inside"
+        return {}
     speed = d.get("speed_mps")
     load = d.get("wheel_load_n")
     rms = d.get("rms") or {}
