@@ -48,18 +48,9 @@ def _vehicle(table: RideTable) -> Vehicle | None:
         return None
 
 
-def _wheel_load(table: RideTable) -> float | None:
-    """Static wheel load of the ride's vehicle (N), when its metadata names the vehicle."""
-    v = _vehicle(table)
-    return None if v is None else float(v.static_wheel_load)
-
-
-def _parameters(table: RideTable) -> dict[str, float] | None:
+def _parameters(v: Vehicle) -> dict[str, float]:
     """The vehicle's numeric parameters, flat (``suspension.friction_coefficient`` …); the
     switched-off structures are 0."""
-    v = _vehicle(table)
-    if v is None:
-        return None
     flat = {}
     for section, values in dataclasses.asdict(v).items():
         if isinstance(values, dict):
@@ -79,7 +70,8 @@ def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[
     speeds = np.concatenate(
         [np.abs(filled(t, SPEED)[0]) for t in tables if SPEED in t.signals] or [np.zeros(0)]
     )
-    loads = [_wheel_load(t) for t in tables]
+    vehicles = [_vehicle(t) for t in tables]
+    loads = [None if v is None else float(v.static_wheel_load) for v in vehicles]
     known = [q for q in loads if q is not None]
     rms: dict[str, list[float]] = {}
     for c in channels:
@@ -87,7 +79,7 @@ def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[
         values = [v for v in values if np.isfinite(v)]
         if values:
             rms[c] = [min(values), max(values)]
-    params = [_parameters(t) for t in tables]
+    params = [None if v is None else _parameters(v) for v in vehicles]
     same = params[0] is not None and all(p == params[0] for p in params)
     return {
         "speed_mps": None
@@ -100,9 +92,12 @@ def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[
 
 
 def check_domain(
-    table: RideTable, domain: Mapping[str, Any], channels: Sequence[str]
-) -> dict[str, Any]:
-    """``{"inside": bool, "reasons": [...]}`` of a ride for a target using ``channels``."""
+    table: RideTable, domain: Mapping[str, Any], targets: Mapping[str, Sequence[str]]
+) -> dict[str, dict[str, Any]]:
+    """Per target (name → the channels it uses): ``{"inside": bool, "reasons": [...]}``.
+
+    The ride's speed, load and vehicle are checked once; the vibration level per channel.
+    """
     reasons = []
     fitted = domain.get("speed_mps")
     if fitted is not None and SPEED in table.signals:
@@ -115,13 +110,35 @@ def check_domain(
                 f"speed {mean:.1f} m/s on average, {100 * outside:.0f} % of the ride outside "
                 f"the fitted {fitted[0]:.1f}–{fitted[1]:.1f} m/s"
             )
-    load, fitted_load = _wheel_load(table), domain.get("wheel_load_n")
-    if load is not None and fitted_load and abs(load / fitted_load - 1) > LOAD_TOLERANCE:
+    vehicle = _vehicle(table)
+    if vehicle is not None:
+        reasons.extend(_vehicle_reasons(vehicle, domain))
+    used = {c for channels in targets.values() for c in channels if c in table.signals}
+    rms = {c: _rms(table, c) for c in used}
+    out = {}
+    for name, channels in targets.items():
+        own = list(reasons)
+        for c in channels:
+            band = domain.get("rms", {}).get(c)
+            value = rms.get(c, float("nan"))
+            if band is None or not np.isfinite(value):
+                continue
+            if not band[0] / RMS_FACTOR <= value <= band[1] * RMS_FACTOR:
+                own.append(f"{c} vibrates at {value:.3g} RMS, fitted {band[0]:.3g}–{band[1]:.3g}")
+        out[name] = {"inside": not own, "reasons": own}
+    return out
+
+
+def _vehicle_reasons(vehicle: Vehicle, domain: Mapping[str, Any]) -> list[str]:
+    """Another static wheel load, or other recorded vehicle parameters, than the fitted."""
+    reasons = []
+    load, fitted_load = float(vehicle.static_wheel_load), domain.get("wheel_load_n")
+    if fitted_load and abs(load / fitted_load - 1) > LOAD_TOLERANCE:
         reasons.append(
             f"static wheel load {load / 1e3:.1f} kN, fitted on {fitted_load / 1e3:.1f} kN"
         )
-    fitted_params, params = domain.get("vehicle"), _parameters(table)
-    if fitted_params and params:
+    fitted_params, params = domain.get("vehicle"), _parameters(vehicle)
+    if fitted_params:
         changed = [
             f"{k} {params.get(k, 0.0):g} (fitted {v:g})"
             for k, v in sorted(fitted_params.items())
@@ -135,11 +152,4 @@ def check_domain(
         if changed:
             more = f" and {len(changed) - 3} more" if len(changed) > 3 else ""
             reasons.append(f"another vehicle: {', '.join(changed[:3])}{more}")
-    for c in channels:
-        band = domain.get("rms", {}).get(c)
-        if band is None or c not in table.signals:
-            continue
-        value = _rms(table, c)
-        if np.isfinite(value) and not band[0] / RMS_FACTOR <= value <= band[1] * RMS_FACTOR:
-            reasons.append(f"{c} vibrates at {value:.3g} RMS, fitted {band[0]:.3g}–{band[1]:.3g}")
-    return {"inside": not reasons, "reasons": reasons}
+    return reasons

@@ -357,6 +357,20 @@ def _narx_lacks(channels: Sequence[str], opts: FitOptions) -> list[str]:
     return [c for c in needed if c not in channels]
 
 
+def _miso_target(
+    name: str,
+    method: str,
+    spec: FeatureSpec,
+    coef: FloatArray,
+    scale: FloatArray,
+    offset: float,
+    ridge: float,
+    highpass_hz: float,
+) -> Target:
+    inv = MisoInverse(spec, coef, scale, offset, ridge, name)
+    return Target(name=name, method=method, inverse=inv, highpass_hz=highpass_hz)
+
+
 def _fit_multichannel(
     names: Sequence[str],
     method: str,
@@ -391,7 +405,9 @@ def _fit_multichannel(
             u, ok = _reference(t, n, opts.highpass_hz)
             # scored as `reconstruct` scores: against the truth where the ride has it
             scored_name = _scored_name(t, n)
-            ref, ok_ref = _reference(t, scored_name, opts.highpass_hz)
+            ref, ok_ref = (
+                (u, ok) if scored_name == n else _reference(t, scored_name, opts.highpass_hz)
+            )
             keep = ok & ok_ref & covered
             edge = 0
             if is_irregularity(n) and band is None:
@@ -424,12 +440,9 @@ def _fit_multichannel(
         fit, spec, cols = best[name]
         lam = fit.lambdas[fit.best]
 
-        def make(coef: FloatArray, scale: FloatArray, offset: float) -> Target:
-            inv = MisoInverse(spec, coef, scale, offset, lam, name)  # noqa: B023 - used at once
-            return Target(name=name, method=method, inverse=inv, highpass_hz=opts.highpass_hz)  # noqa: B023
-
         per_fold = tuple(
-            make(w, d, o) for w, d, o in zip(fit.weights, fit.scales, fit.offsets, strict=True)
+            _miso_target(name, method, spec, w, d, o, lam, opts.highpass_hz)
+            for w, d, o in zip(fit.weights, fit.scales, fit.offsets, strict=True)
         )
         if refit:  # the final model sees every ride
             d = column_scale(stats, cols)
@@ -438,7 +451,8 @@ def _fit_multichannel(
             g[np.diag_indices_from(g)] += lam * n_all
             b = sum(s.rhs[name][cols] for s in stats) / d
             coef = np.asarray(linalg.solve(g, b, assume_a="pos"), dtype=np.float64)
-            final = make(coef, d, sum(s.usum[name] for s in stats) / n_all)
+            offset = sum(s.usum[name] for s in stats) / n_all
+            final = _miso_target(name, method, spec, coef, d, offset, lam, opts.highpass_hz)
         else:
             final = per_fold[0]
         info = {"ridge": lam, "ridge_at_path_end": fit.at_edge, "lags": spec.lags}

@@ -72,7 +72,6 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
     if abs(table.rate_hz - model.rate_hz) > 1e-9:
         raise InputError(f"ride is sampled at {table.rate_hz} Hz, the model at {model.rate_hz} Hz")
     extra = {}
-    domain = {}
     for target in model.targets:
         needs = _needs(target)
         missing = [n for n in needs if n not in table.signals]
@@ -94,8 +93,6 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             for column in columns:
                 extra[column] = (np.full(len(table), np.nan), np.zeros(len(table), bool), unit)
             continue
-        if model.domain:
-            domain[target.name] = check_domain(table, model.domain, needs)
         ok = within_reach(np.logical_and.reduce([filled(table, n)[1] for n in needs]), target.reach)
         values = target.reconstruct(table)
         bad = ok & ~np.isfinite(values)
@@ -108,6 +105,11 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
         std = target.std(table)
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
+    domain = (
+        check_domain(table, model.domain, {t.name: _needs(t) for t in model.targets})
+        if model.domain
+        else {}
+    )
     outside = {name: d["reasons"] for name, d in domain.items() if not d["inside"]}
     if outside:
         first = next(iter(outside.values()))[0]
