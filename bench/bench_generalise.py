@@ -39,9 +39,10 @@ import numpy as np
 from axlebox.process.fit import FitOptions, fit_targets
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.pipeline import load_rides
-from axlebox.process.reconstruct import recon_name, reconstruct_ride, score_ride, std_name
-from axlebox.process.rides import filled
+from axlebox.process.reconstruct import reconstruct_ride, score_ride
+from axlebox.process.tables import filled
 from axlebox.process.targets import target_highpass
+from axlebox.signals import recon_name, std_name
 from axlebox.sim import SensorOptions, simulate_fleet
 from axlebox.vehicle import builtin_vehicle
 
@@ -169,7 +170,7 @@ def main() -> None:
         for label, opts in METHODS.items():
             t0 = time.perf_counter()
             res = fit_targets(fit_tables, TARGETS, options=opts)
-            model = ModelFile.from_fit(res, rate_hz=150.0)
+            model = res
             chosen = {t.name: t.method for t in model.targets}
             print(f"{label}: fitted in {time.perf_counter() - t0:.0f} s, kept {chosen}")
             for shift, tables in test_tables.items():

@@ -86,9 +86,14 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     assert res.stderr.startswith("axlebox: error: ") and res.stderr.count("\n") == 1
 
 
-def test_the_fit_method_choices_are_the_librarys() -> None:
+def test_the_fit_choices_are_the_librarys() -> None:
     from axlebox import cli as cli_module
-    from axlebox.process.fit import METHODS, FitOptions
+    from axlebox.process.fit import FitOptions
+    from axlebox.process.fit_siso import STRUCTURES
+    from axlebox.process.invert import METHODS as INVERT_METHODS
+    from axlebox.process.methods import METHODS
 
-    assert cli_module.FIT_METHODS == METHODS
+    assert tuple(METHODS) == cli_module.FIT_METHODS
     assert FitOptions().methods == cli_module.DEFAULT_FIT_METHODS
+    assert cli_module.SISO_STRUCTURES == STRUCTURES
+    assert tuple(sorted(INVERT_METHODS)) == cli_module.INVERT_METHODS

@@ -28,10 +28,13 @@ from axlebox.paths import check_not_inputs
 if TYPE_CHECKING:
     from axlebox.vehicle import Vehicle
 
-#: ``fit --method`` choices and default (axlebox.process.fit.METHODS / FitOptions().methods;
-#: written out so that ``axlebox --help`` does not import the numerics)
+#: ``fit`` choices: the method registry's names and defaults (axlebox.process.methods), the
+#: SISO structures and the inverse stabilisations; written out so that ``axlebox --help`` does
+#: not import the numerics (tests/test_cli_errors.py checks them against the library)
 FIT_METHODS = ("miso", "fir", "narx", "siso")
 DEFAULT_FIT_METHODS = ("miso", "fir", "narx")
+SISO_STRUCTURES = ("arx", "oe", "armax", "bj", "ararx")
+INVERT_METHODS = ("direct", "noncausal", "preview", "reflect", "zpetc")
 
 
 def _internal_error_line(err: BaseException) -> str:
@@ -453,13 +456,13 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     "--structure",
     "structures",
     multiple=True,
-    type=click.Choice(["arx", "oe", "armax", "bj", "ararx"]),
+    type=click.Choice(SISO_STRUCTURES),
     help="Polynomial structures searched by --method siso (default: arx, oe).",
 )
 @click.option(
     "--invert",
     "invert_method",
-    type=click.Choice(["reflect", "zpetc", "noncausal", "direct"]),
+    type=click.Choice(INVERT_METHODS),
     default="reflect",
     show_default=True,
     help="Stabilisation of the SISO inverse.",

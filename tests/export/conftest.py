@@ -12,9 +12,9 @@ import pytest
 
 from axlebox.ingest import RideTable, read_ride_table
 from axlebox.process.demo import run_demo
+from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import load_model
 from axlebox.process.reconstruct import reconstruct_ride
-from axlebox.process.rides import with_measured_forces
 from tests.fast_fit import FAST
 
 RATE = 150.0

@@ -104,7 +104,7 @@ def test_folds_need_two_rides() -> None:
 @settings(max_examples=100, deadline=None)
 @given(st.lists(st.booleans(), min_size=1, max_size=60), st.integers(0, 8))
 def test_within_reach_is_the_window_rule(ok: list[bool], reach: int) -> None:
-    from axlebox.process.rides import within_reach
+    from axlebox.process.tables import within_reach
 
     a = np.array(ok)
     got = within_reach(a, reach)

@@ -10,9 +10,10 @@ import pytest
 
 from axlebox.errors import AxleboxWarning
 from axlebox.process.fit import FitOptions, _Report, _uncertainty, fit_targets
-from axlebox.process.modelfile import ModelFile, load_model, save_model
+from axlebox.process.modelfile import load_model, save_model
 from axlebox.process.pipeline import load_rides
-from axlebox.process.reconstruct import reconstruct_ride, std_name
+from axlebox.process.reconstruct import reconstruct_ride
+from axlebox.signals import std_name
 from axlebox.sim import simulate_fleet
 from axlebox.vehicle import builtin_vehicle
 
@@ -27,7 +28,7 @@ def fitted(tmp_path_factory: pytest.TempPathFactory):
         list(simulate_fleet(base / "fit", rides=3, seed=1, speed_kmh=(40, 60), **kw))
     )
     res = fit_targets(train, [TARGET], options=FitOptions(methods=("miso",), lags=(3,)))
-    model = ModelFile.from_fit(res, rate_hz=150.0)
+    model = res
     save_model(model, base / "m.json")
 
     def rides(name: str, **more: object):

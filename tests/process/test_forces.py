@@ -114,7 +114,7 @@ def test_the_ride_carries_its_vehicle(tmp_path):
     import dataclasses
 
     from axlebox.ingest import read_ride
-    from axlebox.process.rides import vehicle_of
+    from axlebox.process.measured import vehicle_of
     from axlebox.sim import write_ride
 
     heavy = dataclasses.replace(V, axle=dataclasses.replace(V.axle, diameter=0.18))

@@ -45,7 +45,7 @@ def test_recovers_a_two_sided_fir_from_three_channels():
     inv = fit_miso(data[:3], spec, ridge=0.0, fs=FS)
     x, v, u = data[3]
     # channels enter mean-removed per ride (offsets, gravity): compare the dynamic parts
-    u_hat = inv.apply(x, v, fs=FS)
+    u_hat = inv.apply_channels(x, v, fs=FS)
     np.testing.assert_allclose((u_hat - u_hat.mean())[1:-1], (u - u.mean())[1:-1], atol=1e-3)
     assert inv.offset == pytest.approx(np.mean([d[2].mean() for d in data[:3]]))
 
@@ -64,8 +64,8 @@ def test_integrated_features_span_what_a_short_fir_cannot():
     )
     full = fit_miso(rides[:3], FeatureSpec(("c0", "c1", "c2"), lags=5), ridge=1e-6, fs=FS)
     x, v, u = rides[3]
-    r_acc = np.corrcoef(acc_only.apply(x, v, fs=FS), u)[0, 1]
-    r_full = np.corrcoef(full.apply(x, v, fs=FS), u)[0, 1]
+    r_acc = np.corrcoef(acc_only.apply_channels(x, v, fs=FS), u)[0, 1]
+    r_full = np.corrcoef(full.apply_channels(x, v, fs=FS), u)[0, 1]
     assert r_full > 0.99
     assert r_acc < r_full - 0.2
 
@@ -89,7 +89,9 @@ def test_round_trip_dict():
     x, v = _rides(n_rides=1, n=400)[0]
     inv = fit_miso([(x, v, x["c0"] * 2)], FeatureSpec(("c0", "c1", "c2"), lags=1), fs=FS)
     again = MisoInverse.from_dict(inv.to_dict())
-    np.testing.assert_array_equal(again.apply(x, v, fs=FS), inv.apply(x, v, fs=FS))
+    np.testing.assert_array_equal(
+        again.apply_channels(x, v, fs=FS), inv.apply_channels(x, v, fs=FS)
+    )
 
 
 @pytest.mark.parametrize(
@@ -133,7 +135,7 @@ def test_memory_light_apply_equals_the_full_lagged_product():
     v = np.linspace(5.0, 25.0, 800)
     inv = fit_miso([(x, v, x["c1"] ** 2)], FeatureSpec(("c0", "c1", "c2"), lags=4), fs=FS)
     full = inv.apply_features(feature_matrix(x, v, inv.spec, fs=FS))
-    np.testing.assert_allclose(inv.apply(x, v, fs=FS), full, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(inv.apply_channels(x, v, fs=FS), full, rtol=1e-12, atol=1e-9)
 
 
 def test_speed_scaling_is_clamped_to_the_identification_speeds():

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from axlebox.errors import ConfigError, InputError
-from axlebox.process.fit import FitOptions, _candidates, _columns, _narx_lacks
+from axlebox.process.fit import FitOptions
+from axlebox.process.fit_multichannel import _candidates, _columns
+from axlebox.process.fit_multichannel import narx_lacks as _narx_lacks
 from axlebox.process.miso import (
     CORNER_FEATURES,
     FEATURES,
@@ -163,8 +165,8 @@ def test_narx_recovers_a_friction_damper_that_miso_cannot() -> None:
     assert raw[off["rel_vel"]] == pytest.approx(1.0e3, rel=0.1)
     miso = _fit_inside(rides[:3], FeatureSpec(CHANNELS, lags=5))
     chans, v, u = rides[3]
-    r_narx = np.corrcoef(narx.apply(chans, v, fs=FS)[MID], u[MID])[0, 1]
-    r_miso = np.corrcoef(miso.apply(chans, v, fs=FS)[MID], u[MID])[0, 1]
+    r_narx = np.corrcoef(narx.apply_channels(chans, v, fs=FS)[MID], u[MID])[0, 1]
+    r_miso = np.corrcoef(miso.apply_channels(chans, v, fs=FS)[MID], u[MID])[0, 1]
     assert r_narx > 0.9999
     assert r_narx > r_miso + 0.005
 
@@ -197,7 +199,8 @@ def test_model_file_round_trips_a_narx_target(tmp_path: Path) -> None:
     assert loaded.method == "narx"
     assert loaded.inverse.spec == target.inverse.spec
     np.testing.assert_array_equal(
-        loaded.inverse.apply(chans, v, fs=FS), target.inverse.apply(chans, v, fs=FS)
+        loaded.inverse.apply_channels(chans, v, fs=FS),
+        target.inverse.apply_channels(chans, v, fs=FS),
     )
 
 

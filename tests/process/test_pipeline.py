@@ -118,8 +118,8 @@ def test_cli_siso_fit_names_the_structure(demo, tmp_path):
     assert "siso arx(na=" in res.output
     model = load_model(tmp_path / "s.json")
     (target,) = model.targets
-    assert target.output == "axlebox_fl.acc.z"
-    assert np.all(np.abs(np.roots(target.inverse.a_inv)) < 1)  # the inverse is stable
+    assert target.inverse.output == "axlebox_fl.acc.z"
+    assert np.all(np.abs(np.roots(target.inverse.filter.a_inv)) < 1)  # the inverse is stable
 
 
 @pytest.mark.parametrize(

@@ -11,10 +11,11 @@ from click.testing import CliRunner
 from axlebox.cli import cli
 from axlebox.errors import AxleboxWarning
 from axlebox.ingest import read_ride_table
-from axlebox.process.fit import Candidate, FitOptions, fit_targets
+from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.fitbase import Candidate
+from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile, load_model, save_model
 from axlebox.process.reconstruct import reconstruct_ride, score_ride
-from axlebox.process.rides import with_measured_forces
 from axlebox.vehicle import G
 from tests.fast_fit import FAST
 
@@ -71,7 +72,7 @@ def test_siso_reconstruction_carries_the_static_load(tables):
         ["truth.ws1_left.force.z"],
         options=FitOptions(methods=("siso",), structures=("arx",), max_order=4),
     )
-    model = ModelFile.from_fit(res, rate_hz=150.0)
+    model = res
     recon = reconstruct_ride(tabs[-1], model).signals["recon.ws1_left.force.z"]
     assert np.nanmean(recon) == pytest.approx(12800 * G / 4, rel=0.02)
 
@@ -114,7 +115,7 @@ def test_methods_are_compared_the_way_reconstruct_reports(tables):
     (target,) = res.targets
     assert target.method == "miso"  # the multi-channel inverse wins on validation rides
     assert target.validation["scheme"] == "fixed split"
-    model = ModelFile.from_fit(res, rate_hz=150.0)
+    model = res
     valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation]
     reported = np.mean([s.pearson for t in valid for s in score_ride(reconstruct_ride(t, model))])
     assert target.validation["pearson"] == pytest.approx(reported)
@@ -124,7 +125,7 @@ def test_cross_validated_scores_are_those_of_refits_without_the_ride(tables):
     """Each fold's score is reproduced by an independent fit (``fit_miso``) on the other rides,
     scored like ``reconstruct``; the final model is fitted on all of them."""
     from axlebox.process.miso import fit_miso
-    from axlebox.process.rides import filled, ride_speed
+    from axlebox.process.tables import filled, ride_speed
 
     tabs, _ = tables
     rides = tabs[:4]

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from axlebox.process.invert import invert
+from axlebox.process.siso import SisoInverse
 from axlebox.process.sysid import PolyModel
 from axlebox.process.targets import Target
 from axlebox.viz import write_recording
@@ -21,18 +22,17 @@ def target():
     a = np.array([1.0, -1.2, 0.5])
     model = PolyModel(A=a, B=b, Ts=TS, structure="arx")
     inv = invert(model.to_ba()[0], model.to_ba()[1], method="reflect", ts=TS)
+    siso = SisoInverse(inv, model, "axlebox_fl.acc.z", structure="arx(na=2, nb=2, nk=1)")
     return Target(
         name="truth.ws1_left.force.z",
         method="siso",
-        inverse=inv,
-        model=model,
-        output="axlebox_fl.acc.z",
+        inverse=siso,
         validation={"pearson": 0.9, "structure": "arx(na=2, nb=2, nk=1)"},
     )
 
 
 def test_pole_zero_marks_the_reflected_zero(target):
-    pz = pole_zero(target.model, target.inverse)
+    pz = pole_zero(target.inverse.model, target.inverse.filter)
     assert np.allclose(pz.zeros, [1.5])
     assert np.allclose(pz.handled, [1.5])
     assert np.allclose(pz.reflected, [1 / 1.5])
@@ -41,9 +41,9 @@ def test_pole_zero_marks_the_reflected_zero(target):
 
 
 def test_bode_of_model_inverse_and_loop(target):
-    bd = bode(target.model, target.inverse, n=256)
+    bd = bode(target.inverse.model, target.inverse.filter, n=256)
     assert bd.frequency.shape == (256,) and bd.frequency[-1] == pytest.approx(75.0)
-    g = target.model.freqresp(2 * np.pi * bd.frequency).G[0]
+    g = target.inverse.model.freqresp(2 * np.pi * bd.frequency).G[0]
     assert np.allclose(bd.magnitude_db["model"], 20 * np.log10(np.abs(g)))
     # reflection keeps the magnitude exactly: |G·G*| = 1 (0 dB) at every frequency
     assert np.allclose(bd.magnitude_db["loop"], 0.0, atol=1e-9)

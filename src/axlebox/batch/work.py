@@ -217,7 +217,6 @@ def process_ride(task: RideTask) -> RideResult:
     from axlebox.errors import DataError
     from axlebox.ingest import read_ride, write_ride_table
     from axlebox.process.reconstruct import reconstruct_ride
-    from axlebox.process.rides import with_measured_forces
 
     clock = _Clock()
     out = Path(task.out_dir)
@@ -239,7 +238,7 @@ def process_ride(task: RideTask) -> RideResult:
             meta.update(vehicle=task.vehicle, ride_id=task.ride_id, batch_date=task.date)
             table = replace(table, meta=MappingProxyType(meta))
             with clock.stage("reconstruct"):
-                table = reconstruct_ride(with_measured_forces(table), model)
+                table = reconstruct_ride(table, model)
             domain = table.meta["reconstruction"].get("domain") or {}
             outside = tuple(name for name, d in domain.items() if not d["inside"])
             with clock.stage("write"):

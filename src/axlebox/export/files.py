@@ -10,10 +10,11 @@ from pathlib import Path
 from axlebox.export.passes import update_passes
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds
 from axlebox.export.write import export_ride, ride_paths
+from axlebox.ingest import load_ride
 from axlebox.paths import check_not_inputs
 from axlebox.process.modelfile import load_model
-from axlebox.process.reconstruct import RECON_PREFIX, reconstruct_ride
-from axlebox.process.rides import load_ride, with_measured_forces
+from axlebox.process.reconstruct import reconstruct_ride
+from axlebox.signals import RECON_PREFIX
 
 __all__ = ["ExportedRide", "export_files"]
 
@@ -95,7 +96,7 @@ def export_files(
         table = load_ride(src)
         check_not_inputs(ride_paths(table, dataset_dir), [*paths, model])
         if loaded is not None:
-            table = reconstruct_ride(with_measured_forces(table), loaded)
+            table = reconstruct_ride(table, loaded)
         files = export_ride(table, dataset_dir, segment_m=L, thresholds=th)
         route = table.meta.get("route_id")
         done.append(

@@ -12,7 +12,8 @@ from axlebox.errors import DataError
 from axlebox.export.samples import track_start
 from axlebox.export.schema import RIDES_COLUMNS, arrow_schema
 from axlebox.ingest import RideTable
-from axlebox.process.reconstruct import RECON_PREFIX, score_ride
+from axlebox.process.reconstruct import score_ride
+from axlebox.signals import RECON_PREFIX
 
 __all__ = ["observability", "ride_row"]
 

@@ -4,6 +4,7 @@ Public functions
 ----------------
 - :func:`read_ride` — one MCAP file → :class:`RideTable` on a uniform grid.
 - :func:`ingest_file` — the same, written to ``out_dir/<stem>.parquet`` atomically.
+- :func:`load_ride` — a ride table from Parquet, or straight from an MCAP log.
 - :func:`write_ride_table` / :func:`read_ride_table` — Parquet I/O of ride tables.
 - :func:`decode_file` — the per-channel samples before alignment (for tests and tools).
 - :func:`load_mapping` / :func:`default_mapping` — topic → signal rules.
@@ -32,6 +33,7 @@ from axlebox.ingest.errors import (
     UnknownEncodingError,
 )
 from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
+from axlebox.ingest.load import load_ride
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
 from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, file_sha256, ingest_file, read_ride
 from axlebox.ingest.table import METADATA_KEY, RideTable
@@ -63,6 +65,7 @@ __all__ = [
     "file_sha256",
     "ingest_file",
     "load_mapping",
+    "load_ride",
     "read_ride",
     "read_ride_table",
     "write_ride_table",

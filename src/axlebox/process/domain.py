@@ -25,7 +25,8 @@ import numpy as np
 
 from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
-from axlebox.process.rides import SPEED, filled
+from axlebox.process.tables import filled
+from axlebox.signals import SPEED
 from axlebox.vehicle import Vehicle, vehicle_from_dict
 
 __all__ = ["check_domain", "fitted_domain"]

@@ -70,6 +70,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from axlebox.errors import InputError
+from axlebox.ingest import RideTable
+from axlebox.process.tables import filled, ride_speed
+from axlebox.signals import AXLEBOXES
 
 __all__ = [
     "ALL_FEATURES",
@@ -85,6 +88,7 @@ __all__ = [
     "feature_matrix",
     "fit_miso",
     "normal_equations",
+    "speed_for",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -249,7 +253,7 @@ def corner_spec(
     channels: Sequence[str],
     vehicle: Any,
     *,
-    corners: Sequence[str] = ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr"),
+    corners: Sequence[str] = AXLEBOXES,
     **kw: Any,
 ) -> FeatureSpec:
     """A spec whose corner geometry is the vehicle's (:class:`axlebox.vehicle.Vehicle`): axle
@@ -392,9 +396,17 @@ def base_features(
     return np.hstack([blocks[k] for k in spec.kinds])
 
 
+def speed_for(table: RideTable, spec: FeatureSpec) -> FloatArray:
+    """The ride's speed where the features use it (``vel_v``, ``creep``), else zeros."""
+    if {"vel_v", "creep"} & set(spec.kinds):
+        return ride_speed(table)
+    return np.zeros(len(table))
+
+
 @dataclass(frozen=True)
 class MisoInverse:
-    """A fitted multi-channel inverse; ``apply`` reconstructs the target of one ride."""
+    """A fitted multi-channel inverse (a :class:`~axlebox.process.targets.Reconstructor`):
+    ``apply`` reconstructs the target of one ride table, ``apply_channels`` of raw arrays."""
 
     spec: FeatureSpec
     coef: FloatArray
@@ -403,10 +415,32 @@ class MisoInverse:
     ridge: float
     target: str
 
-    def apply(
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The channels it reads."""
+        return tuple(self.spec.channels)
+
+    @property
+    def reach(self) -> int:
+        """Samples it looks ahead and back (its lags)."""
+        return self.spec.lags
+
+    def apply(self, table: RideTable) -> FloatArray:
+        """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly)."""
+        chans = {c: filled(table, c)[0] for c in self.spec.channels}
+        return self.apply_channels(chans, speed_for(table, self.spec), fs=table.rate_hz)
+
+    def describe(self) -> str:
+        """Lags, ridge, channels and feature kinds in one line."""
+        return (
+            f"lags=±{self.spec.lags}, ridge={self.ridge:g}, {len(self.spec.channels)} channels, "
+            f"features {'+'.join(self.spec.kinds)}"
+        )
+
+    def apply_channels(
         self, channels: Mapping[str, ArrayLike], speed: ArrayLike, *, fs: float
     ) -> FloatArray:
-        """Reconstructed target, shape (n,).
+        """Reconstructed target from the channels' arrays and the speed, shape (n,).
 
         Memory stays (n, 2L+1): the base features are weighted once per lag, then shifted and
         summed — the same numbers as :meth:`apply_features` of the full lagged matrix, which

@@ -1,13 +1,19 @@
 """The model file: the JSON contract between ``axlebox fit`` and ``axlebox reconstruct``.
 
-Layout (``schema = "axlebox.model"``, ``schema_version = 1``)::
+Layout (``schema = "axlebox.model"``, ``schema_version = 2``)::
 
-    {"schema": "axlebox.model", "schema_version": 1, "software_version": "…",
+    {"schema": "axlebox.model", "schema_version": 2, "software_version": "…",
      "rate_hz": 150.0, "identification_rides": […], "validation_rides": […],
+     "domain": {"speed_mps": [lo, hi], "wheel_load_n": …, "vehicle": {…}, "rms": {…}},
      "targets": [ {"name": "ws1_left.force.z", "method": "miso" | "fir" | "narx" | "siso",
-                   "inverse": {…}, "model": {…PolyModel…, siso only}, "output": "…",
-                   "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]}} ],
+                   "inverse": {…the method's inverse, its to_dict()…},
+                   "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]},
+                   "uncertainty": {"model": "a + b*speed", "a": …, "b": …, …}} ],
      "candidates": [ {"target": …, "method": …, "description": …, "pearson": …} ]}
+
+A ``siso`` target's ``inverse`` is ``{"filter": {…Inverse…}, "model": {…PolyModel…},
+"output": "axlebox_fl.acc.z", "offset": …, "structure": "arx(na=…)"}``. Version 1 files (the
+SISO parts at the target's top level) are read too.
 
 Never pickle: every number is plain JSON, so the file is portable and diffable.
 """
@@ -18,7 +24,7 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -29,13 +35,16 @@ import numpy as np
 from axlebox import __version__
 from axlebox.atomic import atomic_write_text
 from axlebox.errors import ConfigError
-from axlebox.process.fit import Candidate, FitResult
+from axlebox.process.fitbase import Candidate
+from axlebox.process.methods import METHODS
 from axlebox.process.targets import Target
 
 __all__ = ["MAX_BYTES", "SCHEMA", "SCHEMA_VERSION", "ModelFile", "load_model", "save_model"]
 
 SCHEMA = "axlebox.model"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Versions :func:`load_model` reads
+READABLE_VERSIONS = (1, 2)
 
 #: The largest model file read (a six-target model is ~0.5 MB).
 MAX_BYTES = 64 * 2**20
@@ -64,17 +73,6 @@ class ModelFile:
     software_version: str = __version__
     #: What the model was fitted on (:mod:`axlebox.process.domain`); empty: unknown
     domain: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-
-    @classmethod
-    def from_fit(cls, result: FitResult, *, rate_hz: float) -> ModelFile:
-        return cls(
-            result.targets,
-            rate_hz,
-            result.identification,
-            result.validation,
-            result.candidates,
-            domain=result.domain,
-        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -153,10 +151,11 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
         raise ConfigError(f"{p}: not a model file (JSON nested too deep)") from None
     if not isinstance(d, dict) or d.get("schema") != SCHEMA:
         raise ConfigError(f"{p}: not an axlebox model file (schema {SCHEMA!r} expected)")
-    if d.get("schema_version") != SCHEMA_VERSION:
+    version = d.get("schema_version")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
         raise ConfigError(
-            f"{p}: model schema version {d.get('schema_version')!r} is not "
-            f"supported (expected {SCHEMA_VERSION})"
+            f"{p}: model schema version {version!r} is not supported (this axlebox reads "
+            f"{', '.join(map(str, READABLE_VERSIONS))})"
         )
     rate = d.get("rate_hz")
     if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate <= 10_000:
@@ -164,7 +163,7 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
     if not isinstance(d.get("targets"), list) or not d["targets"]:
         raise ConfigError(f"{p}: targets must be a non-empty list")
     try:
-        targets = tuple(Target.from_dict(t, where=str(p)) for t in d["targets"])
+        targets = tuple(_target(t, version, where=p) for t in d["targets"])
         for i, t in enumerate(targets):
             _check_values(t, f"targets[{i}]", where=p)
             _check_rate(t, float(rate), f"targets[{i}]", where=p)
@@ -191,6 +190,58 @@ def load_model(path: str | PathLike[str]) -> ModelFile:
         raise
     except Exception as err:  # any malformed entry: the file is the problem
         raise ConfigError(f"{p}: invalid model file ({type(err).__name__}: {err})") from err
+
+
+def _target(d: Any, version: int, *, where: Path) -> Target:
+    """One ``targets`` entry, read through the method registry."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"{where}: a targets entry must be an object")
+    name, method = d.get("name"), d.get("method")
+    if not isinstance(method, str) or method not in METHODS:
+        raise ConfigError(
+            f"{where}: unknown method {method!r} for target {name!r} (known: {', '.join(METHODS)})"
+        )
+    inverse = d.get("inverse")
+    if version == 1 and method == "siso":  # the SISO parts sat at the target's top level
+        inverse = {
+            "filter": inverse,
+            "model": d.get("model"),
+            "output": d.get("output"),
+            "offset": d.get("offset", 0.0),
+            "structure": (d.get("validation") or {}).get("structure", ""),
+        }
+    if not isinstance(inverse, dict):
+        raise ConfigError(f"{where}: target {name!r} has no inverse object")
+    try:
+        return Target(
+            name=str(name),
+            method=str(method),
+            inverse=METHODS[method].inverse.from_dict(inverse),
+            highpass_hz=d.get("highpass_hz"),
+            validation=dict(d.get("validation") or {}),
+            uncertainty=_uncertainty(d.get("uncertainty") or {}, where, str(name)),
+        )
+    except (KeyError, TypeError, ValueError) as err:
+        if isinstance(err, ConfigError):
+            raise
+        raise ConfigError(f"{where}: invalid target entry {name!r} ({err!r})") from err
+
+
+def _uncertainty(d: Any, where: Path, name: str) -> dict[str, Any]:
+    """The ``uncertainty`` entry of a target, checked: σ(v) = a + b·v positive on its range."""
+    if not d:
+        return {}
+    try:
+        a, b = float(d["a"]), float(d["b"])
+        lo, hi = (float(x) for x in d["speed_range_mps"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{where}: invalid uncertainty of target {name!r} ({err!r})") from err
+    ok = all(np.isfinite([a, b, lo, hi])) and 0 <= lo <= hi and a + b * lo > 0 and a + b * hi > 0
+    if not ok:
+        raise ConfigError(
+            f"{where}: uncertainty of target {name!r} must be finite and positive on its speeds"
+        )
+    return dict(d)
 
 
 def _domain(d: Any, *, where: Path) -> dict[str, Any]:
@@ -259,19 +310,22 @@ def _check_values(value: Any, key: str, *, where: Path) -> None:
             _check_values(v, f"{key}[{i}]", where=where)
 
 
+def _fields(value: Any, key: str) -> Iterator[tuple[str, str, Any]]:
+    """``(key, field name, value)`` of every field of a dataclass tree, depth first."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            v = getattr(value, f.name)
+            yield f"{key}.{f.name}", f.name, v
+            yield from _fields(v, f"{key}.{f.name}")
+
+
 def _check_rate(target: Target, rate_hz: float, key: str, *, where: Path) -> None:
-    """The sample time of a SISO inverse and model is the file's; high-passes below Nyquist."""
-    for name, ts in (
-        ("inverse.ts", getattr(target.inverse, "ts", None)),
-        ("model.Ts", getattr(target.model, "Ts", None)),
-    ):
-        if ts is not None and abs(ts * rate_hz - 1.0) > 1e-6:
+    """Every sample time in a target (a SISO inverse's and model's) is the file's; every
+    high-pass below Nyquist."""
+    for path, name, value in _fields(target, key):
+        if name in ("ts", "Ts") and value is not None and abs(value * rate_hz - 1.0) > 1e-6:
             raise ConfigError(
-                f"{where}: {key}.{name} is {ts!r} s, but the file's rate_hz is {rate_hz:g}"
+                f"{where}: {path} is {value!r} s, but the file's rate_hz is {rate_hz:g}"
             )
-    for hp_key, hp in (
-        ("highpass_hz", target.highpass_hz),
-        ("inverse.highpass_hz", getattr(target.inverse, "highpass_hz", None)),
-    ):
-        if hp is not None and not 0.0 < hp < rate_hz / 2:
-            raise ConfigError(f"{where}: {key}.{hp_key} must be in (0, {rate_hz / 2:g}) Hz")
+        if name == "highpass_hz" and value is not None and not 0.0 < value < rate_hz / 2:
+            raise ConfigError(f"{where}: {path} must be in (0, {rate_hz / 2:g}) Hz")

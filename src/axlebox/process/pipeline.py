@@ -15,11 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from axlebox.errors import InputError
-from axlebox.ingest import RideTable, write_ride_table
+from axlebox.ingest import RideTable, load_ride, write_ride_table
 from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile, load_model, save_model
 from axlebox.process.reconstruct import TargetScore, reconstruct_ride, score_ride
-from axlebox.process.rides import load_ride, with_measured_forces
 from axlebox.vehicle import Vehicle
 
 __all__ = ["ReconstructedRide", "fit_files", "load_rides", "reconstruct_files"]
@@ -61,10 +61,9 @@ def fit_files(
     tables = load_rides(paths, progress=progress, vehicle=vehicle)
     if vehicle is not None:
         options = dataclasses.replace(options or FitOptions(), vehicle=vehicle)
-    result = fit_targets(
+    model = fit_targets(
         tables, targets, channels=channels, outputs=outputs, validation=validation, options=options
     )
-    model = ModelFile.from_fit(result, rate_hz=tables[0].rate_hz)
     save_model(model, out)
     return load_model(out)  # as a user will read it back (hash included)
 
@@ -110,9 +109,7 @@ def reconstruct_files(
     done = []
     for p in paths:
         src = Path(p)
-        table = reconstruct_ride(
-            with_measured_forces(load_ride(src, **ingest_options), vehicle), model
-        )
+        table = reconstruct_ride(load_ride(src, **ingest_options), model, vehicle=vehicle)
         target = write_ride_table(table, out / f"{src.stem}.parquet")
         obs = table.meta["reconstruction"]["observable"]
         done.append(

@@ -15,6 +15,7 @@ long waves carry most of a profile's variance and almost no acceleration.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,56 +25,44 @@ from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.domain import check_domain
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
+from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile
-from axlebox.process.rides import filled, ride_name, ride_speed, with_signals, within_reach
-from axlebox.process.targets import is_irregularity
+from axlebox.process.tables import filled, ride_name, ride_speed, with_signals, within_reach
+from axlebox.process.targets import Target
+from axlebox.signals import (
+    RECON_PREFIX,
+    SPEED,
+    STD_SUFFIX,
+    is_irregularity,
+    measured_name,
+    recon_name,
+    std_name,
+    truth_name,
+)
+from axlebox.vehicle import Vehicle
 
 __all__ = [
-    "RECON_PREFIX",
-    "STD_SUFFIX",
     "TargetScore",
-    "recon_name",
     "reconstruct_ride",
+    "reconstruct_targets",
     "results_table",
     "score_ride",
-    "std_name",
 ]
-
-RECON_PREFIX = "recon."
-STD_SUFFIX = ".std"
-
-
-def recon_name(target: str) -> str:
-    """Column of a target's reconstruction: ``recon.`` + the signal without ``truth.``.
-
-    A model trained on the simulator's true profile reconstructs the rail, not the truth:
-    ``truth.ws1_left.irr.z`` → ``recon.ws1_left.irr.z``.
-    """
-    return RECON_PREFIX + target.removeprefix("truth.")
-
-
-def std_name(target: str) -> str:
-    """Column of a reconstruction's standard deviation: ``recon.<signal>.std``."""
-    return recon_name(target) + STD_SUFFIX
 
 
 FloatArray = NDArray[np.float64]
 
 
-def _needs(target: object) -> tuple[str, ...]:
-    spec = getattr(getattr(target, "inverse", None), "spec", None)
-    if spec is not None:
-        return tuple(spec.channels)
-    return (str(getattr(target, "output", "")),)
+def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTable:
+    """The ride table with one ``recon.<target>`` column per target (and ``….std`` where the
+    target knows its uncertainty), valid where every channel it needs was valid in reach.
 
-
-def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
-    """The ride table with the model's reconstructions added (``recon.<target>``)."""
-    if abs(table.rate_hz - model.rate_hz) > 1e-9:
-        raise InputError(f"ride is sampled at {table.rate_hz} Hz, the model at {model.rate_hz} Hz")
+    The numerical core of :func:`reconstruct_ride`, without the model file's bookkeeping
+    (cross-validation reconstructs held-out rides with fold models through it).
+    """
     extra = {}
-    for target in model.targets:
-        needs = _needs(target)
+    for target in targets:
+        needs = target.needs
         missing = [n for n in needs if n not in table.signals]
         if missing:
             raise InputError(
@@ -87,7 +76,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
                 f"ride {ride_name(table)}: {', '.join(dead)} has no valid sample; "
                 f"{recon_name(target.name)} is null",
                 AxleboxWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             columns = [recon_name(target.name)] + [std_name(target.name)] * bool(target.uncertainty)
             for column in columns:
@@ -105,8 +94,33 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
         std = target.std(table)
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
+    return with_signals(table, extra)
+
+
+def reconstruct_ride(
+    table: RideTable, model: ModelFile, *, vehicle: Vehicle | None = None
+) -> RideTable:
+    """The per-ride chain after ingest, the one every verb, the batch and the demo run.
+
+    Measured contact forces are derived from the axle strain bridges where the ride has them
+    (:func:`~axlebox.process.measured.with_measured_forces`, with ``vehicle``'s geometry,
+    default the vehicle the ride names); then every target of the model is reconstructed
+    (:func:`reconstruct_targets`), the ride checked against the model's identification domain
+    (a warning when outside) and the metadata ``reconstruction`` added (model hash, methods,
+    structures, domain, the wavelength band the ride's speed makes observable).
+
+    Raises
+    ------
+    InputError
+        The ride's rate differs from the model's, or it lacks a channel a target needs.
+    DataError
+        A reconstruction is not finite where it would be marked valid.
+    """
+    if abs(table.rate_hz - model.rate_hz) > 1e-9:
+        raise InputError(f"ride is sampled at {table.rate_hz} Hz, the model at {model.rate_hz} Hz")
+    table = reconstruct_targets(with_measured_forces(table, vehicle), model.targets)
     domain = (
-        check_domain(table, model.domain, {t.name: _needs(t) for t in model.targets})
+        check_domain(table, model.domain, {t.name: t.needs for t in model.targets})
         if model.domain
         else {}
     )
@@ -119,7 +133,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             AxleboxWarning,
             stacklevel=2,
         )
-    speed = float(np.nanmean(ride_speed(table))) if "vehicle.speed" in table.signals else None
+    speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None
     hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
     band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
     meta = {
@@ -138,7 +152,7 @@ def reconstruct_ride(table: RideTable, model: ModelFile) -> RideTable:
             },
         }
     }
-    return with_signals(table, extra, meta=meta)
+    return with_signals(table, {}, meta=meta)
 
 
 @dataclass(frozen=True)
@@ -169,7 +183,7 @@ def score_ride(
         if not name.startswith(RECON_PREFIX) or name.endswith(STD_SUFFIX):
             continue
         target = name[len(RECON_PREFIX) :]
-        truth = target if target.startswith("truth.") else "truth." + target
+        truth = truth_name(target)
         reference = truth if truth in table.signals else target
         if reference not in table.signals:
             continue
@@ -224,7 +238,7 @@ def score_ride(
 
 
 def _row_col(target: str) -> tuple[str, str] | None:
-    parts = target.removeprefix("truth.").split(".")
+    parts = measured_name(target).split(".")
     side = "left" if parts[0].endswith("left") else "right" if parts[0].endswith("right") else None
     axis = {"z": "Vertical", "y": "Lateral"}.get(parts[-1])
     if side is None or axis is None:

@@ -1,42 +1,62 @@
-"""Fitted reconstructions: one input signal each, by a multi-channel inverse or an inverted model.
+"""Fitted reconstructions: one input signal each, by any method's :class:`Reconstructor`.
 
-A :class:`Target` knows how to reconstruct one input signal (``ws1_left.force.z``,
-``truth.ws1_left.irr.z`` …) from a ride table, and how to serialise itself into the model file.
+A :class:`Target` knows which input signal it reconstructs (``ws1_left.force.z``,
+``truth.ws1_left.irr.z`` …), by which method and inverse, how well it validated and how
+uncertain it is. Every method's inverse — the multi-channel
+:class:`~axlebox.process.miso.MisoInverse` (``miso``, ``fir``, ``narx``) and the paper's
+:class:`~axlebox.process.siso.SisoInverse` — implements the :class:`Reconstructor` protocol;
+the model file (:mod:`axlebox.process.modelfile`) reads them back through the method registry
+(:data:`axlebox.process.methods.METHODS`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from axlebox.errors import ConfigError
 from axlebox.ingest import RideTable
-from axlebox.process.invert import Inverse
-from axlebox.process.invert import reconstruct as invert_reconstruct
-from axlebox.process.miso import FeatureSpec, MisoInverse
-from axlebox.process.rides import filled, ride_speed
-from axlebox.process.sysid import PolyModel
+from axlebox.process.tables import filled
+from axlebox.signals import SPEED
 
-__all__ = ["Target", "is_irregularity", "speed_for", "target_highpass"]
+__all__ = ["Reconstructor", "Target", "target_highpass"]
 
 FloatArray = NDArray[np.float64]
 
 
-def speed_for(table: RideTable, spec: FeatureSpec) -> FloatArray:
-    """The ride's speed where the features use it (``vel_v``, ``creep``), else zeros."""
-    if {"vel_v", "creep"} & set(spec.kinds):
-        return ride_speed(table)
-    return np.zeros(len(table))
+class Reconstructor(Protocol):
+    """What a fitted inverse of any method offers: read a ride, give the input back.
 
+    Implementations are frozen dataclasses of numbers (checked whole when a model file is
+    read) with a ``from_dict`` classmethod inverse to :meth:`to_dict`.
+    """
 
-def is_irregularity(name: str) -> bool:
-    """Rail geometry (``….irr.*``) rather than a force."""
-    return ".irr." in name
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The ride-table signals it reads."""
+        ...
+
+    @property
+    def reach(self) -> int:
+        """Samples it looks ahead and back: within that many of a gap or an end, its output
+        weighs bridged samples and is marked invalid."""
+        ...
+
+    def apply(self, table: RideTable) -> FloatArray:
+        """The reconstruction over the ride's grid, shape (n,)."""
+        ...
+
+    def describe(self) -> str:
+        """Structure and settings in one line."""
+        ...
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON numbers and strings (the model file's ``inverse`` entry)."""
+        ...
 
 
 def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArray:
@@ -49,36 +69,31 @@ def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArr
 class Target:
     """How one input signal is reconstructed, with its validation scores.
 
-    ``method`` is ``miso`` / ``fir`` / ``narx`` (a :class:`MisoInverse` in ``inverse``) or ``siso``
-    (a direct :class:`PolyModel` from ``output`` to the input's axle box, inverted by an
-    :class:`Inverse`).
+    ``method`` names the registry entry (:data:`axlebox.process.methods.METHODS`) that fitted
+    ``inverse``; ``uncertainty`` is σ(v) = a + b·|v| of the reconstruction error, from
+    cross-validation (empty: unknown).
     """
 
     name: str
     method: str
-    inverse: MisoInverse | Inverse
-    model: PolyModel | None = None
-    output: str | None = None
+    inverse: Reconstructor
     highpass_hz: float | None = None
     validation: Mapping[str, Any] = field(default_factory=dict)
-    offset: float = 0.0  # siso: the identification mean of the input (the static load)
-    #: σ(v) = a + b·|v| of the reconstruction error, from cross-validation (empty: unknown)
     uncertainty: Mapping[str, Any] = field(default_factory=dict)
 
-    def reconstruct(self, table: RideTable) -> FloatArray:
-        """The reconstructed input over the ride's grid, shape (n,)."""
-        fs = table.rate_hz
-        if isinstance(self.inverse, MisoInverse):
-            chans = {c: filled(table, c)[0] for c in self.inverse.spec.channels}
-            return self.inverse.apply(chans, speed_for(table, self.inverse.spec), fs=fs)
-        assert self.output is not None
-        y, _ = filled(table, self.output)
-        return np.asarray(invert_reconstruct(self.inverse, y - y.mean())) + self.offset
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The ride-table signals the reconstruction reads."""
+        return self.inverse.needs
 
     @property
     def reach(self) -> int:
-        """Samples the reconstruction looks ahead and back (a multi-channel inverse's lags)."""
-        return self.inverse.spec.lags if isinstance(self.inverse, MisoInverse) else 0
+        """Samples the reconstruction looks ahead and back."""
+        return self.inverse.reach
+
+    def reconstruct(self, table: RideTable) -> FloatArray:
+        """The reconstructed input over the ride's grid, shape (n,)."""
+        return self.inverse.apply(table)
 
     def std(self, table: RideTable) -> FloatArray | None:
         """The standard deviation of the reconstruction error over the ride's grid, shape (n,):
@@ -87,22 +102,18 @@ class Target:
             return None
         a, b = float(self.uncertainty["a"]), float(self.uncertainty["b"])
         lo, hi = self.uncertainty["speed_range_mps"]
-        if b == 0.0 or "vehicle.speed" not in table.signals:
+        if b == 0.0 or SPEED not in table.signals:
             v = np.full(len(table), 0.5 * (lo + hi))
         else:
-            v = np.abs(filled(table, "vehicle.speed")[0])
+            v = np.abs(filled(table, SPEED)[0])
         return np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
 
     def describe(self) -> str:
-        """Structure and orders in one line, e.g. ``arx(na=3, nb=10, nk=0), reflect``."""
-        if isinstance(self.inverse, MisoInverse):
-            spec = self.inverse.spec
-            return (
-                f"{self.method}(lags=±{spec.lags}, ridge={self.inverse.ridge:g}, "
-                f"{len(spec.channels)} channels, features {'+'.join(spec.kinds)})"
-            )
-        structure = self.validation.get("structure") or "polynomial model"
-        return f"siso {structure}, {self.inverse.method} inverse"
+        """Method, structure and settings in one line, e.g. ``siso arx(na=3, nb=10, nk=0),
+        reflect inverse`` or ``miso(lags=±5, ridge=0.001, 15 channels, features acc+vel)``."""
+        if self.method == "siso":
+            return f"siso {self.inverse.describe()}"
+        return f"{self.method}({self.inverse.describe()})"
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -114,53 +125,4 @@ class Target:
         }
         if self.uncertainty:
             out["uncertainty"] = dict(self.uncertainty)
-        if self.model is not None:
-            out["model"] = self.model.to_dict()
-            out["output"] = self.output
-            out["offset"] = self.offset
         return out
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], *, where: str) -> Target:
-        try:
-            method = str(d["method"])
-            if method in ("miso", "fir", "narx"):
-                inverse: MisoInverse | Inverse = MisoInverse.from_dict(d["inverse"])
-                model = None
-            elif method == "siso":
-                inverse = Inverse.from_dict(dict(d["inverse"]))
-                model = PolyModel.from_dict(dict(d["model"]))
-            else:
-                raise ConfigError(f"{where}: unknown method {method!r} for target {d['name']!r}")
-            return cls(
-                name=str(d["name"]),
-                method=method,
-                inverse=inverse,
-                model=model,
-                output=d.get("output"),
-                highpass_hz=d.get("highpass_hz"),
-                validation=dict(d.get("validation", {})),
-                offset=float(d.get("offset", 0.0)),
-                uncertainty=_uncertainty(d.get("uncertainty") or {}, where, str(d["name"])),
-            )
-        except (KeyError, TypeError, ValueError) as err:
-            if isinstance(err, ConfigError):
-                raise
-            raise ConfigError(f"{where}: invalid target entry ({err!r})") from err
-
-
-def _uncertainty(d: Mapping[str, Any], where: str, name: str) -> dict[str, Any]:
-    """The ``uncertainty`` entry of a target, checked: σ(v) = a + b·v positive on its range."""
-    if not d:
-        return {}
-    try:
-        a, b = float(d["a"]), float(d["b"])
-        lo, hi = (float(x) for x in d["speed_range_mps"])
-    except (KeyError, TypeError, ValueError) as err:
-        raise ConfigError(f"{where}: invalid uncertainty of target {name!r} ({err!r})") from err
-    ok = all(np.isfinite([a, b, lo, hi])) and 0 <= lo <= hi and a + b * lo > 0 and a + b * hi > 0
-    if not ok:
-        raise ConfigError(
-            f"{where}: uncertainty of target {name!r} must be finite and positive on its speeds"
-        )
-    return dict(d)

@@ -19,8 +19,8 @@ import numpy as np
 from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import bandpass
-from axlebox.process.reconstruct import RECON_PREFIX, STD_SUFFIX
-from axlebox.process.rides import SPEED, filled, with_signals
+from axlebox.process.tables import filled, with_signals
+from axlebox.signals import RECON_PREFIX, SPEED, STD_SUFFIX
 
 __all__ = ["BAND_PREFIX", "observable_hz", "with_observable_truth", "with_uncertainty_band"]
 

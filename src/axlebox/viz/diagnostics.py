@@ -18,9 +18,11 @@ from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import Inverse
 from axlebox.process.modelfile import ModelFile
-from axlebox.process.rides import filled
+from axlebox.process.siso import SisoInverse
 from axlebox.process.sysid import PolyModel, arx, resid, stability_diagram
-from axlebox.process.targets import Target, is_irregularity, target_highpass
+from axlebox.process.tables import filled
+from axlebox.process.targets import Target, target_highpass
+from axlebox.signals import is_irregularity
 from axlebox.viz.series import parse_signal
 
 __all__ = [
@@ -149,14 +151,14 @@ def pole_zero(model: PolyModel, inverse: Inverse) -> PoleZero:
     )
 
 
-def _data(target: Target, table: RideTable) -> tuple[FloatArray, FloatArray] | None:
+def _data(
+    target: Target, siso: SisoInverse, table: RideTable
+) -> tuple[FloatArray, FloatArray] | None:
     """(y, u) of a SISO target on a ride, prepared as for the fit (mean removed)."""
-    if target.output is None or target.output not in table.signals:
-        return None
-    if target.name not in table.signals:
+    if siso.output not in table.signals or target.name not in table.signals:
         return None
     try:
-        y, _ = filled(table, target.output)
+        y, _ = filled(table, siso.output)
         u, _ = filled(table, target.name)
     except AxleboxError:
         return None
@@ -203,12 +205,13 @@ def _fmt(x: Any) -> str:
 
 def _target_text(target: Target, residuals: Residuals | None) -> str:
     lines = [f"## {target.name}", "", f"- method: **{target.method}**"]
-    model = target.model
-    if model is not None:
+    siso = target.inverse if isinstance(target.inverse, SisoInverse) else None
+    if siso is not None:
+        model = siso.model
         orders = " ".join(f"{k}={v}" for k, v in model.orders.items())
         lines += [
             f"- structure: **{model.structure}**, orders {orders}, Ts = {model.Ts:g} s",
-            f"- output (what the model sees): `{target.output}`",
+            f"- output (what the model sees): `{siso.output}`",
             f"- noise variance: {_fmt(model.noise_variance)}",
         ]
         if model.report is not None:
@@ -217,8 +220,8 @@ def _target_text(target: Target, residuals: Residuals | None) -> str:
                 f"- estimation: fit {rep.fit:.1f} %, FPE {_fmt(rep.fpe)}, AIC {_fmt(rep.aic)}, "
                 f"BIC {_fmt(rep.bic)}, N = {rep.n_samples}, d = {rep.n_params}"
             )
-    inv = target.inverse
-    if isinstance(inv, Inverse):
+    if siso is not None:
+        inv = siso.filter
         handled = ", ".join(_fmt(complex(z)) for z in inv.handled) or "none"
         lines += [
             f"- inverse: **{inv.method}**, preview {inv.preview} samples, Td = {inv.td:g}, "
@@ -252,10 +255,11 @@ def diagnose_target(target: Target, table: RideTable | None = None) -> TargetDia
         :data:`MAX_DIAGNOSTIC_SAMPLES` samples).
     """
     entity = target_entity(target.name)
-    model, inv = target.model, target.inverse
-    if model is None or not isinstance(inv, Inverse):
+    siso = target.inverse
+    if not isinstance(siso, SisoInverse):  # the plots are of a polynomial model and its inverse
         return TargetDiagnostics(entity, target.name, target.method, _target_text(target, None))
-    data = _data(target, table) if table is not None else None
+    model, inv = siso.model, siso.filter
+    data = _data(target, siso, table) if table is not None else None
     residuals = _residuals(model, *data) if data is not None else None
     stability = _stability(model, *data) if data is not None else None
     return TargetDiagnostics(

@@ -495,7 +495,7 @@ def write_recordings(
     list of Path
         The recordings written, in input order.
     """
-    from axlebox.process.rides import load_ride
+    from axlebox.ingest import load_ride
 
     model = load_model(model_path) if model_path is not None else None
     out = Path(out_dir)

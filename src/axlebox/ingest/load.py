@@ -1,0 +1,24 @@
+"""One ride from whatever a user points at: a ride table (Parquet) or an MCAP log."""
+
+from __future__ import annotations
+
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from axlebox.errors import DataError
+from axlebox.ingest.ride import read_ride
+from axlebox.ingest.table import RideTable
+from axlebox.ingest.write import read_ride_table
+
+__all__ = ["load_ride"]
+
+
+def load_ride(path: str | PathLike[str], **ingest_options: Any) -> RideTable:
+    """A ride table from Parquet (``axlebox ingest`` output) or straight from an MCAP log."""
+    p = Path(path)
+    if p.suffix.lower() == ".mcap":
+        return read_ride(p, **ingest_options)
+    if p.suffix.lower() == ".parquet":
+        return read_ride_table(p)
+    raise DataError(f"{p}: expected a ride table (.parquet) or an MCAP log (.mcap)")

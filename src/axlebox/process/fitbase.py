@@ -1,0 +1,113 @@
+"""What every fitting method shares: its log entries, its result, and the references it is
+trained and scored against (the way ``axlebox reconstruct`` scores: the truth where a ride has
+one, irregularities inside EN 13848 D1)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal
+
+from axlebox.ingest import RideTable
+from axlebox.process.invert import EN13848_BANDS
+from axlebox.process.tables import filled, ride_speed
+from axlebox.process.targets import Target, target_highpass
+from axlebox.signals import SPEED, is_irregularity, truth_name
+
+if TYPE_CHECKING:
+    from axlebox.process.options import FitOptions
+
+__all__ = [
+    "Candidate",
+    "FitContext",
+    "Fitted",
+    "bandpass_rows",
+    "d1_band",
+    "mean_speed",
+    "reference",
+    "scored_name",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated candidate: what it was and its validation score."""
+
+    target: str
+    method: str
+    description: str
+    pearson: float
+
+
+@dataclass(frozen=True)
+class FitContext:
+    """What one ``fit_targets`` call gives every method: the rides, the folds by ride (the
+    fixed split's validation rides as one fold), whether the final model is refitted on every
+    ride, the multi-channel methods' channels, the SISO output per target, the speed split's
+    identification and validation rides (SISO's structure search) and the options."""
+
+    tables: Sequence[RideTable]
+    folds: Sequence[Sequence[int]]
+    refit: bool
+    channels: tuple[str, ...]
+    outputs: Mapping[str, str]
+    ident: Sequence[RideTable]
+    valid: Sequence[RideTable]
+    options: FitOptions
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """One method's best candidate for one target: its cross-validated internal score, the
+    final target (refitted on every ride, or trained on the fixed split) and one target per
+    fold (trained without that fold's rides) for the scores ``reconstruct`` reports."""
+
+    score: float
+    target: Target
+    folds: tuple[Target | None, ...]  # None: the fold's refit failed (SISO: not invertible)
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def reference(
+    table: RideTable, name: str, highpass_hz: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    u, ok = filled(table, name)
+    if is_irregularity(name):
+        u = target_highpass(u, fs=table.rate_hz, highpass_hz=highpass_hz)
+    return u, ok
+
+
+def scored_name(table: RideTable, name: str) -> str:
+    """What a reconstruction of ``name`` is scored against, as ``reconstruct`` scores it: the
+    true signal where the ride has one (a simulation), else the (measured) signal itself."""
+    truth = truth_name(name)
+    return truth if truth in table.signals else name
+
+
+def mean_speed(table: RideTable) -> float:
+    """The ride's mean |speed| in m/s; NaN without a speed signal."""
+    if SPEED not in table.signals or not table.valid[SPEED].any():
+        return float("nan")
+    return float(np.mean(np.abs(ride_speed(table))))
+
+
+def d1_band(table: RideTable) -> tuple[float, float] | None:
+    """EN 13848 D1 in Hz at the ride's mean speed (None: no speed, or none of it visible)."""
+    v = mean_speed(table)
+    if not v > 0:
+        return None
+    lo_m, hi_m = EN13848_BANDS["D1"]
+    band = (v / hi_m, min(v / lo_m, 0.45 * table.rate_hz))
+    return band if band[0] < band[1] else None
+
+
+def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
+    """:func:`~axlebox.process.invert.bandpass` along the first axis (every column at once)."""
+    sos = signal.butter(4, band, btype="bandpass", fs=fs, output="sos")
+    return np.asarray(signal.sosfiltfilt(sos, x, axis=0))

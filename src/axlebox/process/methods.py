@@ -1,0 +1,79 @@
+"""The fitting methods: one table, name → how to fit, apply and read back its inverse.
+
+``fit_targets`` dispatches through :data:`METHODS`, the model file reads each target's
+``inverse`` entry back with the method's ``inverse.from_dict``, and the command line's
+``fit --method`` choices are its keys. A new method is one entry here: a fitter with the
+:data:`Fitter` signature and an inverse class implementing
+:class:`~axlebox.process.targets.Reconstructor`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+from axlebox.process.fit_multichannel import fit_multichannel, narx_lacks
+from axlebox.process.fit_siso import fit_siso_targets
+from axlebox.process.fitbase import Candidate, FitContext, Fitted
+from axlebox.process.miso import MisoInverse
+from axlebox.process.siso import SisoInverse
+
+__all__ = ["DEFAULT_METHODS", "METHODS", "Fitter", "Method"]
+
+#: ``fitter(targets, method name, context, log) → {target: Fitted}``; appends its candidates
+#: to the log; raises only for input errors (an ill-conditioned candidate is logged, not raised)
+Fitter = Callable[[Sequence[str], str, FitContext, list[Candidate]], dict[str, Fitted]]
+
+
+@dataclass(frozen=True)
+class Method:
+    """One fitting method.
+
+    ``lacks(channels, options)`` names the channels the method needs that a fit does not
+    have (a default method is then skipped, with a log entry; None: it needs none beyond the
+    targets' own).
+    """
+
+    name: str
+    summary: str
+    fit: Fitter
+    inverse: Any  # the Reconstructor class; ``inverse.from_dict`` reads the model file entry
+    lacks: Callable[[Sequence[str], Any], list[str]] | None = None
+
+
+METHODS: Mapping[str, Method] = MappingProxyType(
+    {
+        m.name: m
+        for m in (
+            Method(
+                "miso",
+                "multi-channel ridge inverse of accelerations, their integrals and speed terms",
+                fit_multichannel,
+                MisoInverse,
+            ),
+            Method(
+                "fir",
+                "two-sided FIR least squares of the accelerations (the floor)",
+                fit_multichannel,
+                MisoInverse,
+            ),
+            Method(
+                "narx",
+                "miso plus physics-informed corner terms (relative motion, friction, stages)",
+                fit_multichannel,
+                MisoInverse,
+                lacks=narx_lacks,
+            ),
+            Method(
+                "siso",
+                "the paper: a polynomial model to the own axle box, inverted",
+                fit_siso_targets,
+                SisoInverse,
+            ),
+        )
+    }
+)
+#: Compared by ``axlebox fit`` unless told otherwise
+DEFAULT_METHODS = ("miso", "fir", "narx")

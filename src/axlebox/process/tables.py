@@ -1,0 +1,83 @@
+"""How the numerics read and extend ride tables: gaps bridged, windows in reach, new columns."""
+
+from __future__ import annotations
+
+import dataclasses
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from axlebox.errors import DataError, InputError
+from axlebox.ingest import RideTable
+from axlebox.signals import SPEED
+
+__all__ = ["filled", "ride_name", "ride_speed", "with_signals", "within_reach"]
+
+FloatArray = NDArray[np.float64]
+
+
+def ride_name(table: RideTable) -> str:
+    """The ride's id from its metadata, else its source file name (for messages and keys)."""
+    return str(table.meta.get("ride_id") or table.meta.get("source", {}).get("name", "ride"))
+
+
+def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A signal with its gaps bridged linearly (ends held), and the validity mask.
+
+    Filters need contiguous samples; scores use only the valid ones.
+    """
+    if name not in table.signals:
+        raise InputError(f"ride {ride_name(table)} has no signal {name!r}")
+    x = np.asarray(table.signals[name], dtype=np.float64)
+    ok = np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
+    if not ok.any():
+        raise DataError(f"ride {ride_name(table)}: signal {name!r} has no valid sample")
+    if ok.all():
+        return x, ok
+    idx = np.arange(x.size)
+    return np.interp(idx, idx[ok], x[ok]), ok
+
+
+def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:
+    """Samples whose whole window ``[t − reach, t + reach]`` is valid and inside the ride.
+
+    A two-sided filter of ±``reach`` samples is only as good as its inputs there: near a
+    gap or a ride's end it weighs bridged or missing samples.
+    """
+    if reach <= 0:
+        return ok.copy()
+    bad = np.concatenate([np.ones(reach, bool), ~ok, np.ones(reach, bool)]).astype(np.int64)
+    c = np.concatenate([[0], np.cumsum(bad)])
+    window = c[2 * reach + 1 :] - c[: -(2 * reach + 1)]
+    return np.asarray(window == 0)
+
+
+def ride_speed(table: RideTable) -> FloatArray:
+    """Speed per sample, m/s (gaps bridged)."""
+    return filled(table, SPEED)[0]
+
+
+def with_signals(
+    table: RideTable,
+    extra: dict[str, tuple[FloatArray, NDArray[np.bool_], str]],
+    *,
+    meta: dict[str, Any] | None = None,
+) -> RideTable:
+    """A copy of the table with extra ``name → (values, valid, unit)`` signals (and metadata)."""
+    signals = dict(table.signals)
+    valid = dict(table.valid)
+    units = dict(table.units)
+    for name, (values, ok, unit) in extra.items():
+        signals[name] = np.where(ok, values, np.nan)
+        valid[name] = ok
+        units[name] = unit
+    order = sorted(signals)
+    return dataclasses.replace(
+        table,
+        signals=MappingProxyType({k: signals[k] for k in order}),
+        valid=MappingProxyType({k: valid[k] for k in order}),
+        units=MappingProxyType({k: units[k] for k in order}),
+        meta=MappingProxyType({**table.meta, **(meta or {})}),
+    )
