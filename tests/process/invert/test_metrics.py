@@ -71,7 +71,7 @@ def test_spectra_peak_coherence_and_db() -> None:
     [
         (lambda: pearson(U, U[:3]), r"same shape, got \(4,\) and \(3,\)"),
         (lambda: pearson(U, np.ones(4)), "constant"),
-        (lambda: fit_percent(np.ones(4), U), "u is constant"),
+        (lambda: fit_percent(np.ones(4), U), "y is constant"),
         (lambda: pearson(U.reshape(2, 2), U.reshape(2, 2)), r"shape \(n_samples,\)"),
         (lambda: pearson([1.0, np.nan], [1.0, 2.0]), "non-finite"),
         (lambda: bandpass(U, fs=150.0, band=(5.0, 1.0)), "band must satisfy"),

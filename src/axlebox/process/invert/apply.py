@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from scipy.signal import lfilter, sosfilt
 
 from axlebox.errors import InputError
-from axlebox.process.invert._checks import FloatArray, as_signal
+from axlebox.process.arrays import FloatArray, as_signal
 from axlebox.process.invert.inverse import Inverse
 
 __all__ = ["apply_inverse", "filter_like", "initial_state", "reconstruct", "state_size"]

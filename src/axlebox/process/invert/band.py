@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 from axlebox.errors import InputError
-from axlebox.process.invert._checks import positive
+from axlebox.process.arrays import positive
 
 __all__ = ["EN13848_BANDS", "ObservableBand", "highpass_cutoff", "observable_band"]
 

@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import sosfilt
 
 from axlebox.errors import InputError
-from axlebox.process.invert._checks import FloatArray, as_signal
+from axlebox.process.arrays import FloatArray, as_signal
 
 __all__ = [
     "FORMATS",

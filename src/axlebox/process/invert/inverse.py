@@ -75,7 +75,8 @@ from numpy.typing import ArrayLike
 from scipy.signal import butter, freqz, lfilter, zpk2sos
 
 from axlebox.errors import ConfigError, InputError
-from axlebox.process.invert._checks import ComplexArray, FloatArray, as_model, positive
+from axlebox.process.arrays import ComplexArray, FloatArray, positive
+from axlebox.process.invert.polynomials import as_model
 
 __all__ = ["METHODS", "SCHEMA", "Inverse", "invert", "split_zeros"]
 

@@ -19,7 +19,8 @@ from numpy.typing import ArrayLike
 from scipy.signal import butter, coherence, sosfiltfilt, welch
 
 from axlebox.errors import InputError
-from axlebox.process.invert._checks import FloatArray, as_signal, positive
+from axlebox.process.arrays import FloatArray, as_signal, positive
+from axlebox.process.sysid.criteria import fit_percent
 
 __all__ = [
     "Score",
@@ -56,15 +57,6 @@ def pearson(u: ArrayLike, u_hat: ArrayLike) -> float:
     r"""Pearson correlation of ``u`` and ``û``: the mean product of the standardised signals."""
     a, b = _pair(u, u_hat)
     return float(np.mean(standardize(a) * standardize(b)))
-
-
-def fit_percent(u: ArrayLike, u_hat: ArrayLike) -> float:
-    r"""NRMSE fit in %, ``100·(1 − ‖u − û‖/‖u − ū‖)``: 100 perfect, 0 as good as the mean."""
-    a, b = _pair(u, u_hat)
-    den = float(np.linalg.norm(a - a.mean()))
-    if den == 0.0:
-        raise InputError("u is constant: the fit is undefined")
-    return 100.0 * (1.0 - float(np.linalg.norm(a - b)) / den)
 
 
 def wavelength_band(speed: float, wavelengths: tuple[float, float]) -> tuple[float, float]:

@@ -46,7 +46,8 @@ from scipy.linalg import block_diag, solve_discrete_are
 from scipy.signal import tf2ss
 
 from axlebox.errors import InputError
-from axlebox.process.invert._checks import FloatArray, as_channels, as_model, positive
+from axlebox.process.arrays import FloatArray, as_channels, positive
+from axlebox.process.invert.polynomials import as_model
 
 __all__ = ["StateSpace", "StateSpaceEstimate", "akf_estimate", "gdm_estimate", "realise"]
 

@@ -51,7 +51,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import freqz
 
 from axlebox.errors import AxleboxWarning, InputError
-from axlebox.process.invert._checks import FloatArray, as_channels, as_model, positive
+from axlebox.process.arrays import FloatArray, as_channels, positive
+from axlebox.process.invert.polynomials import as_model
 
 __all__ = ["TikhonovResult", "tikhonov_deconvolve"]
 

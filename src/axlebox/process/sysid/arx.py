@@ -16,13 +16,8 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from axlebox.errors import OrderError
-from axlebox.process.sysid._signals import (
-    as_inputs,
-    as_output,
-    check_excitation,
-    check_order,
-    per_input,
-)
+from axlebox.process.arrays import as_inputs, as_output, check_order, per_input
+from axlebox.process.sysid._lagged import check_excitation
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.polymodel import PolyModel
 from axlebox.process.sysid.report import make_report, safe_fit

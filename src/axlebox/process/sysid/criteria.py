@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from axlebox.errors import InputError
+from axlebox.process.arrays import as_signal
 
 __all__ = ["CRITERIA", "aic", "aicc", "bic", "fit_percent", "fpe"]
 
@@ -39,8 +40,8 @@ def fit_percent(y: ArrayLike, yhat: ArrayLike) -> float:
     float
         100 for a perfect match, 0 for the mean, negative when worse than the mean.
     """
-    y_arr = np.asarray(y, dtype=np.float64)
-    yh = np.asarray(yhat, dtype=np.float64)
+    y_arr = as_signal(y, "y", min_len=2)
+    yh = as_signal(yhat, "yhat", min_len=2)
     if y_arr.shape != yh.shape:
         raise InputError(f"y and yhat must have the same shape, got {y_arr.shape} and {yh.shape}")
     den = float(np.linalg.norm(y_arr - y_arr.mean()))

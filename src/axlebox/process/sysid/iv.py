@@ -21,13 +21,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
 from axlebox.errors import OrderError
-from axlebox.process.sysid._signals import (
-    as_inputs,
-    as_output,
-    check_excitation,
-    check_order,
-    per_input,
-)
+from axlebox.process.arrays import as_inputs, as_output, check_order, per_input
+from axlebox.process.sysid._lagged import check_excitation
 from axlebox.process.sysid.arx import model_from_theta, regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.polymodel import PolyModel, bfilter

@@ -33,14 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
 from axlebox.errors import InputError, OrderError
-from axlebox.process.sysid._signals import (
-    as_inputs,
-    as_output,
-    check_excitation,
-    check_order,
-    per_input,
-    shifted,
-)
+from axlebox.process.arrays import as_inputs, as_output, check_order, per_input
+from axlebox.process.sysid._lagged import check_excitation, shifted
 from axlebox.process.sysid.arx import regressors, solve_qr, start_index
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.initial import INITIAL, FreeResponse, free_basis

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
 from axlebox.errors import ConfigError, InputError, OrderError
-from axlebox.process.sysid._signals import as_inputs, as_output
+from axlebox.process.arrays import as_inputs, as_output
 from axlebox.process.sysid.report import FitReport
 
 __all__ = ["SCHEMA", "Dynamics", "FreqResponse", "PoleInfo", "PolyModel", "damp"]

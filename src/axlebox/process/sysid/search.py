@@ -27,7 +27,8 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from axlebox.errors import InputError, OrderError
-from axlebox.process.sysid._signals import as_inputs, as_output, check_excitation, lagged
+from axlebox.process.arrays import as_inputs, as_output
+from axlebox.process.sysid._lagged import check_excitation, lagged
 from axlebox.process.sysid.arx import arx, model_from_theta
 from axlebox.process.sysid.criteria import CRITERIA, fit_percent
 from axlebox.process.sysid.pem import ESTIMATORS

@@ -14,7 +14,7 @@ from scipy.signal import welch
 from scipy.stats import norm
 
 from axlebox.errors import InputError
-from axlebox.process.sysid._signals import as_inputs, as_output
+from axlebox.process.arrays import as_inputs, as_output
 from axlebox.process.sysid.criteria import fit_percent
 from axlebox.process.sysid.polymodel import PolyModel
 

@@ -1,7 +1,7 @@
-"""Input checking and lag matrices shared by the estimators.
+"""Array arguments of the numerical functions, checked one way everywhere.
 
-Strict shapes (STYLE.md habit 6): ``y`` is ``(n_samples,)``; ``u`` is ``(n_samples,)`` or
-``(n_samples, n_inputs)``. Nothing is transposed or truncated silently; inputs are never mutated.
+Strict shapes (no silent transposing or truncating), finite values, copies (inputs are never
+mutated); errors name the argument and give the expected and the actual shape.
 """
 
 from __future__ import annotations
@@ -14,16 +14,19 @@ from numpy.typing import ArrayLike, NDArray
 from axlebox.errors import InputError, OrderError
 
 __all__ = [
+    "ComplexArray",
+    "FloatArray",
+    "as_channels",
     "as_inputs",
     "as_output",
-    "check_excitation",
+    "as_signal",
     "check_order",
-    "lagged",
     "per_input",
-    "shifted",
+    "positive",
 ]
 
 FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
 
 
 def _finite(x: FloatArray, name: str) -> None:
@@ -35,6 +38,32 @@ def _finite(x: FloatArray, name: str) -> None:
             f"{tuple(int(i) for i in idx) if idx.size > 1 else int(idx[0])}; "
             "remove or interpolate them before identification"
         )
+
+
+def as_signal(x: ArrayLike, name: str, *, min_len: int = 1) -> FloatArray:
+    """A finite 1-D float64 copy of ``x`` with at least ``min_len`` samples."""
+    arr = np.array(x, dtype=np.float64, copy=True)
+    if arr.ndim != 1:
+        raise InputError(f"{name} must have shape (n_samples,), got shape {arr.shape}")
+    if arr.shape[0] < min_len:
+        raise InputError(f"{name} needs at least {min_len} samples, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} has non-finite values (NaN or inf)")
+    return arr
+
+
+def as_channels(x: ArrayLike, name: str, *, min_len: int = 1) -> FloatArray:
+    """A finite 2-D float64 copy ``(n_samples, n_channels)``; 1-D means one channel."""
+    arr = np.array(x, dtype=np.float64, copy=True)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise InputError(f"{name} must have shape (n_samples, n_channels), got shape {arr.shape}")
+    if arr.shape[0] < min_len:
+        raise InputError(f"{name} needs at least {min_len} samples, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} has non-finite values (NaN or inf)")
+    return arr
 
 
 def as_output(y: ArrayLike, name: str = "y") -> FloatArray:
@@ -96,35 +125,9 @@ def per_input(value: object, n_inputs: int, name: str, *, minimum: int = 0) -> t
     return (one,) * n_inputs
 
 
-def check_excitation(u: FloatArray, nb: Sequence[int], name: str = "u") -> None:
-    """Raise InputError if an input that has B coefficients is constant."""
-    for i, n in enumerate(nb):
-        if n > 0:
-            col = u[:, i]
-            if np.ptp(col) == 0.0:
-                which = name if u.shape[1] == 1 else f"{name}[:, {i}]"
-                raise InputError(
-                    f"input {which} is constant ({col[0]!r}); a constant input cannot identify "
-                    f"B (nb={n}); use an exciting input, or detrend and set nb=0 for this input"
-                )
-
-
-def lagged(x: FloatArray, lags: Sequence[int] | range, start: int) -> FloatArray:
-    """Matrix whose column j is ``x[t - lags[j]]`` for ``t = start .. len(x)-1``."""
-    n = x.shape[0]
-    out = np.empty((n - start, len(lags)))
-    for j, lag in enumerate(lags):
-        out[:, j] = x[start - lag : n - lag]
-    return out
-
-
-def shifted(x: FloatArray, lags: Sequence[int] | range, out: FloatArray, col0: int) -> None:
-    """Write ``x[t - lag]`` (zero before the start) into columns ``col0..`` of ``out``."""
-    n = x.shape[0]
-    for j, lag in enumerate(lags):
-        c = col0 + j
-        if lag >= n:
-            out[:, c] = 0.0
-            continue
-        out[:lag, c] = 0.0
-        out[lag:, c] = x[: n - lag]
+def positive(value: float, name: str) -> float:
+    """``value`` as a float, checked finite and > 0."""
+    v = float(value)
+    if not np.isfinite(v) or v <= 0.0:
+        raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+    return v
