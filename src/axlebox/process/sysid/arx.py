@@ -167,25 +167,44 @@ def arx(
         )
     reg = regressors(yy, uu, na_, nb_, nk_, start)
     theta, inv_gram = solve_qr(reg.phi, reg.target, f"arx(na={na_}, nb={list(nb_)})")
-    e = reg.target - reg.phi @ theta
-    loss = float(e @ e) / n_used
-    model = model_from_theta(theta, na_, nb_, nk_, Ts=Ts, structure="arx")
-    rep = make_report(
-        method="arx",
-        loss=loss,
-        n_samples=n_used,
-        n_params=d,
-        fit=safe_fit(yy, lambda: model.simulate(uu)),
-        fit_prediction=fit_percent(reg.target, reg.target - e),
-        initial="drop",
-    )
+    model = estimated_model(theta, reg, yy, uu, na_, nb_, nk_, Ts=Ts, method="arx")
+    assert model.noise_variance is not None
     return model.replace(
-        noise_variance=loss,
-        covariance=loss * inv_gram,
-        report=rep,
+        covariance=model.noise_variance * inv_gram,
         input_names=None if input_names is None else tuple(input_names),
         output_name=output_name,
     )
+
+
+def estimated_model(
+    theta: FloatArray,
+    reg: _Regression,
+    y: FloatArray,
+    u: FloatArray,
+    na: int,
+    nb: Sequence[int],
+    nk: Sequence[int],
+    *,
+    Ts: float,
+    method: str,
+) -> PolyModel:
+    """The ARX-structured model of an estimate ``theta`` (least squares or instrumental
+    variables) on the regression ``reg``, with its noise variance (the one-step prediction
+    errors' mean square) and its fit report."""
+    e = reg.target - reg.phi @ theta
+    n_used = e.size
+    loss = float(e @ e) / n_used
+    model = model_from_theta(theta, na, nb, nk, Ts=Ts, structure="arx")
+    rep = make_report(
+        method=method,
+        loss=loss,
+        n_samples=n_used,
+        n_params=theta.size,
+        fit=safe_fit(y, lambda: model.simulate(u)),
+        fit_prediction=fit_percent(reg.target, reg.target - e),
+        initial="drop",
+    )
+    return model.replace(noise_variance=loss, report=rep)
 
 
 def model_from_theta(

@@ -23,10 +23,8 @@ from scipy.signal import lfilter
 from axlebox.errors import OrderError
 from axlebox.process.arrays import as_inputs, as_output, check_order, per_input
 from axlebox.process.sysid._lagged import check_excitation
-from axlebox.process.sysid.arx import model_from_theta, regressors, solve_qr, start_index
-from axlebox.process.sysid.criteria import fit_percent
+from axlebox.process.sysid.arx import estimated_model, regressors, solve_qr, start_index
 from axlebox.process.sysid.polymodel import PolyModel, bfilter
-from axlebox.process.sysid.report import make_report, safe_fit
 from axlebox.process.sysid.stability import stabilize
 
 __all__ = ["iv4"]
@@ -140,16 +138,4 @@ def iv4(
         reg_f = regressors(yf, uf, na_, nb_, nk_, s4)
         zeta_f = _instruments(xf, uf, na_, nb_, nk_, s4)
         theta = _iv_solve(reg_f.phi, zeta_f, reg_f.target, what)
-    e = reg.target - reg.phi @ theta
-    loss = float(e @ e) / n_used
-    model = model_from_theta(theta, na_, nb_, nk_, Ts=Ts, structure="arx")
-    rep = make_report(
-        method="iv4",
-        loss=loss,
-        n_samples=n_used,
-        n_params=d,
-        fit=safe_fit(yy, lambda: model.simulate(uu)),
-        fit_prediction=fit_percent(reg.target, reg.target - e),
-        initial="drop",
-    )
-    return model.replace(noise_variance=loss, report=rep)
+    return estimated_model(theta, reg, yy, uu, na_, nb_, nk_, Ts=Ts, method="iv4")
