@@ -51,7 +51,7 @@ def test_model_file_round_trip(demo, tmp_path):
     assert [t.name for t in model.targets] == list(DEMO_TARGETS)
     assert set(model.identification_rides).isdisjoint(model.validation_rides)
     d = json.loads(demo.model.read_text())
-    assert d["schema"] == "axlebox.model" and d["schema_version"] == 1
+    assert d["schema"] == "axlebox.model" and d["schema_version"] == 2
     again = tmp_path / "again.json"
     from axlebox.process.modelfile import save_model
 

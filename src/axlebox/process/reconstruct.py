@@ -55,7 +55,8 @@ FloatArray = NDArray[np.float64]
 
 def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTable:
     """The ride table with one ``recon.<target>`` column per target (and ``….std`` where the
-    target knows its uncertainty), valid where every channel it needs was valid in reach.
+    target knows its uncertainty), valid where every channel it needs was valid in reach, and
+    metadata ``reconstruction`` (methods, structures, the observable wavelength band).
 
     The numerical core of :func:`reconstruct_ride`, without the model file's bookkeeping
     (cross-validation reconstructs held-out rides with fold models through it).
@@ -94,7 +95,24 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
         std = target.std(table)
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
-    return with_signals(table, extra)
+    speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None
+    hp = next((t.highpass_hz for t in targets if t.highpass_hz), None)
+    band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
+    meta = {
+        "reconstruction": {
+            "targets": {t.name: t.method for t in targets},
+            "structures": {t.name: t.describe() for t in targets},
+            "observable": None
+            if band is None
+            else {
+                "lambda_min_m": band.lambda_min,
+                "lambda_max_m": band.lambda_max,
+                "coverage": band.coverage,
+                "text": band.describe(),
+            },
+        }
+    }
+    return with_signals(table, extra, meta=meta)
 
 
 def reconstruct_ride(
@@ -133,23 +151,14 @@ def reconstruct_ride(
             AxleboxWarning,
             stacklevel=2,
         )
-    speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None
-    hp = next((t.highpass_hz for t in model.targets if t.highpass_hz), None)
-    band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
+    rec = table.meta["reconstruction"]
     meta = {
         "reconstruction": {
             "model_sha256": model.sha256,
-            "targets": {t.name: t.method for t in model.targets},
-            "structures": {t.name: t.describe() for t in model.targets},
+            "targets": rec["targets"],
+            "structures": rec["structures"],
             "domain": domain,
-            "observable": None
-            if band is None
-            else {
-                "lambda_min_m": band.lambda_min,
-                "lambda_max_m": band.lambda_max,
-                "coverage": band.coverage,
-                "text": band.describe(),
-            },
+            "observable": rec["observable"],
         }
     }
     return with_signals(table, {}, meta=meta)
