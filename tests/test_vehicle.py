@@ -45,6 +45,26 @@ def test_builtin_text_is_loadable_as_a_user_file(tmp_path):
         ("[geometry]\njournal_half_spacing = 0.5\n", "journals are outboard"),
         ("[axle]\nsection_outboard = 0.3\n", "section_outboard must lie between"),
         ("[axle]\nbore = 0.2\n", "bore must be smaller"),
+        ("calibration = 3\n", r"\[calibration\] must be a table"),
+        ("[calibration]\nws2_left = [[1, 0], [0, 1]]\n", "unknown key calibration.ws2_left"),
+        (
+            "[calibration]\nws1_left = [1, 0, 0, 1]\n",
+            r"calibration.ws1_left must be a 2x2 matrix \[\[k11, k12\], \[k21, k22\]\]",
+        ),
+        ("[calibration]\nws1_left = [[1, 0, 0], [0, 1, 0]]\n", "must be a 2x2 matrix"),
+        ("[calibration]\nws1_right = [[1, 0], [0, 'one']]\n", "must hold numbers only"),
+        ("[calibration]\nws1_right = [[1, 0], [0, true]]\n", "must hold numbers only"),
+        ("[calibration]\nws1_left = [[1, 0], [0, nan]]\n", "must hold finite numbers"),
+        ("[calibration]\nws1_left = [[inf, 0], [0, 1]]\n", "must hold finite numbers"),
+        (
+            "[calibration]\nws1_left = [[6e8, 3e8], [1.2e9, 6e8]]\n",
+            r"calibration.ws1_left is singular or ill-conditioned \(condition number inf, at most "
+            r"1e\+06\): its rows cannot separate the vertical and the lateral force$",
+        ),
+        (
+            "[calibration]\nws1_left = [[6e8, 0], [0, 1e2]]\n",
+            r"ill-conditioned \(condition number 6e\+06,",
+        ),
     ],
 )
 def test_bad_vehicle_files(tmp_path, text, match):
@@ -65,6 +85,37 @@ def test_dict_round_trip_as_stored_in_ride_metadata():
     again = vehicle_from_dict(v.to_dict(), source="ride metadata")
     assert again.to_dict() == v.to_dict()
     assert again.source == "ride metadata"
+
+
+def test_a_calibration_rig_matrix_is_read_and_kept_in_the_ride_metadata(tmp_path):
+    f = tmp_path / "rig.toml"
+    f.write_text("[calibration]\nws1_left = [[6.7e8, 1e6], [3.6e8, -1.8e8]]\n")
+    v = load_vehicle(f)
+    assert v.calibration.ws1_left == ((6.7e8, 1e6), (3.6e8, -1.8e8))
+    assert v.calibration.ws1_right is None
+    d = v.to_dict()
+    assert d["calibration"] == {"ws1_left": [[6.7e8, 1e6], [3.6e8, -1.8e8]]}
+    assert vehicle_from_dict(d, source="ride metadata").calibration == v.calibration
+    assert "calibration" not in load_vehicle().to_dict()  # no rig: described as before
+
+
+def test_the_documented_calibration_is_the_lever_arms(tmp_path):
+    """fals.toml's commented [calibration] example is the built-in wagon's own statics."""
+    import numpy as np
+
+    from axlebox.process.forces import calibration_matrix
+
+    lines = [ln.removeprefix("# ") for ln in default_vehicle_toml().splitlines()]
+    start = lines.index(next(ln for ln in lines if ln.startswith("[calibration]")))
+    body = [ln for ln in lines[start + 1 :] if ln.startswith("ws1_")][:2]
+    f = tmp_path / "doc.toml"
+    f.write_text("[calibration]\n" + "\n".join(body) + "\n")
+    rig = load_vehicle(f).calibration
+    v = load_vehicle()
+    ew = v.axle.youngs_modulus * v.axle.section_modulus
+    k = ew * calibration_matrix(v)
+    np.testing.assert_allclose(rig.ws1_left, k, rtol=1e-3, atol=1.0)
+    np.testing.assert_allclose(rig.ws1_right, np.diag([1.0, -1.0]) @ k, rtol=1e-3, atol=1.0)
 
 
 # --- built-in wagons and the Y25-like suspension ------------------------------------------

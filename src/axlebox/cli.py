@@ -204,6 +204,20 @@ def cli(debug: bool) -> None:
     help="Standard deviation of the header-stamp jitter, 0 to 100 ms.",
 )
 @click.option("--vehicle-id", default="fals-01", show_default=True)
+@click.option(
+    "--route-id",
+    help="Route id of the line (default: line-<8 hex digits> of its geometry, the same for "
+    "every stretch of one line, another for another line). Never give one line's id to another.",
+)
+@click.option(
+    "--strain-form",
+    type=click.Choice(["bridge", "bend"]),
+    default="bridge",
+    show_default=True,
+    help="How the instrumented wheelset's strain is logged: bridge (rotating bridge pairs "
+    "a/b per section, /ws1_<side>/strain) or bend (one de-rotated, signed bending strain per "
+    "section, /ws1_<side>/bending).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 def simulate(
     out_dir: Path,
@@ -224,9 +238,16 @@ def simulate(
     route_length_m: float | None,
     acc_errors: tuple[float, float, float] | None,
     strain_gain_error: float,
+    route_id: str | None,
+    strain_form: str,
     as_json: bool,
 ) -> None:
-    """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth."""
+    """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth.
+
+    Ride ids are <vehicle id>-<tag>-r<index>, the tag six hex digits of a hash of everything
+    the rides are simulated from (seed, speeds, duration, line, stretch, vehicle, sensors):
+    the same command gives the same ids and bytes, any other command other ids.
+    """
     from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
     from axlebox.vehicle import BUILTIN_VEHICLES, builtin_vehicle
 
@@ -245,7 +266,10 @@ def simulate(
         acc_cross_axis=cross,
         acc_misalignment=misalign,
         strain_gain_error=strain_gain_error,
+        strain_form=strain_form,
     )
+    if route_id is not None and not route_id.strip():
+        raise click.BadParameter("must not be empty", param_hint="--route-id")
     written = []
     with _progress(rides, "simulating") as advance:
         for path in simulate_fleet(
@@ -263,13 +287,26 @@ def simulate(
             track_seed=track_seed,
             track_offset_m=track_offset_m,
             route_length_m=route_length_m,
+            route_id=route_id,
         ):
             written.append(path)
             advance(path.name)
+    routes = sorted({_simulated_route(p) for p in written})
     if as_json:
-        click.echo(json.dumps({"rides": [str(p) for p in written]}, indent=2))
+        click.echo(json.dumps({"rides": [str(p) for p in written], "routes": routes}, indent=2))
     else:
-        click.echo(f"wrote {len(written)} rides to {out_dir}")
+        click.echo(f"wrote {len(written)} rides to {out_dir} (route {', '.join(routes)})")
+
+
+def _simulated_route(path: Path) -> str:
+    """The route id recorded in a simulated ride's ``axlebox.ride`` metadata."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == "axlebox.ride":
+                return str(record.metadata.get("route_id", ""))
+    return ""
 
 
 @cli.command()

@@ -2,7 +2,9 @@
 
 The built-in file ``fals.toml`` (an empty Fals wagon) documents every parameter and its source;
 a user file overrides any subset of it. Unknown sections or keys and non-positive physical
-quantities are :class:`~axlebox.errors.ConfigError` naming the file and the key.
+quantities are :class:`~axlebox.errors.ConfigError` naming the file and the key. An optional
+``[calibration]`` table holds strain-to-force matrices from a calibration rig
+(:class:`Calibration`).
 
 Beside it lie other built-in wagons (:data:`BUILTIN_VEHICLES`, :func:`builtin_vehicle`), each a
 file that overrides a subset of ``fals.toml``: ``y25`` (the empty Fals on a Y25-like primary
@@ -13,6 +15,7 @@ loaded to 22.5 t per axle).
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -23,6 +26,9 @@ from axlebox.errors import ConfigError
 
 __all__ = [
     "BUILTIN_VEHICLES",
+    "CALIBRATED_WHEELS",
+    "MAX_CALIBRATION_CONDITION",
+    "Calibration",
     "G",
     "Vehicle",
     "builtin_vehicle",
@@ -158,6 +164,29 @@ class Sensors:
     speed_noise: float
 
 
+Matrix2 = tuple[tuple[float, float], tuple[float, float]]
+#: Wheels a calibration-rig matrix may be given for (the instrumented wheelset's).
+CALIBRATED_WHEELS = ("ws1_left", "ws1_right")
+#: Largest condition number accepted for a calibration-rig matrix.
+MAX_CALIBRATION_CONDITION = 1e6
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Strain-to-force matrices of a calibration rig, per wheel of wheelset 1 (optional).
+
+    ``K`` maps the two sections' bending strains (dimensionless; the signed ``bend`` channels,
+    or the bridge pairs' magnitudes) to the journal (axle-box) load P and the lateral contact
+    force Y (+ towards the left rail), N: ``[P, Y]ᵀ = K·[ε₁, ε₂]ᵀ``, ε₁ outboard, ε₂ inboard.
+    The vertical contact force is then ``Q = P + ½·m_ws·a_z`` as without a matrix (a rig that
+    loads the wheel at rest measures ``P = Q − ½·m_ws·g``). None: the lever arms of the
+    vehicle file (:func:`axlebox.process.forces.calibration_matrix`).
+    """
+
+    ws1_left: Matrix2 | None = None
+    ws1_right: Matrix2 | None = None
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """All parameters of the wagon model (SI units). Build with :func:`load_vehicle`."""
@@ -172,6 +201,7 @@ class Vehicle:
     axle: Axle
     sensors: Sensors
     source: str = "built-in"
+    calibration: Calibration = Calibration()
 
     @property
     def wheel_end_mass(self) -> float:
@@ -202,13 +232,17 @@ class Vehicle:
         """The parameters as a plain nested dict (the TOML layout).
 
         The keys of a structure that is switched off (``friction_*`` while μ = 0,
-        ``second_stage_*`` while k₂ = 0) are left out, so the linear wagon is described, and
+        ``second_stage_*`` while k₂ = 0, ``[calibration]`` without rig matrices) are left
+        out, so the linear wagon is described, and
         its rides' ``axlebox.vehicle`` metadata written, exactly as before those keys existed;
         :func:`vehicle_from_dict` reads such a dict back to the same vehicle.
         """
         out = dataclasses.asdict(self)
         out["vehicle"] = {"name": out.pop("name")}
         out.pop("source")
+        rig = {k: [list(row) for row in m] for k, m in out.pop("calibration").items() if m}
+        if rig:
+            out["calibration"] = rig
         susp = out["suspension"]
         for prefix, on in (
             ("friction_", self.suspension.has_friction),
@@ -264,6 +298,57 @@ _MAY_BE_ZERO = {
 }
 _BUILTIN_FILES = {"fals": "fals.toml", "y25": "y25.toml", "y25-loaded": "y25-loaded.toml"}
 BUILTIN_VEHICLES = tuple(_BUILTIN_FILES)
+
+
+def _calibration(entries: Any, where: str) -> Calibration:
+    """The ``[calibration]`` table: per wheel a finite, well-conditioned 2×2 matrix."""
+    if not isinstance(entries, dict):
+        raise ConfigError(f"{where}: [calibration] must be a table")
+    matrices: dict[str, Matrix2] = {}
+    for wheel, value in entries.items():
+        if wheel not in CALIBRATED_WHEELS:
+            raise ConfigError(
+                f"{where}: unknown key calibration.{wheel}; expected "
+                f"{' or '.join(CALIBRATED_WHEELS)}"
+            )
+        key = f"calibration.{wheel}"
+        rows = value if isinstance(value, list | tuple) else None
+        if (
+            rows is None
+            or len(rows) != 2
+            or not all(isinstance(r, list | tuple) and len(r) == 2 for r in rows)
+        ):
+            raise ConfigError(
+                f"{where}: {key} must be a 2x2 matrix [[k11, k12], [k21, k22]] (N per unit "
+                f"strain), got {value!r}"
+            )
+        flat = [x for r in rows for x in r]
+        if any(isinstance(x, bool) or not isinstance(x, int | float) for x in flat):
+            raise ConfigError(f"{where}: {key} must hold numbers only, got {value!r}")
+        if not all(math.isfinite(x) for x in flat):
+            raise ConfigError(f"{where}: {key} must hold finite numbers, got {value!r}")
+        a, b, c, d = (float(x) for x in flat)
+        cond = _condition(a, b, c, d)
+        if not cond <= MAX_CALIBRATION_CONDITION:
+            raise ConfigError(
+                f"{where}: {key} is singular or ill-conditioned (condition number {cond:.3g}, "
+                f"at most {MAX_CALIBRATION_CONDITION:.0e}): its rows cannot separate the "
+                "vertical and the lateral force"
+            )
+        matrices[wheel] = ((a, b), (c, d))
+    return Calibration(**matrices)
+
+
+def _condition(a: float, b: float, c: float, d: float) -> float:
+    """2-norm condition number of [[a, b], [c, d]] (inf when singular), without numpy."""
+    # singular values: s² are the eigenvalues of MᵀM, s_max·s_min = |det|
+    frob2 = a * a + b * b + c * c + d * d
+    det = abs(a * d - b * c)
+    if det == 0.0 or not math.isfinite(frob2):
+        return math.inf
+    root = math.sqrt(max(frob2 * frob2 - 4.0 * det * det, 0.0))
+    s_max = math.sqrt((frob2 + root) / 2.0)
+    return s_max * s_max / det
 
 
 def default_vehicle_toml() -> str:
@@ -327,6 +412,8 @@ def vehicle_from_dict(values: dict[str, Any], *, source: str) -> Vehicle:
     """
     base = tomllib.loads(default_vehicle_toml())
     where = source
+    values = dict(values)
+    calibration = _calibration(values.pop("calibration", {}), where)
     for section, entries in values.items():
         if section not in base:
             raise ConfigError(
@@ -352,7 +439,12 @@ def vehicle_from_dict(values: dict[str, Any], *, source: str) -> Vehicle:
                 raise ConfigError(f"{where}: {section}.{field.name} must be positive, got {value}")
             kwargs[field.name] = value
         parts[section] = cls(**kwargs)
-    vehicle = Vehicle(name=str(base["vehicle"].get("name", "vehicle")), source=where, **parts)
+    vehicle = Vehicle(
+        name=str(base["vehicle"].get("name", "vehicle")),
+        source=where,
+        calibration=calibration,
+        **parts,
+    )
     g = vehicle.geometry
     if g.journal_half_spacing <= g.contact_half_base:
         raise ConfigError(

@@ -42,6 +42,11 @@ from .conftest import make_messages, write_ros2
             ],
         ),
         (
+            "/ws1_right/bending",
+            "axlebox_msgs/msg/AxleBending",
+            ["ws1_right.bend.1", "ws1_right.bend.2"],
+        ),
+        (
             "/truth/ws2_right/contact",
             "geometry_msgs/msg/WrenchStamped",
             ["truth.ws2_right.force.x", "truth.ws2_right.force.y", "truth.ws2_right.force.z"],

@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 
@@ -114,6 +116,26 @@ def test_recorded_acceleration_is_scale_cross_rotation_times_true(rides_with_and
     np.testing.assert_allclose(gyro_got, gyro_true @ errors.rotation["frame"].T, atol=1e-15)
 
 
+def test_bend_sections_read_with_their_gain_error():
+    from axlebox.sim import RideSpec, draw_sensor_errors, load_vehicle, simulate_ride
+
+    spec = RideSpec("cal", duration_s=1.0, speed_mps=25.0, seed=6)
+    bend = {**ERRORS, "strain_form": "bend"}
+    clean = simulate_ride(spec, load_vehicle(), sensors=SensorOptions(**QUIET, strain_form="bend"))
+    spoilt = simulate_ride(spec, load_vehicle(), sensors=SensorOptions(**QUIET, **bend))
+    gains = draw_sensor_errors(SensorOptions(**bend), "fals-01").strain_gain
+    assert sorted(gains) == [f"ws1_{s}.bend.{k}" for s in ("left", "right") for k in "12"]
+    for side in ("left", "right"):
+        true = clean.topic(f"/ws1_{side}/bending").values
+        got = spoilt.topic(f"/ws1_{side}/bending").values
+        for j, k in enumerate("12"):
+            g = gains[f"ws1_{side}.bend.{k}"]
+            assert g != 1.0
+            np.testing.assert_allclose(got[:, j], g * true[:, j], rtol=1e-14, atol=0)
+    stored = json.loads(spoilt.metadata["axlebox.sensor_errors"]["json"])
+    assert stored["options"]["strain_form"] == "bend"
+
+
 def test_strain_bridges_read_with_their_gain_error(rides_with_and_without_errors):
     from axlebox.sim import draw_sensor_errors
 
@@ -163,6 +185,7 @@ def test_errors_belong_to_the_installation_and_are_recorded(rides_with_and_witho
     [
         ({"acc_scale_error": -0.01}, "acc_scale_error must be within 0..0.2"),
         ({"strain_gain_error": 0.5}, "strain_gain_error must be within 0..0.2"),
+        ({"strain_form": "rosette"}, "strain_form must be one of bridge, bend, got .rosette."),
         ({"acc_misalignment": 1.0}, "acc_misalignment must be within 0..0.2 rad"),
     ],
 )

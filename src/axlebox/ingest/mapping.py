@@ -22,7 +22,27 @@ Vector3[Stamped], Point[Stamped] ``<place>.<last>.{x,y,z}``                     
 Float64, Float32, Int*, UInt*   ``<place>.<last>`` (data)                            (none)
 Float64MultiArray etc.          ``<place>.<last>.<i>`` (data[i], i = 0, 1, ...)       (none)
 AxleStrain                      ``<place>.strain.{a1,b1,a2,b2}``                     1
+AxleBending                     ``<place>.bend.{1,2}`` (bend1, bend2)                1
 ==============================  ===================================================  ========
+
+Axle strain of the instrumented wheelset comes in one of two forms (what the force derivation,
+:mod:`axlebox.process.forces`, reads): the rotating bridge pairs ``ws1_<side>.strain.{a1,b1,a2,b2}``
+(bridges a and b 90° apart at section 1, outboard, and section 2, inboard of the wheel), or one
+de-rotated, *signed* bending strain per section, ``ws1_<side>.bend.1`` (outboard) and
+``ws1_<side>.bend.2`` (inboard), as many wheelset DAQs deliver it. Strain is dimensionless in
+the table; a DAQ's other topics map to either form with a file (below), e.g.::
+
+    [[signal]]
+    topic = "/daq/wheelset/left"   # e.g. std_msgs/Float64MultiArray [outboard, inboard]
+    field = "data[0]"
+    name = "ws1_left.bend.1"
+    from_unit = "ue"               # microstrain → strain
+
+    [[signal]]
+    topic = "/daq/wheelset/left"
+    field = "data[1]"
+    name = "ws1_left.bend.2"
+    from_unit = "ue"
 
 The simulator's ground-truth topics have their own rules: ``/truth/<ws>/contact`` →
 ``truth.<ws>.force.{x,y,z}`` (N), ``/truth/<ws>/irregularity`` → ``truth.<ws>.irr.{y,z}`` (m),
@@ -205,6 +225,11 @@ def _strain(place: str, leaf: str, stamped: bool) -> list[SignalSpec]:
     return [SignalSpec(_join(place, "strain", g), g, "1") for g in ("a1", "b1", "a2", "b2")]
 
 
+def _bending(place: str, leaf: str, stamped: bool) -> list[SignalSpec]:
+    place = place or leaf
+    return [SignalSpec(_join(place, "bend", k), f"bend{k}", "1") for k in "12"]
+
+
 def _multiarray(place: str, leaf: str, stamped: bool) -> list[SignalSpec]:
     return [SignalSpec(_join(place, leaf), "data[*]", "")]
 
@@ -236,6 +261,7 @@ _TYPE_RULES: dict[str, tuple[Callable[[str, str, bool], list[SignalSpec]], bool]
     "Point": (_vector("point"), False),
     "PointStamped": (_vector("point"), True),
     "AxleStrain": (_strain, True),
+    "AxleBending": (_bending, True),
     **dict.fromkeys(_SCALARS, (_scalar, False)),
     **dict.fromkeys((f"{t}MultiArray" for t in _SCALARS), (_multiarray, False)),
 }

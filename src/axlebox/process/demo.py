@@ -81,7 +81,6 @@ def run_demo(
             seed=seed + 1,
             duration_s=test_duration_s,
             speed_kmh=(45.0, 85.0),
-            route_id="line-2",
             first_index=train_rides,
         )
     )

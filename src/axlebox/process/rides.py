@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxWarning, ConfigError, DataError, InputError
 from axlebox.ingest import RideTable, read_ride, read_ride_table
-from axlebox.process.forces import bending_moment, wheel_forces
+from axlebox.process.forces import forces_from_strain, strain_channels, strain_signals
 from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
 
 __all__ = [
@@ -136,25 +136,31 @@ def with_signals(
 def with_measured_forces(
     table: RideTable, vehicle: Vehicle | None = None, *, lowpass_hz: float | None = None
 ) -> RideTable:
-    """Add ``ws1_{left,right}.force.{z,y}`` computed from the axle strain bridges.
+    """Add ``ws1_{left,right}.force.{z,y}`` computed from the axle strain.
 
-    Sides without the four strain signals and the axle-box vertical acceleration are skipped;
-    a table that already has the force signals keeps them.
+    Strain comes as the rotating bridge pairs ``ws1_<side>.strain.{a1,b1,a2,b2}`` or as the
+    signed section strains ``ws1_<side>.bend.{1,2}`` (:mod:`axlebox.process.forces`). Sides
+    without strain signals or without the axle-box vertical acceleration are skipped; a side
+    whose strain signals are not one complete set is a :class:`DataError`; a table that
+    already has the force signals keeps them.
     """
     if vehicle is None:
-        if not any(n.startswith("ws1_") and ".strain." in n for n in table.signals):
+        if not any(
+            n.startswith("ws1_") and (".strain." in n or ".bend." in n) for n in table.signals
+        ):
             return table
         vehicle = vehicle_of(table)
-    e, w = vehicle.axle.youngs_modulus, vehicle.axle.section_modulus
     extra = {}
     for side, box in _BOX.items():
-        needed = [f"ws1_{side}.strain.{k}" for k in ("a1", "b1", "a2", "b2")]
-        needed.append(f"{box}.acc.z")
-        if not all(n in table.signals for n in needed) or f"ws1_{side}.force.z" in table.signals:
+        form = strain_channels(table.signals, side, where=f"ride {ride_name(table)}")
+        if form is None or f"{box}.acc.z" not in table.signals:
             continue
+        if f"ws1_{side}.force.z" in table.signals:
+            continue
+        needed = [*strain_signals(side, form), f"{box}.acc.z"]
         if not all(np.any(table.valid[n]) for n in needed):
             warnings.warn(
-                f"ride {ride_name(table)}: a ws1_{side} strain bridge or axle-box "
+                f"ride {ride_name(table)}: a ws1_{side} strain channel or axle-box "
                 f"accelerometer has no valid sample; no measured ws1_{side} forces",
                 AxleboxWarning,
                 stacklevel=2,
@@ -163,10 +169,14 @@ def with_measured_forces(
         arrays = [filled(table, n) for n in needed]
         ok = np.logical_and.reduce([a[1] for a in arrays])
         s = [a[0] for a in arrays]
-        m1 = bending_moment(s[0], s[1], youngs_modulus=e, section_modulus=w)
-        m2 = bending_moment(s[2], s[3], youngs_modulus=e, section_modulus=w)
-        f = wheel_forces(
-            m1, m2, s[4], vehicle=vehicle, side=side, lowpass_hz=lowpass_hz, fs=table.rate_hz
+        f = forces_from_strain(
+            s[:-1],
+            s[-1],
+            form=form,
+            vehicle=vehicle,
+            side=side,
+            lowpass_hz=lowpass_hz,
+            fs=table.rate_hz,
         )
         extra[f"ws1_{side}.force.z"] = (f.vertical, ok, "N")
         extra[f"ws1_{side}.force.y"] = (f.lateral, ok, "N")

@@ -11,7 +11,13 @@ from axlebox.sim.fleet import fleet_rides, fleet_specs, simulate_fleet
 from axlebox.sim.mcap_out import ENCODINGS, write_ride
 from axlebox.sim.ride import WHEELS, RideSpec, SimulatedRide, Topic, simulate_ride
 from axlebox.sim.sensors import SensorErrors, SensorOptions, draw_sensor_errors
-from axlebox.sim.track import TRACK_CLASSES, TrackProfile, band_rms, synthesise_track
+from axlebox.sim.track import (
+    TRACK_CLASSES,
+    TrackProfile,
+    band_rms,
+    route_id_of,
+    synthesise_track,
+)
 from axlebox.vehicle import (
     BUILTIN_VEHICLES,
     Vehicle,
@@ -39,6 +45,7 @@ __all__ = [
     "fleet_rides",
     "fleet_specs",
     "load_vehicle",
+    "route_id_of",
     "simulate_fleet",
     "simulate_ride",
     "synthesise_track",

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -12,12 +16,18 @@ from axlebox.paths import output_path, safe_name
 from axlebox.sim.mcap_out import ENCODINGS, write_ride
 from axlebox.sim.ride import RideSpec, SimulatedRide, simulate_ride, track_length_needed
 from axlebox.sim.sensors import SensorOptions
-from axlebox.sim.track import TRACK_CLASSES, synthesise_track
+from axlebox.sim.track import TRACK_CLASSES, route_id_of, synthesise_track
 from axlebox.vehicle import Vehicle, load_vehicle
 
 __all__ = ["fleet_rides", "fleet_specs", "simulate_fleet"]
 
 DAY0_NS = 1_767_258_000_000_000_000  # 2026-01-01T09:00:00Z
+
+
+def _digest(values: dict[str, Any]) -> str:
+    """Six hex digits of the SHA-256 of ``values`` as canonical JSON (the ride ids' tag)."""
+    text = json.dumps(values, sort_keys=True, default=repr, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:6]
 
 
 def fleet_specs(
@@ -28,15 +38,20 @@ def fleet_specs(
     speed_kmh: tuple[float, float],
     speed_variation: float = 0.0,
     vehicle_id: str = "fals-01",
-    route_id: str = "line-1",
+    route_id: str | None = None,
     first_index: int = 0,
     track_offset_m: float = 0.0,
+    tag: str | None = None,
 ) -> list[RideSpec]:
     """Ride specifications: speeds spread evenly over the range, in a seeded random order.
 
     All rides run over the same route (one track, seeded by ``seed``) from seeded start
     positions within 200 m after ``track_offset_m``, so they overlap like repeated passes.
-    Ride ids are ``<vehicle_id>-r<first_index + k>``.
+    Ride ids are ``<vehicle_id>-<tag>-r<first_index + k>``: ``tag`` None is six hex digits of
+    a hash of these arguments, so another seed, speed range, stretch or route gives other ids
+    (:func:`fleet_rides` passes one that also covers the vehicle, the sensors and the track).
+    ``route_id`` None: named after the track (:func:`axlebox.sim.track.route_id_of`). The
+    noise of ride ``k`` is drawn from ``seed`` and its place in the fleet, not from its id.
     """
     if rides < 1:
         raise InputError(f"rides must be at least 1, got {rides}")
@@ -45,12 +60,24 @@ def fleet_specs(
         raise InputError(f"speed range must satisfy 5 <= low <= high <= 300 km/h, got {lo}..{hi}")
     if not 0 <= track_offset_m <= 1e6:
         raise InputError(f"track_offset_m must be within 0..1e6 m, got {track_offset_m}")
+    if tag is None:
+        tag = _digest(
+            {
+                "rides": rides,
+                "seed": seed,
+                "duration_s": float(duration_s),
+                "speed_kmh": [float(lo), float(hi)],
+                "speed_variation": float(speed_variation),
+                "route_id": route_id,
+                "track_offset_m": float(track_offset_m),
+            }
+        )
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xF1EE7]))
     speeds = np.linspace(lo, hi, rides)[rng.permutation(rides)] / 3.6
     starts = rng.uniform(0.0, 200.0, size=rides)
     return [
         RideSpec(
-            ride_id=f"{vehicle_id}-r{first_index + k:03d}",
+            ride_id=f"{vehicle_id}-{tag}-r{first_index + k:03d}",
             vehicle_id=vehicle_id,
             route_id=route_id,
             start_time_ns=DAY0_NS + (first_index + k) * 3_600_000_000_000,
@@ -59,6 +86,7 @@ def fleet_specs(
             speed_variation=speed_variation,
             track_start_m=float(starts[k] + track_offset_m),
             seed=seed,
+            noise_key=f"{vehicle_id}-r{first_index + k:03d}",
         )
         for k in range(rides)
     ]
@@ -77,7 +105,7 @@ def simulate_fleet(
     track_class: str = "ore-high",
     sensors: SensorOptions | None = None,
     vehicle_id: str = "fals-01",
-    route_id: str = "line-1",
+    route_id: str | None = None,
     first_index: int = 0,
     track_seed: int | None = None,
     track_offset_m: float = 0.0,
@@ -124,7 +152,7 @@ def fleet_rides(
     track_class: str = "ore-high",
     sensors: SensorOptions | None = None,
     vehicle_id: str = "fals-01",
-    route_id: str = "line-1",
+    route_id: str | None = None,
     first_index: int = 0,
     track_seed: int | None = None,
     track_offset_m: float = 0.0,
@@ -132,13 +160,21 @@ def fleet_rides(
 ) -> Iterator[SimulatedRide]:
     """Simulate ``rides`` rides of one vehicle over one line, in memory; yields each ride.
 
+    Ride ids are ``<vehicle_id>-<tag>-r<index>``, the tag six hex digits of a hash of every
+    argument that shapes the rides (seed, speeds, durations, stretch, line, vehicle, sensors):
+    the same call gives the same ids (and bytes), any other call other ids.
+
     Parameters
     ----------
     vehicle
         The wagon (default the built-in empty Fals; ``axlebox.vehicle.builtin_vehicle("y25")``
         or ``"y25-loaded"`` for the Y25-like suspension, ``Vehicle.updated`` to vary it).
-    rides, duration_s, speed_variation, vehicle_id, route_id, first_index
+    rides, duration_s, speed_variation, vehicle_id, first_index
         As in :func:`fleet_specs`.
+    route_id
+        The line's route id (None: ``line-<8 hex digits>`` of its geometry,
+        :func:`axlebox.sim.track.route_id_of`: the same for every stretch of one line, another
+        for another line). A route id given here is a promise that it names this line only.
     seed
         Seeds the speeds' order, start positions, noise and (unless ``track_seed``) the track.
     speed_kmh
@@ -163,17 +199,18 @@ def fleet_rides(
             f"{', '.join([*TRACK_CLASSES, 'smooth'])}"
         )
     vehicle = vehicle or load_vehicle()
-    specs = fleet_specs(
-        rides=rides,
-        seed=seed,
-        duration_s=duration_s,
-        speed_kmh=speed_kmh,
-        speed_variation=speed_variation,
-        vehicle_id=vehicle_id,
-        route_id=route_id,
-        first_index=first_index,
-        track_offset_m=track_offset_m,
-    )
+    sensors = sensors or SensorOptions()
+    args: dict[str, Any] = {
+        "rides": rides,
+        "seed": seed,
+        "duration_s": duration_s,
+        "speed_kmh": speed_kmh,
+        "speed_variation": speed_variation,
+        "vehicle_id": vehicle_id,
+        "first_index": first_index,
+        "track_offset_m": track_offset_m,
+    }
+    specs = fleet_specs(**args, route_id=route_id)
     length = max(track_length_needed(s, vehicle) for s in specs)
     if route_length_m is not None:
         if route_length_m < length:
@@ -184,5 +221,20 @@ def fleet_rides(
     track = synthesise_track(
         length, track_class=track_class, seed=seed if track_seed is None else track_seed
     )
-    for spec in specs:
+    line = route_id_of(track)
+    tag = _digest(
+        {
+            "rides": rides,
+            "seed": seed,
+            "duration_s": float(duration_s),
+            "speed_kmh": [float(v) for v in speed_kmh],
+            "speed_variation": float(speed_variation),
+            "track_offset_m": float(track_offset_m),
+            "route_id": route_id,
+            "line": line,
+            "vehicle": vehicle.to_dict(),
+            "sensors": dataclasses.asdict(sensors),
+        }
+    )
+    for spec in fleet_specs(**args, route_id=route_id or line, tag=tag):
         yield simulate_ride(spec, vehicle, track=track, sensors=sensors)

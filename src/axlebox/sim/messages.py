@@ -1,7 +1,7 @@
 """Message types the simulator writes, in each encoding, and a vectorised ROS 2 CDR encoder.
 
 Standard ROS 2 types where one exists (sensor_msgs/msg/Imu, geometry_msgs/msg/TwistStamped,
-WrenchStamped, Vector3Stamped, PointStamped) and one documented type of our own for axle
+WrenchStamped, Vector3Stamped, PointStamped) and two documented types of our own for axle
 strain::
 
     # axlebox_msgs/msg/AxleStrain: bending strain of a rotating axle (dimensionless, not µε)
@@ -11,6 +11,12 @@ strain::
     float64 b1
     float64 a2
     float64 b2
+
+    # axlebox_msgs/msg/AxleBending: de-rotated, signed bending strain of an axle (dimensionless,
+    # not µε) at two cross-sections, as many instrumented-wheelset DAQs deliver it
+    std_msgs/Header header
+    float64 bend1  # outboard section (between journal and wheel)
+    float64 bend2  # inboard section (inboard of the wheel)
 
 Protobuf messages (package ``axlebox.msgs``) and JSON messages (with a JSON Schema) mirror the
 ROS field names one for one, so one mapping serves all three encodings.
@@ -113,6 +119,15 @@ KINDS: dict[str, MessageKind] = {
         "AxleStrain",
         ["a1", "b1", "a2", "b2"],
     ),
+    "bend": MessageKind(
+        "axlebox_msgs/msg/AxleBending",
+        "# De-rotated, signed bending strain of an axle (dimensionless, not microstrain) at two\n"
+        "# cross-sections: bend1 outboard (between journal and wheel), bend2 inboard of the wheel\n"
+        "std_msgs/Header header\nfloat64 bend1\nfloat64 bend2\n",
+        [_HEADER, _TIME],
+        "AxleBending",
+        ["bend1", "bend2"],
+    ),
 }
 
 
@@ -192,6 +207,10 @@ def _pool() -> descriptor_pool.DescriptorPool:
     msg(
         "AxleStrain",
         [("header", M, "Header", False)] + [(c, D, None, False) for c in ("a1", "b1", "a2", "b2")],
+    )
+    msg(
+        "AxleBending",
+        [("header", M, "Header", False)] + [(c, D, None, False) for c in ("bend1", "bend2")],
     )
     pool = descriptor_pool.DescriptorPool()
     pool.Add(f)

@@ -7,6 +7,7 @@ would record (with noise, drops and stamp jitter) and the ground truth, ready fo
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ from axlebox.sim.sensors import (
     SensorOptions,
     draw_sensor_errors,
 )
-from axlebox.sim.track import TrackProfile, synthesise_track
+from axlebox.sim.track import TrackProfile, route_id_of, synthesise_track
 from axlebox.vehicle import G, Vehicle
 
 __all__ = ["LEAD_IN_S", "WHEELS", "RideSpec", "SimulatedRide", "Topic", "simulate_ride"]
@@ -39,17 +40,25 @@ _CHUNK_OUT = 1500  # output samples integrated per chunk (bounds memory on long 
 
 @dataclass(frozen=True)
 class RideSpec:
-    """What to simulate. Times are int64 ns since the Unix epoch (UTC)."""
+    """What to simulate. Times are int64 ns since the Unix epoch (UTC).
+
+    ``route_id`` None names the route after the track the ride runs on
+    (:func:`axlebox.sim.track.route_id_of`), so a route id is never reused for another line.
+    ``noise_key`` is the text the ride's noise, drops and jitter are drawn from, with ``seed``
+    (None: the ride id); :func:`axlebox.sim.fleet_specs` sets it to the ride's place in its
+    fleet, so renaming a ride does not change its data.
+    """
 
     ride_id: str
     vehicle_id: str = "fals-01"
-    route_id: str = "line-1"
+    route_id: str | None = None
     start_time_ns: int = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z
     duration_s: float = 20.0
     speed_mps: float = 20.0
     speed_variation: float = 0.0
     track_start_m: float = 0.0
     seed: int = 0
+    noise_key: str | None = None
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.speed_mps <= 100.0:
@@ -65,7 +74,7 @@ class Topic:
     """One recorded topic: message kind, frame id, stamps and field values (one row each)."""
 
     name: str
-    kind: str  # imu, accel (an Imu without gyro), twist, wrench, vector3, point, strain
+    kind: str  # imu, accel (an Imu without gyro), twist, wrench, vector3, point, strain, bend
     frame_id: str
     stamp_ns: NDArray[np.int64]  # header stamps
     log_ns: NDArray[np.int64]  # when the logger received them
@@ -152,6 +161,8 @@ def simulate_ride(
         track = synthesise_track(
             track_length_needed(spec, vehicle), track_class=track_class, seed=spec.seed
         )
+    if spec.route_id is None:
+        spec = dataclasses.replace(spec, route_id=route_id_of(track))
     need = track_length_needed(spec, vehicle)
     if track.x[-1] < need:
         raise InputError(
@@ -227,6 +238,7 @@ _COLS += [
 ]
 for _side in ("left", "right"):
     _COLS += [f"ws1_{_side}.strain.{k}" for k in ("a1", "b1", "a2", "b2")]
+    _COLS += [f"ws1_{_side}.bend.{k}" for k in "12"]  # de-rotated, signed: M_v / (E·W)
 for _w in WHEELS:
     _COLS += [
         f"truth.{_w}.force.x",
@@ -313,6 +325,7 @@ def _channels(
         for s in range(2):
             out[:, _COL[f"ws1_{side}.strain.a{s + 1}"]] = (m_v[s] * cos + m_h[s] * sin) / ew
             out[:, _COL[f"ws1_{side}.strain.b{s + 1}"]] = (-m_v[s] * sin + m_h[s] * cos) / ew
+            out[:, _COL[f"ws1_{side}.bend.{s + 1}"]] = m_v[s] / ew
     for i, w in enumerate(WHEELS):
         out[:, _COL[f"truth.{w}.force.x"]] = fx[:, i]
         out[:, _COL[f"truth.{w}.force.y"]] = y[:, i]
@@ -328,7 +341,8 @@ def _assemble(
     spec: RideSpec, vehicle: Vehicle, out: FloatArray, sensors: SensorOptions, track_class: str
 ) -> SimulatedRide:
     """Split the decimated channels into topics; add noise, bias, drops and stamp jitter."""
-    rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x5E45, _stable(spec.ride_id)]))
+    key = spec.ride_id if spec.noise_key is None else spec.noise_key
+    rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x5E45, _stable(key)]))
     n = out.shape[0]
     fs = sensors.rate_hz
     t_ns = spec.start_time_ns + np.round(np.arange(n) * (1e9 / fs)).astype(np.int64)
@@ -379,6 +393,9 @@ def _assemble(
         [spoil(col(f"frame.gyro.{ax}"), noise.gyro_noise, noise.gyro_bias) for ax in "xyz"], 1
     )
     add("/frame/imu", "imu", "frame", np.hstack([gyro, acc]), t_ns, sensor=True)
+    # the bend form's noise has a stream of its own, and the bridges' noise is drawn in both
+    # forms: the two forms of a ride share everything else, noise, drops and jitter included
+    bend_rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0xBE4D, _stable(key)]))
     for side in ("left", "right"):
         strain = np.stack(
             [
@@ -387,7 +404,14 @@ def _assemble(
             ],
             1,
         )
-        add(f"/ws1_{side}/strain", "strain", f"ws1_{side}", strain, t_ns, sensor=True)
+        if sensors.strain_form == "bridge":
+            add(f"/ws1_{side}/strain", "strain", f"ws1_{side}", strain, t_ns, sensor=True)
+            continue
+        bend = np.stack([col(f"ws1_{side}.bend.{k}") for k in "12"], 1)
+        if sensors.noise:
+            bend = bend + bend_rng.normal(0.0, noise.strain_bias, size=2)
+            bend = bend + bend_rng.normal(0.0, noise.strain_noise, size=bend.shape)
+        add(f"/ws1_{side}/bending", "bend", f"ws1_{side}", bend, t_ns, sensor=True)
     step = max(1, round(fs / sensors.speed_rate_hz))
     speed = spoil(col("vehicle.speed")[::step], noise.speed_noise, 0.0)
     add("/vehicle/speed", "twist", "vehicle", speed[:, None], t_ns[::step], sensor=True)
@@ -408,7 +432,7 @@ def _assemble(
         "axlebox.ride": {
             "vehicle": spec.vehicle_id,
             "ride_id": spec.ride_id,
-            "route_id": spec.route_id,
+            "route_id": str(spec.route_id),
             "seed": str(spec.seed),
             "track_class": track_class,
             "start_time_ns": str(spec.start_time_ns),
@@ -419,6 +443,7 @@ def _assemble(
             "rate_hz": repr(fs),
             "drop_rate": repr(sensors.drop_rate),
             "jitter_s": repr(sensors.jitter_s),
+            "strain_form": sensors.strain_form,
             "simulator": "axlebox.sim",
         },
     }
@@ -431,6 +456,7 @@ def _assemble(
                         "acc_cross_axis": sensors.acc_cross_axis,
                         "acc_misalignment": sensors.acc_misalignment,
                         "strain_gain_error": sensors.strain_gain_error,
+                        "strain_form": sensors.strain_form,
                         "error_seed": sensors.error_seed,
                     },
                     **errors.to_dict(),

@@ -33,6 +33,8 @@ __all__ = [
     "DELAY_OUT",
     "OVERSAMPLE",
     "STRAIN_BRIDGES",
+    "STRAIN_FORMS",
+    "STRAIN_SECTIONS",
     "Decimator",
     "SensorErrors",
     "SensorOptions",
@@ -78,6 +80,13 @@ class SensorOptions:
     error_seed
         Which installation: the errors are drawn from ``(error_seed, vehicle id)``, so all rides
         of one vehicle share them and another vehicle id or seed gives others.
+    strain_form
+        How the instrumented wheelset's data-acquisition system delivers the axle strain:
+        ``"bridge"`` — two rotating full bridges 90° apart per section (``/ws1_<side>/strain``,
+        ``axlebox_msgs/msg/AxleStrain``: a1, b1, a2, b2) — or ``"bend"`` — one de-rotated,
+        signed bending strain per section (``/ws1_<side>/bending``,
+        ``axlebox_msgs/msg/AxleBending``: bend1 outboard, bend2 inboard). Both come from the
+        same moments; everything else in the ride is the same, noise included.
     """
 
     rate_hz: float = 150.0
@@ -91,6 +100,7 @@ class SensorOptions:
     acc_misalignment: float = 0.0
     strain_gain_error: float = 0.0
     error_seed: int = 0
+    strain_form: str = "bridge"
 
     @property
     def has_errors(self) -> bool:
@@ -118,6 +128,10 @@ class SensorOptions:
             value = getattr(self, name)
             if not 0 <= value <= 0.2:
                 raise InputError(f"{name} must be within 0..0.2 (relative), got {value}")
+        if self.strain_form not in STRAIN_FORMS:
+            raise InputError(
+                f"strain_form must be one of {', '.join(STRAIN_FORMS)}, got {self.strain_form!r}"
+            )
         if not 0 <= self.acc_misalignment <= 0.2:
             raise InputError(
                 f"acc_misalignment must be within 0..0.2 rad, got {self.acc_misalignment}"
@@ -128,6 +142,8 @@ ACCELEROMETERS = ("axlebox_fl", "axlebox_fr", "axlebox_rl", "axlebox_rr", "frame
 STRAIN_BRIDGES = tuple(
     f"ws1_{side}.strain.{k}" for side in ("left", "right") for k in ("a1", "b1", "a2", "b2")
 )
+STRAIN_SECTIONS = tuple(f"ws1_{side}.bend.{k}" for side in ("left", "right") for k in "12")
+STRAIN_FORMS = ("bridge", "bend")
 
 
 @dataclass(frozen=True)
@@ -168,7 +184,8 @@ def draw_sensor_errors(options: SensorOptions, vehicle_id: str) -> SensorErrors:
 
     Per accelerometer (:data:`ACCELEROMETERS`) three scale errors s ~ N(0, acc_scale_error),
     six cross-axis terms ~ N(0, acc_cross_axis) and a rotation vector θ ~ N(0,
-    acc_misalignment) per axis; per strain bridge (:data:`STRAIN_BRIDGES`) a gain 1 + g,
+    acc_misalignment) per axis; per strain bridge (:data:`STRAIN_BRIDGES`; with
+    ``strain_form="bend"`` per section, :data:`STRAIN_SECTIONS`) a gain 1 + g,
     g ~ N(0, strain_gain_error). M = diag(1 + s) · (I + X) · R(θ). The same unit normal draws
     are taken whichever errors are on, so switching one on leaves the others as they were.
     """
@@ -189,11 +206,12 @@ def draw_sensor_errors(options: SensorOptions, vehicle_id: str) -> SensorErrors:
         rot[place] = r
         acc[place].flags.writeable = False
         r.flags.writeable = False
-    gains = 1.0 + options.strain_gain_error * rng.standard_normal(len(STRAIN_BRIDGES))
+    gauges = STRAIN_BRIDGES if options.strain_form == "bridge" else STRAIN_SECTIONS
+    gains = 1.0 + options.strain_gain_error * rng.standard_normal(len(gauges))
     return SensorErrors(
         MappingProxyType(acc),
         MappingProxyType(rot),
-        MappingProxyType({b: float(g) for b, g in zip(STRAIN_BRIDGES, gains, strict=True)}),
+        MappingProxyType({b: float(g) for b, g in zip(gauges, gains, strict=True)}),
     )
 
 

@@ -25,6 +25,7 @@ different through the cross-level ``h``); both share the alignment.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,14 @@ from numpy.typing import NDArray
 
 from axlebox.errors import InputError
 
-__all__ = ["TRACK_CLASSES", "TrackClass", "TrackProfile", "band_rms", "synthesise_track"]
+__all__ = [
+    "TRACK_CLASSES",
+    "TrackClass",
+    "TrackProfile",
+    "band_rms",
+    "route_id_of",
+    "synthesise_track",
+]
 
 FloatArray = NDArray[np.floating[Any]]
 
@@ -119,6 +127,19 @@ class TrackProfile:
             np.interp(x, grid, self.right),
             np.interp(x, grid, self.alignment),
         )
+
+
+def route_id_of(track: TrackProfile) -> str:
+    """The route id the simulator gives a line: ``line-<8 hex digits>`` of its geometry.
+
+    The digits are the start of the SHA-256 of the profile itself (sample spacing, both rails
+    and the alignment), so rides over the same line get the same route id whatever stretch of
+    it they run, and a different line (another track seed, class or length) another one.
+    """
+    h = hashlib.sha256(f"axlebox.track dx={track.dx!r} n={track.left.size}".encode())
+    for profile in (track.left, track.right, track.alignment):
+        h.update(np.ascontiguousarray(profile, dtype="<f8").tobytes())
+    return f"line-{h.hexdigest()[:8]}"
 
 
 def _synth(
