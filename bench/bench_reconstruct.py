@@ -63,7 +63,6 @@ def main() -> None:
                 duration_s=d_test,
                 speed_kmh=(35, 95),
                 speed_variation=0.1,
-                route_id="line-2",
                 first_index=n_train,
             )
         )

@@ -27,7 +27,9 @@ def test_every_stage_wrote_its_output(demo):
     assert len(list((out / "rides").glob("*.mcap"))) == 5
     assert len(list((out / "tables").glob("*.parquet"))) == 5
     assert len(list((out / "recon").glob("*.parquet"))) == 5
-    assert [p.name for p in demo.recordings] == ["fals-01-r004.rrd"]
+    test_ride = demo.process.rides[-1]  # the one test ride: fals-01-<tag>-r004
+    assert test_ride.name.startswith("fals-01-") and test_ride.name.endswith("-r004.mcap")
+    assert [p.name for p in demo.recordings] == [f"{test_ride.stem}.rrd"]
     assert demo.recordings[0].stat().st_size > 10_000
     for name in ("samples", "rides", "segments", "passes", "alignments"):
         assert any((demo.dataset / name).rglob("*.parquet")), name

@@ -67,3 +67,31 @@ def tree() -> Callable[[Path], dict[str, bytes]]:
         return files
 
     return read
+
+
+def recorded_ride_id(log: Path) -> str:
+    """The ride id in a simulated log's ``axlebox.ride`` metadata."""
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:
+        (md,) = [m for m in make_reader(f).iter_metadata() if m.name == "axlebox.ride"]
+    return str(md.metadata["ride_id"])
+
+
+def same_id_other_content(log: Path, dest: Path, *, days: int = 0) -> Path:
+    """Another ride (other seed) under the ride id and file name of ``log``, ``days`` later.
+
+    The simulator gives every other ride another id; a fleet's logger need not, so the batch
+    must cope with a reused id.
+    """
+    import dataclasses
+
+    from axlebox.sim import fleet_specs, load_vehicle, simulate_ride, write_ride
+
+    (spec,) = fleet_specs(rides=1, seed=11, duration_s=3.0, speed_kmh=(30.0, 100.0))
+    spec = dataclasses.replace(
+        spec,
+        ride_id=recorded_ride_id(log),
+        start_time_ns=spec.start_time_ns + days * 86_400 * 10**9,
+    )
+    return write_ride(simulate_ride(spec, load_vehicle()), dest / log.name)

@@ -67,7 +67,7 @@ def test_an_empty_route_id_fails_its_log_alone(fleet: dict[str, Path], tmp_path:
     out = tmp_path / "out"
     code, stdout, stderr = _run(bad, good[0], "--model", fleet["model"], "--out", out)
     assert code == 1, stderr
-    assert f"FAILED {bad}: InputError: ride v-bad-r000: its" in stdout
+    assert f"FAILED {bad}: InputError: ride {bad.stem}: its" in stdout
     assert "route id is empty" in stdout
     assert not list((out / "datasets").rglob(f"{bad.stem}.parquet"))  # nothing of it exported
     for later in good[1:3]:  # the output directory is not poisoned: later batches are fine

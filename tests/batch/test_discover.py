@@ -39,8 +39,9 @@ def test_find_logs_errors(
 
 
 def test_identity_from_metadata_and_path(logs: Path, tmp_path: Path) -> None:
-    good = sorted((logs / "day").glob("fals-01-r*.mcap"))[0]
-    assert ride_identity(good) == ("fals-01", "2026-01-01", "fals-01-r000")
+    good = sorted((logs / "day").glob("fals-01-*.mcap"))[0]
+    assert good.stem.endswith("-r000")
+    assert ride_identity(good) == ("fals-01", "2026-01-01", good.stem)
     odd = tmp_path / "vehicle=wag on 7" / "2026-03-04" / "my ride.mcap"
     odd.parent.mkdir(parents=True)
     odd.write_bytes(b"not mcap")

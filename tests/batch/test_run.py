@@ -19,7 +19,7 @@ from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, RideTask, run_bat
 from axlebox.ingest import file_sha256, read_ride_table
 from axlebox.paths import safe_name
 from axlebox.process.modelfile import load_model
-from tests.batch.conftest import RIDES
+from tests.batch.conftest import RIDES, recorded_ride_id, same_id_other_content
 
 Tree = Callable[[Path], dict[str, bytes]]
 
@@ -167,8 +167,8 @@ def test_identifiers_from_files_cannot_escape(fleet: dict[str, Path], tmp_path: 
     assert len(report.ok) == 1
     written = [p for p in tmp_path.rglob("*") if p.is_file() and "logs" not in p.parts]
     assert written and all(out.resolve() in p.resolve().parents for p in written)
-    v, r = safe_name(vehicle, what="v"), safe_name(f"{vehicle}-r000", what="r")
-    assert v.startswith("ev_il-") and r.startswith("ev_il-r000-")
+    v, r = safe_name(vehicle, what="v"), safe_name(recorded_ride_id(path), what="r")
+    assert v.startswith("ev_il-") and r.startswith("ev_il-") and "-r000-" in r
     assert report.ok[0].outputs[0] == f"rides/vehicle={v}/date=2026-01-01/{r}.parquet"
     meta = read_ride_table(out / report.ok[0].outputs[0]).meta
     assert (meta["vehicle"], meta["ride_id"]) == (v, r)
@@ -184,7 +184,7 @@ def test_same_ride_id_from_two_files_gets_two_names(fleet: dict[str, Path], tmp_
     (tmp_path / "logs" / "b" / src.name).write_bytes(bytes(other))
     report = run_batch([tmp_path / "logs"], fleet["model"], tmp_path / "out", workers=1)
     names = sorted(r.name for r in report.results)
-    assert names[0] == "vehicle=fals-01/date=2026-01-01/fals-01-r000"
+    assert names[0] == f"vehicle=fals-01/date=2026-01-01/{src.stem}"
     assert names[1].startswith(names[0] + "-") and len(names[1]) == len(names[0]) + 9
 
 
@@ -209,8 +209,8 @@ def test_viz_writes_one_recording_per_ride(fleet: dict[str, Path], tmp_path: Pat
     assert report.exit_code == 0, report.summary()
     (r,) = report.ok
     assert "viz" in r.timings
-    assert "viz/vehicle=fals-01/date=2026-01-01/fals-01-r000.rrd" in r.outputs
-    assert (out / "viz/vehicle=fals-01/date=2026-01-01/fals-01-r000.rrd").stat().st_size > 0
+    assert f"viz/vehicle=fals-01/date=2026-01-01/{one[0].stem}.rrd" in r.outputs
+    assert (out / f"viz/vehicle=fals-01/date=2026-01-01/{one[0].stem}.rrd").stat().st_size > 0
 
 
 def test_a_second_batch_on_the_same_directory_is_refused(
@@ -325,8 +325,6 @@ def test_a_lost_dask_worker_fails_its_ride_only(fleet: dict[str, Path], tmp_path
 
 
 def test_a_changed_ride_is_redone(fleet: dict[str, Path], tmp_path: Path) -> None:
-    from axlebox.sim import simulate_fleet
-
     logs = tmp_path / "logs"
     logs.mkdir()
     for p in sorted(fleet["rides"].glob("*.mcap"))[:2]:
@@ -334,7 +332,9 @@ def test_a_changed_ride_is_redone(fleet: dict[str, Path], tmp_path: Path) -> Non
     out = tmp_path / "out"
     first = run_batch([logs], fleet["model"], out, workers=1)
     assert len(first.ok) == 2
-    (new,) = simulate_fleet(tmp_path / "new", rides=1, seed=11, duration_s=3.0)
+    (tmp_path / "new").mkdir()
+    first_log = sorted(logs.glob("*.mcap"))[0]
+    new = same_id_other_content(first_log, tmp_path / "new")
     target = logs / new.name  # the same ride id, other content
     before = (out / first.ok[0].outputs[0]).read_bytes()
     target.write_bytes(new.read_bytes())
@@ -411,10 +411,9 @@ def _rows(out: Path, dataset: str) -> int:
 def test_the_same_ride_id_from_another_log_in_a_later_run_overwrites_nothing(
     fleet: dict[str, Path], tmp_path: Path, tree: Tree
 ) -> None:
-    from axlebox.sim import simulate_fleet
-
     first = sorted(fleet["rides"].glob("*.mcap"))[0]
-    (other,) = simulate_fleet(tmp_path / "day2", rides=1, seed=11, duration_s=3.0)
+    (tmp_path / "day2").mkdir()
+    other = same_id_other_content(first, tmp_path / "day2")
     assert other.name == first.name  # the same vehicle and ride id, other content
     out = tmp_path / "out"
     a = run_batch([first], fleet["model"], out, workers=1)
@@ -425,7 +424,7 @@ def test_the_same_ride_id_from_another_log_in_a_later_run_overwrites_nothing(
     assert set(a.ok[0].outputs).isdisjoint(b.ok[0].outputs)
     assert {p: (out / p).read_bytes() for p in kept} == kept  # nothing of the first replaced
     (note,) = [n for n in b.notes if "is taken by" in n]
-    assert note.startswith(f"{other}: ride id fals-01-r000 of vehicle fals-01 is taken by {first}")
+    assert note.startswith(f"{other}: ride id {first.stem} of vehicle fals-01 is taken by {first}")
     assert _rows(out, "rides") == 2
     again = run_batch([first, other], fleet["model"], out, workers=1)  # stable names
     assert len(again.skipped) == 2 and not [n for n in again.notes if "is taken by" in n]
@@ -434,19 +433,14 @@ def test_the_same_ride_id_from_another_log_in_a_later_run_overwrites_nothing(
 def test_the_same_ride_id_on_another_date_keeps_both_date_partitions(
     fleet: dict[str, Path], tmp_path: Path
 ) -> None:
-    import dataclasses
-
-    from axlebox.sim import fleet_specs, load_vehicle, simulate_ride, write_ride
-
     first = sorted(fleet["rides"].glob("*.mcap"))[0]
-    (spec,) = fleet_specs(rides=1, seed=3, duration_s=3.0, speed_kmh=(60.0, 60.0))
-    spec = dataclasses.replace(spec, start_time_ns=spec.start_time_ns + 86_400 * 10**9)
-    nextday = write_ride(simulate_ride(spec, load_vehicle()), tmp_path / "d2" / first.name)
+    (tmp_path / "d2").mkdir()
+    nextday = same_id_other_content(first, tmp_path / "d2", days=1)
     out = tmp_path / "out"
     a = run_batch([first], fleet["model"], out, workers=1)
     b = run_batch([nextday], fleet["model"], out, workers=1)
-    assert a.ok[0].name == "vehicle=fals-01/date=2026-01-01/fals-01-r000"
-    assert b.ok[0].name.startswith("vehicle=fals-01/date=2026-01-02/fals-01-r000-")
+    assert a.ok[0].name == f"vehicle=fals-01/date=2026-01-01/{first.stem}"
+    assert b.ok[0].name.startswith(f"vehicle=fals-01/date=2026-01-02/{first.stem}-")
     assert all((out / o).is_file() for r in (a, b) for o in r.ok[0].outputs)
     dates = {p.parent.name for p in (out / "datasets" / "samples").rglob("*.parquet")}
     assert dates == {"date=2026-01-01", "date=2026-01-02"}

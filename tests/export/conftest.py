@@ -125,6 +125,18 @@ class Fleet:
     demo: object
     recon: tuple[RideTable, ...]
 
+    def ride(self, index: int) -> RideTable:
+        """The reconstruction of ride ``index`` (ids are ``fals-01-<tag>-r<index>``)."""
+        (table,) = [t for t in self.recon if str(t.ride_id).endswith(f"-r{index:03d}")]
+        return table
+
+    def ride_id(self, index: int) -> str:
+        return str(self.ride(index).ride_id)
+
+    def route_id(self, index: int) -> str:
+        """The route of ride ``index``: 0-5 ran over one line, the test ride 6 another."""
+        return str(self.ride(index).meta["route_id"])
+
 
 @pytest.fixture(scope="session")
 def fleet(tmp_path_factory) -> Fleet:

@@ -18,14 +18,15 @@ def test_export_reconstruction_tables_json(fleet, tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     (ride,) = summary["rides"]
-    assert ride["ride_id"] == "fals-01-r006" and ride["reconstructed"]
+    test_ride, line = fleet.ride_id(6), fleet.route_id(6)
+    assert ride["ride_id"] == test_ride and ride["reconstructed"]
     assert ride["files"] == [
-        str(out / d / "vehicle=fals-01/date=2026-01-01/fals-01-r006.parquet")
+        str(out / d / f"vehicle=fals-01/date=2026-01-01/{test_ride}.parquet")
         for d in ("samples", "rides", "segments")
     ]
     assert summary["passes"] == [
-        str(out / "passes/route=line-2/passes.parquet"),
-        str(out / "alignments/route=line-2/alignments.parquet"),
+        str(out / f"passes/route={line}/passes.parquet"),
+        str(out / f"alignments/route={line}/alignments.parquet"),
     ]
     seg = pd.read_parquet(out / "segments")
     assert set(seg.band) == {"D1", "D2", "D3"} and seg[seg.band == "D1"].std_m.notna().any()
@@ -51,7 +52,7 @@ def test_export_ride_tables_and_mcap_with_a_model(fleet, tmp_path):
     assert res.exit_code == 0, res.output
     assert res.stdout.splitlines()[-1] == f"wrote 2 rides and 2 pass files to {out}"
     rides = pd.read_parquet(out / "rides")
-    assert sorted(rides.ride_id) == ["fals-01-r000", "fals-01-r001"]
+    assert sorted(rides.ride_id) == [fleet.ride_id(0), fleet.ride_id(1)]
     assert rides.reconstructed.all() and rides.model_sha256.notna().all()
     assert (pd.read_parquet(out / "segments").segment_length_m == 25.0).all()
 

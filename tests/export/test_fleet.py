@@ -14,7 +14,7 @@ import pytest
 from axlebox.export import export_rides, ride_segments
 from axlebox.process.reconstruct import score_ride
 
-ERRORS = {"fals-01-r001": 7.3, "fals-01-r002": -12.1, "fals-01-r005": 20.0}
+ERRORS = {1: 7.3, 2: -12.1, 5: 20.0}  # start-position errors of rides r001, r002, r005, m
 
 
 def with_start_error(table, error_m):
@@ -26,7 +26,7 @@ def with_start_error(table, error_m):
 @pytest.fixture(scope="module")
 def exported(fleet, tmp_path_factory):
     root = tmp_path_factory.mktemp("fleet-dataset")
-    tables = [with_start_error(t, ERRORS.get(t.ride_id, 0.0)) for t in fleet.recon]
+    tables = [with_start_error(t, ERRORS.get(int(t.ride_id[-3:]), 0.0)) for t in fleet.recon]
     export_rides(tables, root)
     return root
 
@@ -69,7 +69,7 @@ def test_polars_answers_the_same_question(exported):
 
 
 def test_reconstructed_segment_statistics_match_the_true_profile(fleet):
-    (test_ride,) = [t for t in fleet.recon if t.ride_id == "fals-01-r006"]
+    test_ride = fleet.ride(6)
     truth = dict(test_ride.signals)
     valid = dict(test_ride.valid)
     for side in ("left", "right"):
@@ -90,20 +90,23 @@ def test_reconstructed_segment_statistics_match_the_true_profile(fleet):
 def test_rides_dataset_holds_scores_and_quality(fleet, exported):
     rides = pd.read_parquet(exported / "rides").set_index("ride_id")
     assert len(rides) == 7 and rides.reconstructed.all()
-    r = rides.loc["fals-01-r006"]
-    (t,) = [t for t in fleet.recon if t.ride_id == "fals-01-r006"]
+    r = rides.loc[fleet.ride_id(6)]
+    t = fleet.ride(6)
     expected = {s.target: s.pearson for s in score_ride(t)}
     assert {s["target"]: s["pearson"] for s in r.scores} == expected
-    assert r.route_id == "line-2" and r.source_sha256 == t.meta["source"]["sha256"]
+    assert r.route_id == fleet.route_id(6) != fleet.route_id(0)  # the test ride's other line
+    assert r.route_id.startswith("line-") and r.source_sha256 == t.meta["source"]["sha256"]
     assert r.coverage_d1 == pytest.approx(1.0) and r.coverage_d3 == pytest.approx(0.0)
 
 
-def test_passes_of_the_simulated_route_are_aligned(exported):
-    al = pd.read_parquet(exported / "alignments/route=line-1").set_index("ride_id")
+def test_passes_of_the_simulated_route_are_aligned(fleet, exported):
+    line = fleet.route_id(0)
+    assert {fleet.route_id(k) for k in range(6)} == {line}
+    al = pd.read_parquet(exported / f"alignments/route={line}").set_index("ride_id")
     assert al.aligned.all() and len(al) == 6
-    for ride, err in ERRORS.items():
-        assert al.loc[ride, "offset_m"] == pytest.approx(-err, abs=0.25)
-    rest = al.drop(index=list(ERRORS))
+    for k, err in ERRORS.items():
+        assert al.loc[fleet.ride_id(k), "offset_m"] == pytest.approx(-err, abs=0.25)
+    rest = al.drop(index=[fleet.ride_id(k) for k in ERRORS])
     assert (rest.offset_m.abs() < 0.25).all()
-    passes = pd.read_parquet(exported / "passes/route=line-1/passes.parquet")
+    passes = pd.read_parquet(exported / f"passes/route={line}/passes.parquet")
     assert passes[passes.band == "D1"].passes.max() >= 3

@@ -1,6 +1,7 @@
 """End to end: simulate, ingest, fit, reconstruct — through the library and the CLI."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -94,7 +95,8 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert "Vertical force" in res.output
-    assert (tmp_path / "recon" / "fals-01-r006.parquet").exists()
+    assert test[0].endswith("-r006.parquet")  # ride ids: fals-01-<tag>-r006
+    assert (tmp_path / "recon" / Path(test[0]).name).exists()
 
 
 def test_cli_siso_fit_names_the_structure(demo, tmp_path):
@@ -131,7 +133,7 @@ def test_cli_siso_fit_names_the_structure(demo, tmp_path):
         ),
         (
             ["fit", "{t}", "{t}", "--input", "ws9_left.force.z", "--out", "{tmp}/m.json"],
-            "axlebox: error: ride fals-01-r000 has no signal 'ws9_left.force.z'",
+            "axlebox: error: ride {r0} has no signal 'ws9_left.force.z'",
         ),
         (
             ["fit", "{t}", "--input", "ws1_left.force.z", "--out", "{tmp}/m.json"],
@@ -155,7 +157,7 @@ def test_cli_siso_fit_names_the_structure(demo, tmp_path):
 def test_cli_errors_are_one_line(demo, tmp_path, args, message):
     (tmp_path / "ride.csv").write_text("time,x\n")
     (tmp_path / "bad.json").write_text("{}")
-    fill = {"t": str(demo.tables[0]), "tmp": str(tmp_path)}
+    fill = {"t": str(demo.tables[0]), "tmp": str(tmp_path), "r0": demo.tables[0].stem}
     res = CliRunner().invoke(cli, [a.format(**fill) for a in args])
     assert res.exit_code == 1
     # progress lines may precede it on stderr; the error is one line, the last, no traceback

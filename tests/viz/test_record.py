@@ -158,11 +158,11 @@ def test_demo_multichannel_model_gives_text_only(demo, tmp_path):
 
 
 def test_mcap_input(demo, tmp_path):
-    (out,) = write_recordings(
-        [demo.tables[-1].parent.parent / "rides" / "fals-01-r006.mcap"], tmp_path
-    )
+    ride = demo.rides[-1]  # the test ride, fals-01-<tag>-r006.mcap
+    assert ride.name.endswith("-r006.mcap")
+    (out,) = write_recordings([ride], tmp_path)
     info, entities = read(out)
-    assert info["recording_id"] == "fals-01-r006" and "/acceleration/axlebox_fl" in entities
+    assert info["recording_id"] == ride.stem and "/acceleration/axlebox_fl" in entities
 
 
 def _empty(ride):

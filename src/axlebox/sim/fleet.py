@@ -236,5 +236,5 @@ def fleet_rides(
             "sensors": dataclasses.asdict(sensors),
         }
     )
-    for spec in fleet_specs(**args, route_id=route_id or line, tag=tag):
+    for spec in fleet_specs(**args, route_id=line if route_id is None else route_id, tag=tag):
         yield simulate_ride(spec, vehicle, track=track, sensors=sensors)
