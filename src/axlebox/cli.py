@@ -810,6 +810,15 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
     help="Track-segment length in m (e.g. 25 for peaks; 1 to 100 000).",
 )
 @click.option("--no-passes", is_flag=True, help="Skip the multi-pass tables of the routes.")
+@click.option(
+    "--on-conflict",
+    type=click.Choice(["error", "replace", "rename"]),
+    default="error",
+    show_default=True,
+    help="When a ride id of a vehicle is taken by another ride (another source log, by "
+    "SHA-256; the same log again is always a replace): refuse and write nothing, overwrite "
+    "it, or export under <ride id>-<8 hex digits of the log's SHA-256>.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 def export_(
     rides: tuple[Path, ...],
@@ -817,9 +826,15 @@ def export_(
     model_file: Path | None,
     segment_m: float,
     no_passes: bool,
+    on_conflict: str,
     as_json: bool,
 ) -> None:
-    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets."""
+    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets.
+
+    A dataset holds one ride per vehicle and ride id: exporting the same ride again replaces
+    it; a different ride under a ride id the dataset (or another input) has is refused unless
+    --on-conflict says otherwise.
+    """
     from axlebox.export import export_files
 
     with _progress(len(rides), "exporting") as advance:
@@ -830,6 +845,7 @@ def export_(
             segment_m=segment_m,
             passes=not no_passes,
             progress=advance,
+            on_conflict=on_conflict,
         )
     summary = {
         "dataset": str(out_dir),
@@ -840,6 +856,7 @@ def export_(
                 "route_id": d.route_id,
                 "samples": d.samples,
                 "reconstructed": d.reconstructed,
+                "renamed_from": d.renamed_from,
                 "files": [str(f) for f in d.files],
             }
             for d in done
@@ -851,6 +868,12 @@ def export_(
         return
     for d in done:
         click.echo(f"{d.source} -> {d.ride_id}: {d.samples} samples")
+        if d.renamed_from is not None:
+            click.echo(
+                f"axlebox: warning: {d.source}: ride id {d.renamed_from} is taken by another "
+                f"ride; exported as {d.ride_id}",
+                err=True,
+            )
         if not d.reconstructed:
             click.echo(
                 f"axlebox: warning: {d.source}: no reconstruction (give --model); "

@@ -10,6 +10,7 @@ from __future__ import annotations
 __all__ = [
     "AxleboxError",
     "AxleboxWarning",
+    "ClashError",
     "ConfigError",
     "DataError",
     "InputError",
@@ -31,6 +32,10 @@ class ConfigError(AxleboxError, ValueError):
 
 class DataError(AxleboxError, ValueError):
     """A data file (MCAP, Parquet) is unreadable, corrupt or lacks what is required."""
+
+
+class ClashError(AxleboxError, FileExistsError):
+    """An output's key (a ride id in a dataset) is taken by other content; nothing was written."""
 
 
 class OrderError(AxleboxError, ValueError):

@@ -17,13 +17,13 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from os import PathLike
 from pathlib import Path
 
 from axlebox.errors import InputError
 
-__all__ = ["check_not_inputs", "output_path", "safe_name"]
+__all__ = ["check_not_inputs", "clash_names", "output_path", "safe_name"]
 
 _SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 _UNSAFE_CHAR = re.compile(r"[^A-Za-z0-9._-]")
@@ -66,6 +66,17 @@ def safe_name(value: object, *, what: str) -> str:
     cleaned = _UNSAFE_CHAR.sub("_", text).lstrip("._-")[:80] or "id"
     digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
     return f"{cleaned}-{digest}"
+
+
+def clash_names(ride_id: str, sha256: str) -> Iterator[str]:
+    """The ids a ride whose id is taken by other content is renamed to, in order of preference.
+
+    ``<ride id>-<8 hex digits of its SHA-256>``, then 16, 32 and all 64 digits: the first that is
+    free (or already holds this content) is the ride's, stable from run to run. The batch and
+    ``export --on-conflict rename`` name clashes alike.
+    """
+    for n in (8, 16, 32, 64):
+        yield f"{ride_id}-{sha256[:n]}"
 
 
 def output_path(root: str | PathLike[str], *parts: str) -> Path:

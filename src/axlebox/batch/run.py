@@ -51,7 +51,7 @@ from axlebox.batch.work import (
     process_ride,
 )
 from axlebox.errors import InputError
-from axlebox.paths import check_not_inputs, output_path
+from axlebox.paths import check_not_inputs, clash_names, output_path
 
 __all__ = ["REPORT_NAME", "run_batch"]
 
@@ -154,7 +154,7 @@ def _names(
         ):
             ride_id = None  # the log's ride id changed since: a new claim
         if ride_id is None:
-            free = (f"{r.ride_id}-{r.sha256[:n]}" for n in (8, 16, 32))
+            free = clash_names(r.ride_id, r.sha256)
             ride_id = r.ride_id
             while (r.vehicle, ride_id) in owner:
                 ride_id = next(free, f"{r.ride_id}-{r.sha256}")

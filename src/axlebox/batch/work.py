@@ -250,7 +250,13 @@ def process_ride(task: RideTask) -> RideResult:
                 from axlebox.export import export_ride
 
                 with clock.stage("export"):
-                    written = export_ride(table, out / DATASETS_DIR, segment_m=task.segment_m)
+                    # the batch names clashes itself (run._names): a ride's name is its own
+                    written = export_ride(
+                        table,
+                        out / DATASETS_DIR,
+                        segment_m=task.segment_m,
+                        on_conflict="replace",
+                    )
                 outputs.extend(Path(p).resolve().relative_to(out).as_posix() for p in written)
             if task.viz:
                 from axlebox.viz import write_recording

@@ -12,11 +12,16 @@ Public functions
   with a model file when given) → :func:`export_ride` each, then :func:`update_passes`.
 - :func:`segment_stats`, :func:`align_profiles` — the computations, on plain arrays.
 
+One ride per vehicle and ride id: the same ride (source log, by SHA-256) exported again is
+replaced; a different one under a taken id is refused, replaces, or is renamed
+(``on_conflict``; :mod:`axlebox.export.clash`).
+
 Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, atomic writes;
-names by :func:`axlebox.paths.safe_name`), ``samples``, ``rides``, ``segments``, ``passes``,
-``write``, ``files``.
+names by :func:`axlebox.paths.safe_name`), ``clash`` (ride ids taken by other rides),
+``samples``, ``rides``, ``segments``, ``passes``, ``write``, ``files``.
 """
 
+from axlebox.export.clash import ON_CONFLICT, claim_ride_id
 from axlebox.export.files import ExportedRide, export_files
 from axlebox.export.passes import Alignment, align_profiles, update_passes
 from axlebox.export.schema import (
@@ -46,6 +51,7 @@ __all__ = [
     "DEFAULT_THRESHOLDS",
     "DX_M",
     "MIN_BAND_COVERAGE",
+    "ON_CONFLICT",
     "PASSES_COLUMNS",
     "RIDES_COLUMNS",
     "SAMPLES_HEAD",
@@ -57,6 +63,7 @@ __all__ = [
     "SegmentStats",
     "Thresholds",
     "align_profiles",
+    "claim_ride_id",
     "export_files",
     "export_ride",
     "export_rides",

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
+from axlebox.export.clash import Claim, claim_ride_id
 from axlebox.export.passes import update_passes
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds
-from axlebox.export.write import export_ride, ride_paths
+from axlebox.export.write import export_ride, renamed, ride_paths
 from axlebox.paths import check_not_inputs
 from axlebox.process.modelfile import load_model
 from axlebox.process.reconstruct import RECON_PREFIX, reconstruct_ride
@@ -36,6 +38,8 @@ class ExportedRide:
         Grid samples.
     reconstructed : bool
         Whether the exported table has ``recon.*`` columns (else its segments are empty).
+    renamed_from : str or None
+        The ride id it had, when a clash renamed it (``on_conflict="rename"``).
     """
 
     source: Path
@@ -44,6 +48,7 @@ class ExportedRide:
     files: tuple[Path, ...]
     samples: int
     reconstructed: bool
+    renamed_from: str | None = None
 
 
 def export_files(
@@ -55,8 +60,14 @@ def export_files(
     thresholds: Mapping[str, Thresholds] | None = None,
     passes: bool = True,
     progress: Callable[[str], None] | None = None,
+    on_conflict: str = "error",
 ) -> tuple[list[ExportedRide], list[Path]]:
     """Export every file in ``paths``; then rebuild the pass tables of the routes touched.
+
+    Two different rides under one vehicle and ride id — two inputs, or an input and a ride
+    already in the dataset — are a clash (:mod:`axlebox.export.clash`), settled by
+    ``on_conflict`` for every input before the first is written: a refused export writes
+    nothing. (Each input is read twice for it: once to name it, once to export it.)
 
     Inputs are reconstruction or ride tables (Parquet) or MCAP logs (ingested with the default
     options). With ``model``, every ride is reconstructed with that model file first (measured
@@ -80,32 +91,53 @@ def export_files(
         Rebuild the pass tables of the routes touched.
     progress : callable, optional
         Called with each input's file name when it is done.
+    on_conflict : {"error", "replace", "rename"}
+        When a ride id is taken by another ride (:func:`axlebox.export.export_ride`).
 
     Returns
     -------
     (list of ExportedRide, list of Path)
         The rides exported, and the pass files written.
+
+    Raises
+    ------
+    ClashError
+        ``on_conflict="error"`` and two different rides share a vehicle and ride id.
     """
     L = check_segment_m(segment_m)
     th = check_thresholds(thresholds)
     loaded = None if model is None else load_model(model)
+    claimed: dict[tuple[str, str], Claim] = {}
+    names = []
+    for p in paths:  # name every ride first: a clash must stop the export before any write
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # read again below, where its warnings count
+            table = load_ride(p)
+        name = claim_ride_id(
+            table, dataset_dir, on_conflict=on_conflict, source=str(p), claimed=claimed
+        )
+        check_not_inputs(ride_paths(renamed(table, name), dataset_dir), [*paths, model])
+        names.append(name)
     done = []
-    for p in paths:
+    for p, name in zip(paths, names, strict=True):
         src = Path(p)
         table = load_ride(src)
-        check_not_inputs(ride_paths(table, dataset_dir), [*paths, model])
+        before = str(table.meta.get("ride_id", src.stem))
+        table = renamed(table, name)
         if loaded is not None:
             table = reconstruct_ride(with_measured_forces(table), loaded)
-        files = export_ride(table, dataset_dir, segment_m=L, thresholds=th)
+        files = export_ride(table, dataset_dir, segment_m=L, thresholds=th, on_conflict="replace")
         route = table.meta.get("route_id")
+        ride_id = str(table.meta.get("ride_id", src.stem))
         done.append(
             ExportedRide(
                 src,
-                str(table.meta.get("ride_id", src.stem)),
+                ride_id,
                 None if route is None else str(route),
                 tuple(files),
                 len(table),
                 any(n.startswith(RECON_PREFIX) for n in table.signals),
+                None if ride_id == before else before,
             )
         )
         if progress:

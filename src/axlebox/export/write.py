@@ -11,6 +11,7 @@ from types import MappingProxyType
 import numpy as np
 
 from axlebox.errors import InputError
+from axlebox.export.clash import Claim, claim_ride_id
 from axlebox.export.dataset import date_of, ride_file, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
@@ -18,7 +19,15 @@ from axlebox.export.segments import Thresholds, check_segment_m, check_threshold
 from axlebox.ingest import RideTable
 from axlebox.paths import safe_name
 
-__all__ = ["DATASETS", "export_ride", "export_rides", "ride_keys", "ride_paths"]
+__all__ = [
+    "DATASETS",
+    "export_ride",
+    "export_rides",
+    "renamed",
+    "ride_keys",
+    "ride_paths",
+    "with_ride_id",
+]
 
 #: The per-ride datasets, in the order :func:`export_ride` writes them.
 DATASETS = ("samples", "rides", "segments")
@@ -76,17 +85,33 @@ def ride_paths(table: RideTable, dataset_dir: str | PathLike[str]) -> list[Path]
     return [ride_file(dataset_dir, n, vehicle=vehicle, date=date, ride=ride) for n in DATASETS]
 
 
+def with_ride_id(table: RideTable, ride_id: str) -> RideTable:
+    """The table under another ride id (its rows are exported with it)."""
+    if table.meta.get("ride_id") == ride_id:
+        return table
+    return dataclasses.replace(table, meta=MappingProxyType({**table.meta, "ride_id": ride_id}))
+
+
+def renamed(table: RideTable, name: str) -> RideTable:
+    """The table under the safe ride name ``name`` when that is not its own (a clash renamed
+    it, :func:`axlebox.export.clash.claim_ride_id`); else the table as it is."""
+    return table if name == ride_keys(table)[2] else with_ride_id(table, name)
+
+
 def export_ride(
     table: RideTable,
     dataset_dir: str | PathLike[str],
     *,
     segment_m: float = 200.0,
     thresholds: Mapping[str, Thresholds] | None = None,
+    on_conflict: str = "error",
 ) -> list[Path]:
     """Write one ride's rows into ``samples/``, ``rides/`` and ``segments/`` under ``dataset_dir``.
 
     Each dataset gets the file ``<dataset>/vehicle=<v>/date=<YYYY-MM-DD>/<ride>.parquet``,
-    written atomically; exporting the same ride again replaces its rows (never duplicates them).
+    written atomically; exporting the same ride again (the same source log, by SHA-256)
+    replaces its rows (never duplicates them); a *different* ride under a ride id the dataset
+    holds is refused unless ``on_conflict`` says otherwise (:mod:`axlebox.export.clash`).
     Rides are independent files, so parallel processes may export different rides at once;
     run :func:`axlebox.export.update_passes` afterwards for the multi-pass tables.
 
@@ -101,6 +126,9 @@ def export_ride(
         Segment length in m (default 200; e.g. 25 for peaks).
     thresholds : mapping of ``"D1"``/``"D2"``/``"D3"`` to Thresholds, optional
         Exceedance limits (default :data:`axlebox.export.DEFAULT_THRESHOLDS`).
+    on_conflict : {"error", "replace", "rename"}
+        When the ride id is taken by another ride: refuse (:class:`~axlebox.errors.ClashError`),
+        overwrite it, or export under ``<ride id>-<8 hex digits of the log's SHA-256>``.
 
     Returns
     -------
@@ -111,13 +139,15 @@ def export_ride(
     ------
     InputError
         On an empty table, a missing ride id, or invalid ``segment_m`` / ``thresholds``.
+    ClashError
+        The ride id is taken by another ride and ``on_conflict`` is ``"error"``.
     """
     L = check_segment_m(segment_m)
     th = check_thresholds(thresholds)
+    table = renamed(table, claim_ride_id(table, dataset_dir, on_conflict=on_conflict))
     vehicle, date, ride = ride_keys(table)
     if not table.meta.get("ride_id"):
-        meta = {**table.meta, "ride_id": _ride_id(table)}
-        table = dataclasses.replace(table, meta=MappingProxyType(meta))
+        table = with_ride_id(table, _ride_id(table))
     tables = {
         "samples": samples_table(table),
         "rides": ride_row(table),
@@ -136,8 +166,12 @@ def export_rides(
     segment_m: float = 200.0,
     thresholds: Mapping[str, Thresholds] | None = None,
     passes: bool = True,
+    on_conflict: str = "error",
 ) -> list[Path]:
     """:func:`export_ride` for each table, then (``passes=True``) the routes' pass tables.
+
+    Clashes (:mod:`axlebox.export.clash`) among the tables and with the dataset are settled
+    for all tables before the first is written, so a refused export writes nothing.
 
     Parameters
     ----------
@@ -151,6 +185,8 @@ def export_rides(
         Exceedance limits (default :data:`axlebox.export.DEFAULT_THRESHOLDS`).
     passes : bool
         Run :func:`axlebox.export.update_passes` for the routes of these tables afterwards.
+    on_conflict : {"error", "replace", "rename"}
+        As in :func:`export_ride`.
 
     Returns
     -------
@@ -159,10 +195,19 @@ def export_rides(
     """
     from axlebox.export.passes import update_passes
 
+    check_segment_m(segment_m)
+    check_thresholds(thresholds)
+    claimed: dict[tuple[str, str], Claim] = {}
+    named = [
+        renamed(t, claim_ride_id(t, dataset_dir, on_conflict=on_conflict, claimed=claimed))
+        for t in tables
+    ]
     written: list[Path] = []
     routes: set[str] = set()
-    for table in tables:
-        written += export_ride(table, dataset_dir, segment_m=segment_m, thresholds=thresholds)
+    for table in named:
+        written += export_ride(
+            table, dataset_dir, segment_m=segment_m, thresholds=thresholds, on_conflict="replace"
+        )
         if table.meta.get("route_id"):
             routes.add(str(table.meta["route_id"]))
     if passes and routes:
