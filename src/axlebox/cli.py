@@ -441,7 +441,9 @@ _STATICS_VEHICLE = click.option(
     "--vehicle",
     "vehicle_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
+    help="Vehicle TOML for the strain → force statics, and its calibration-rig [calibration] "
+    "matrices (default: the vehicle each ride names). Strain: ws1_<side>.bend.{1,2} (signed "
+    "sections, exact) or ws1_<side>.strain.{a1,b1,a2,b2} (rotating bridges, magnitudes).",
 )
 
 

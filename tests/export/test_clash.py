@@ -86,7 +86,7 @@ def test_the_same_id_on_another_date_is_the_same_key(tmp_path):
     export_ride(ride(SHA_A), tmp_path)
     later = ride(SHA_B, seed=1)
     later = dataclasses.replace(later, time=later.time + DAY)
-    with pytest.raises(ClashError, match="is already in .* from log.mcap"):
+    with pytest.raises(ClashError, match=r"is already in .* from log\.mcap"):
         export_ride(later, tmp_path)
     assert {p.parent.name for p in tmp_path.rglob("*.parquet")} == {"date=2026-01-01"}
 

@@ -1,8 +1,9 @@
 """The demo: a simulated fleet through the whole pipeline, like the paper's experiment.
 
 Eight 20 s rides at 30–100 km/h are simulated, ingested and used to fit (four identify, four
-validate, by speed); two 60 s rides on another stretch of line at speeds none of the eight had
-are reconstructed from their accelerations alone and scored against the simulator's truth.
+validate, by speed); two 60 s rides on another line (another route id) at speeds none of the
+eight had are reconstructed from their accelerations alone and scored against the simulator's
+truth.
 Contact forces are fitted on the forces *measured* by the instrumented wheelset (strain gauges
 → bending moments → forces, the paper's experiment and its Table 3); irregularities on the
 simulator's true rail profile (the paper's simulation and its Table 2).

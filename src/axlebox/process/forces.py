@@ -159,7 +159,7 @@ def strain_channels(names: Collection[str], side: str, *, where: str) -> str | N
     side
         ``"left"`` or ``"right"``.
     where
-        What the names belong to, for the message (``"ride fals-01-r000"``).
+        What the names belong to, for the message (``"ride fals-01-3f9a2c-r000"``).
 
     Raises
     ------
