@@ -207,6 +207,20 @@ def cli(debug: bool) -> None:
     help="Standard deviation of the header-stamp jitter, 0 to 100 ms.",
 )
 @click.option("--vehicle-id", default="fals-01", show_default=True)
+@click.option(
+    "--route-id",
+    help="Route id of the line (default: line-<8 hex digits> of its geometry, the same for "
+    "every stretch of one line, another for another line). Never give one line's id to another.",
+)
+@click.option(
+    "--strain-form",
+    type=click.Choice(["bridge", "bend"]),
+    default="bridge",
+    show_default=True,
+    help="How the instrumented wheelset's strain is logged: bridge (rotating bridge pairs "
+    "a/b per section, /ws1_<side>/strain) or bend (one de-rotated, signed bending strain per "
+    "section, /ws1_<side>/bending).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 def simulate(
     out_dir: Path,
@@ -227,9 +241,16 @@ def simulate(
     route_length_m: float | None,
     acc_errors: tuple[float, float, float] | None,
     strain_gain_error: float,
+    route_id: str | None,
+    strain_form: str,
     as_json: bool,
 ) -> None:
-    """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth."""
+    """Simulate rides of the vehicle-track model and write them as MCAP logs with ground truth.
+
+    Ride ids are <vehicle id>-<tag>-r<index>, the tag six hex digits of a hash of everything
+    the rides are simulated from (seed, speeds, duration, line, stretch, vehicle, sensors):
+    the same command gives the same ids and bytes, any other command other ids.
+    """
     from axlebox.sim import SensorOptions, load_vehicle, simulate_fleet
     from axlebox.vehicle import BUILTIN_VEHICLES, builtin_vehicle
 
@@ -248,7 +269,10 @@ def simulate(
         acc_cross_axis=cross,
         acc_misalignment=misalign,
         strain_gain_error=strain_gain_error,
+        strain_form=strain_form,
     )
+    if route_id is not None and not route_id.strip():
+        raise click.BadParameter("must not be empty", param_hint="--route-id")
     written = []
     with _progress(rides, "simulating") as advance:
         for path in simulate_fleet(
@@ -266,13 +290,26 @@ def simulate(
             track_seed=track_seed,
             track_offset_m=track_offset_m,
             route_length_m=route_length_m,
+            route_id=route_id,
         ):
             written.append(path)
             advance(path.name)
+    routes = sorted({_simulated_route(p) for p in written})
     if as_json:
-        click.echo(json.dumps({"rides": [str(p) for p in written]}, indent=2))
+        click.echo(json.dumps({"rides": [str(p) for p in written], "routes": routes}, indent=2))
     else:
-        click.echo(f"wrote {len(written)} rides to {out_dir}")
+        click.echo(f"wrote {len(written)} rides to {out_dir} (route {', '.join(routes)})")
+
+
+def _simulated_route(path: Path) -> str:
+    """The route id recorded in a simulated ride's ``axlebox.ride`` metadata."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == "axlebox.ride":
+                return str(record.metadata.get("route_id", ""))
+    return ""
 
 
 @cli.command()
@@ -407,7 +444,9 @@ _STATICS_VEHICLE = click.option(
     "--vehicle",
     "vehicle_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Vehicle TOML for the strain → force statics (default: the vehicle each ride names).",
+    help="Vehicle TOML for the strain → force statics, and its calibration-rig [calibration] "
+    "matrices (default: the vehicle each ride names). Strain: ws1_<side>.bend.{1,2} (signed "
+    "sections, exact) or ws1_<side>.strain.{a1,b1,a2,b2} (rotating bridges, magnitudes).",
 )
 
 
@@ -776,6 +815,15 @@ def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json
     help="Track-segment length in m (e.g. 25 for peaks; 1 to 100 000).",
 )
 @click.option("--no-passes", is_flag=True, help="Skip the multi-pass tables of the routes.")
+@click.option(
+    "--on-conflict",
+    type=click.Choice(["error", "replace", "rename"]),
+    default="error",
+    show_default=True,
+    help="When a ride id of a vehicle is taken by another ride (another source log, by "
+    "SHA-256; the same log again is always a replace): refuse and write nothing, overwrite "
+    "it, or export under <ride id>-<8 hex digits of the log's SHA-256>.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 def export_(
     rides: tuple[Path, ...],
@@ -783,9 +831,15 @@ def export_(
     model_file: Path | None,
     segment_m: float,
     no_passes: bool,
+    on_conflict: str,
     as_json: bool,
 ) -> None:
-    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets."""
+    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets.
+
+    A dataset holds one ride per vehicle and ride id: exporting the same ride again replaces
+    it; a different ride under a ride id the dataset (or another input) has is refused unless
+    --on-conflict says otherwise.
+    """
     from axlebox.export import export_files
 
     with _progress(len(rides), "exporting") as advance:
@@ -796,6 +850,7 @@ def export_(
             segment_m=segment_m,
             passes=not no_passes,
             progress=advance,
+            on_conflict=on_conflict,
         )
     summary = {
         "dataset": str(out_dir),
@@ -806,6 +861,7 @@ def export_(
                 "route_id": d.route_id,
                 "samples": d.samples,
                 "reconstructed": d.reconstructed,
+                "renamed_from": d.renamed_from,
                 "files": [str(f) for f in d.files],
             }
             for d in done
@@ -817,6 +873,12 @@ def export_(
         return
     for d in done:
         click.echo(f"{d.source} -> {d.ride_id}: {d.samples} samples")
+        if d.renamed_from is not None:
+            click.echo(
+                f"axlebox: warning: {d.source}: ride id {d.renamed_from} is taken by another "
+                f"ride; exported as {d.ride_id}",
+                err=True,
+            )
         if not d.reconstructed:
             click.echo(
                 f"axlebox: warning: {d.source}: no reconstruction (give --model); "
