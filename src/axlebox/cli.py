@@ -667,6 +667,12 @@ def demo(out_dir: Path, seed: int) -> None:
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
 @click.option(
+    "--viz-connect",
+    metavar="URL",
+    help="Also stream each ride's recording, as it is done, to the Rerun viewer or server at "
+    "this gRPC URL (rerun+http://host:port/proxy; implies --viz; checked before any ride).",
+)
+@click.option(
     "--verify",
     is_flag=True,
     help="Hash every log (default: trust the manifest's hash while size and mtime are unchanged).",
@@ -679,6 +685,7 @@ def batch(
     workers: int | None,
     scheduler: str | None,
     viz: bool,
+    viz_connect: str | None,
     verify: bool,
     as_json: bool,
 ) -> None:
@@ -695,7 +702,8 @@ def batch(
       0  every ride done (or skipped as done before)
       1  some rides failed: listed, with their errors; all others are done
       2  the batch itself failed: no logs, bad model file, output directory in use or
-         unwritable, Dask scheduler unreachable, the multi-pass tables failing
+         unwritable, Dask scheduler unreachable, the multi-pass tables failing,
+         the --viz-connect viewer not answering
     """
     from axlebox.batch import run_batch
 
@@ -707,6 +715,7 @@ def batch(
             workers=workers,
             scheduler=scheduler,
             viz=viz,
+            viz_connect=viz_connect,
             verify=verify,
             progress=lambda total: _progress(total, "batch"),
         )
@@ -725,8 +734,8 @@ def batch(
     "--out",
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Directory for the Rerun recordings, one <ride>.rrd each (created if missing).",
+    help="Directory for the Rerun recordings, one <ride>.rrd each (created if missing); "
+    "optional with --connect or --spawn.",
 )
 @click.option(
     "--model",
@@ -734,20 +743,75 @@ def batch(
     type=click.Path(dir_okay=False, path_type=Path),
     help="Model file from `axlebox fit`: adds the model diagnostics.",
 )
+@click.option(
+    "--connect",
+    "connect_url",
+    metavar="URL",
+    help="Stream each ride live to a running Rerun viewer or server at this gRPC URL, "
+    "e.g. rerun+http://127.0.0.1:9876/proxy (`rerun` opens a viewer there).",
+)
+@click.option(
+    "--spawn",
+    is_flag=True,
+    help="Open a local Rerun viewer (or use the one on port 9876) and stream each ride to it.",
+)
+@click.option(
+    "--timeout",
+    "timeout_s",
+    type=_Number(1.0, 3600.0),
+    default=60.0,
+    show_default=True,
+    help="Seconds the viewer may take to receive one ride (1 to 3600).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json: bool) -> None:
-    """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
-    from axlebox.viz import write_recordings
+def viz(
+    rides: tuple[Path, ...],
+    out_dir: Path | None,
+    model_file: Path | None,
+    connect_url: str | None,
+    spawn: bool,
+    timeout_s: float,
+    as_json: bool,
+) -> None:
+    """Write a Rerun recording of each of RIDES (tables or MCAP), or stream it to a viewer.
 
-    check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
-    with _progress(len(rides), "recording") as advance:
-        written = write_recordings(rides, out_dir, model_path=model_file, progress=advance)
-    pairs = [{"source": str(s), "output": str(o)} for s, o in zip(rides, written, strict=True)]
+    Files open with `rerun FILE.rrd`. Streamed rides carry the same blueprint and recording
+    ids (the ride id) as the files. A viewer URL where nothing answers is an error within
+    seconds (exit 1), before any file is written.
+    """
+    if connect_url is not None and spawn:
+        raise click.UsageError("--connect and --spawn exclude each other: give one")
+    if out_dir is None and connect_url is None and not spawn:
+        raise click.UsageError("give --out DIR, --connect URL or --spawn")
+    from axlebox.viz import spawn_viewer, write_recordings
+    from axlebox.viz.live import check_viewer
+
+    if out_dir is not None:
+        check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
+    url = connect_url
+    if url is not None:
+        check_viewer(url)
+    elif spawn:
+        url = spawn_viewer()
+    with _progress(len(rides), "recording" if out_dir is not None else "streaming") as advance:
+        written = write_recordings(
+            rides,
+            out_dir,
+            model_path=model_file,
+            connect=url,
+            timeout_s=timeout_s,
+            progress=advance,
+        )
+    outputs = [str(o) for o in written] if out_dir is not None else [None] * len(rides)
+    pairs = [
+        {"source": str(s), "output": o, "viewer": url} for s, o in zip(rides, outputs, strict=True)
+    ]
     if as_json:
         click.echo(json.dumps({"recordings": pairs}, indent=2))
         return
     for p in pairs:
-        click.echo(f"{p['source']} -> {p['output']}")
+        targets = [t for t in (p["output"], p["viewer"]) if t is not None]
+        click.echo(f"{p['source']} -> {' and '.join(targets)}")
 
 
 @cli.command("export")

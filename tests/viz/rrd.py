@@ -44,8 +44,24 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, Entity]]:
         "recording_id": rec.recording_id,
         "blueprints": len(reader.blueprints()),
     }
+    return info, _entities(reader, rec)
+
+
+def read_all(path: Path) -> dict[str, tuple[str, dict[str, Entity]]]:
+    """recording id → (application id, entities) of every recording in ``path``, and
+    ``"blueprints"`` → the application ids of its blueprints (e.g. one file a server saved)."""
+    reader = RrdReader(path)
+    out: dict[str, Any] = {
+        rec.recording_id: (rec.application_id, _entities(reader, rec))
+        for rec in reader.recordings()
+    }
+    out["blueprints"] = sorted(bp.application_id for bp in reader.blueprints())
+    return out
+
+
+def _entities(reader: RrdReader, store: Any) -> dict[str, Entity]:
     entities: dict[str, Entity] = {}
-    for chunk in reader.stream():
+    for chunk in reader.stream(store=store):
         ent = entities.setdefault(chunk.entity_path, Entity())
         rb = chunk.to_record_batch()
         if chunk.is_static:
@@ -54,7 +70,7 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, Entity]]:
                     ent.static[name] = rb.column(name)[0].as_py()
         else:
             ent.temporal.append(rb)
-    return info, entities
+    return entities
 
 
 def scalars(ent: Entity) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -88,10 +104,14 @@ def strip(ent: Entity) -> np.ndarray:
     return np.asarray(points, dtype=np.float64)
 
 
-def blueprint_views(path: Path) -> tuple[set[str], dict[str, str]]:
-    """(container and view names, view name → origin) of the recording's blueprint."""
+def blueprint_views(path: Path, *, last: bool = False) -> tuple[set[str], dict[str, str]]:
+    """(container and view names, view name → origin) of the recording's blueprint (the
+    only one, or with ``last`` the last of several)."""
     reader = RrdReader(path)
-    (bp,) = reader.blueprints()
+    if last:
+        bp = reader.blueprints()[-1]
+    else:
+        (bp,) = reader.blueprints()
     names: set[str] = set()
     origins: dict[str, str] = {}
     for chunk in reader.stream(store=bp):

@@ -348,6 +348,7 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     viz: bool = False,
+    viz_connect: str | None = None,
     export: bool = True,
     segment_m: float = 200.0,
     retries: int = 2,
@@ -374,6 +375,11 @@ def run_batch(
         ``out_dir``, ``model`` and the logs must be at the same paths on the workers.
     viz : bool
         Also write a Rerun recording per ride.
+    viz_connect : str, optional
+        Also stream each ride's recording, as it is done, to the Rerun viewer or server at
+        this gRPC URL (``rerun+http://host:port/proxy``; implies ``viz``). Checked before
+        any ride starts; the workers stream, so on a cluster the URL must be reachable from
+        them. A viewer that fails later is a warning of the rides it missed.
     export : bool
         Export to the analysts' datasets (default).
     segment_m : float
@@ -409,6 +415,14 @@ def run_batch(
         raise BatchError(f"workers must be at least 1, got {workers}")
     if retries < 0:
         raise BatchError(f"retries must be at least 0, got {retries}")
+    if viz_connect is not None:
+        from axlebox.viz import ViewerError, check_viewer
+
+        try:
+            check_viewer(viz_connect)
+        except ViewerError as err:
+            raise BatchError(f"cannot stream the recordings: {err}") from None
+        viz = True
     t0 = time.perf_counter()
     started = _now()
     out = Path(out_dir).resolve()
@@ -460,6 +474,7 @@ def run_batch(
                     export=export,
                     viz=viz,
                     segment_m=float(segment_m),
+                    viz_connect=viz_connect,
                 )
             )
         _check_inputs(
@@ -502,6 +517,10 @@ def run_batch(
                     results.append(res)
                     if advance is not None:
                         advance(Path(res.source).name + ("" if res.ok else " FAILED"))
+        if viz_connect is not None:
+            n_streamed = sum(1 for r in results if r.streamed_to)
+            n_ok = sum(1 for r in results if r.ok)
+            notes.append(f"streamed {n_streamed} of {n_ok} rides done to {viz_connect}")
         if export:
             from axlebox import export as export_stage
 

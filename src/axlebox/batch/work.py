@@ -10,7 +10,9 @@ Outputs (relative to the batch output directory)
   with ``recon.*`` columns), written atomically.
 - ``datasets/…`` — the analysts' datasets, by :func:`axlebox.export.export_ride` (atomic,
   replacing earlier rows of the same ride).
-- ``viz/vehicle=<v>/date=<d>/<ride_id>.rrd`` — with ``viz``, a Rerun recording.
+- ``viz/vehicle=<v>/date=<d>/<ride_id>.rrd`` — with ``viz``, a Rerun recording; with
+  ``viz_connect`` also streamed live to that Rerun viewer or server, by the worker that made
+  it (a viewer that fails is a warning of the ride, not a failure: the file is written).
 
 No output is written through a symbolic link inside the output directory
 (:func:`axlebox.paths.output_path`, the rule of every writer): such a ride fails.
@@ -72,6 +74,7 @@ class RideTask:
     export: bool = True
     viz: bool = False
     segment_m: float = 200.0
+    viz_connect: str | None = None  # stream the recording to this Rerun gRPC URL too
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,8 @@ class RideResult:
         Warnings raised while processing (e.g. a truncated file that was still read).
     worker : str
         ``host:pid`` that did the work; ``peak_rss_mb`` its peak resident memory so far.
+    streamed_to : str or None
+        The Rerun viewer URL the recording was streamed to (``viz_connect``), if it was.
     """
 
     key: str
@@ -110,6 +115,7 @@ class RideResult:
     worker: str = ""
     peak_rss_mb: float = 0.0
     outside_domain: tuple[str, ...] = ()  # targets whose identification domain the ride leaves
+    streamed_to: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -132,6 +138,7 @@ class RideResult:
             "worker": self.worker,
             "peak_rss_mb": self.peak_rss_mb,
             "outside_domain": list(self.outside_domain),
+            "streamed_to": self.streamed_to,
         }
 
 
@@ -223,6 +230,7 @@ def process_ride(task: RideTask) -> RideResult:
     out = Path(task.out_dir)
     outputs: list[str] = []
     samples = messages = 0
+    streamed: str | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -257,7 +265,10 @@ def process_ride(task: RideTask) -> RideResult:
 
                 with clock.stage("viz"):
                     rel, target = _output(out, VIZ_DIR, task.name, ".rrd")
-                    _write_atomic(lambda p: write_recording(table, p, model=model), target)
+                    if task.viz_connect is None:
+                        _write_atomic(lambda p: write_recording(table, p, model=model), target)
+                    else:
+                        streamed = _write_and_stream(table, model, target, task.viz_connect)
                     outputs.append(rel)
         except Exception as err:  # failure isolation: every error of one ride is its result
             return failed_result(
@@ -286,7 +297,42 @@ def process_ride(task: RideTask) -> RideResult:
         worker=_worker(),
         peak_rss_mb=_peak_rss_mb(),
         outside_domain=outside,
+        streamed_to=streamed,
     )
+
+
+#: Viewer URLs that failed in this worker process: its later rides are not streamed there
+#: (a viewer gone at night would otherwise cost every ride the stream timeout).
+_VIEWERS_DOWN: set[str] = set()
+
+
+def _write_and_stream(table: Any, model: Any, target: Path, url: str) -> str | None:
+    """Write the ride's recording to ``target`` (atomically) and stream it to ``url``.
+
+    The data and blueprint are computed once for both. A viewer that fails is a warning of
+    the ride (the file is complete by then, :func:`axlebox.viz.write_recording`), and this
+    worker streams no more rides to it.
+    """
+    from axlebox.errors import AxleboxWarning
+    from axlebox.viz import ViewerError, write_recording
+
+    if url in _VIEWERS_DOWN:
+        write_recording(table, target, model=model)
+        warnings.warn(
+            f"not streamed to {url}: the viewer failed on an earlier ride of this worker",
+            AxleboxWarning,
+            stacklevel=2,
+        )
+        return None
+    try:
+        write_recording(table, target, model=model, connect=url)
+    except ViewerError as err:
+        if not target.is_file():
+            raise
+        _VIEWERS_DOWN.add(url)
+        warnings.warn(f"not streamed: {err}", AxleboxWarning, stacklevel=2)
+        return None
+    return url
 
 
 def _warning_lines(caught: list[warnings.WarningMessage] | None) -> Iterator[str]:

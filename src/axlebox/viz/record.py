@@ -4,7 +4,9 @@ One function per stage: :func:`log_series` (time series, whole columns at once),
 :func:`log_validity`, :func:`log_spectra`, :func:`log_diagnostics`, :func:`log_summary`;
 :func:`write_recording` runs them into one explicit :class:`rerun.RecordingStream` per file
 (application id ``axlebox``, recording id = ride id) and renames the finished file into
-place; :func:`write_recordings` maps it over ride files.
+place; :func:`stream_recording` sends the same recording, blueprint and ids live to a Rerun
+viewer or server (:mod:`axlebox.viz.live`); :func:`write_recordings` maps them over ride
+files. The data and the blueprint are computed once for every sink.
 
 Entity paths
 ------------
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -31,6 +34,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+import rerun.blueprint as rrb
 
 from axlebox.atomic import atomic_path
 from axlebox.errors import DataError, InputError
@@ -40,6 +44,7 @@ from axlebox.viz.bands import with_observable_truth, with_uncertainty_band
 from axlebox.viz.blueprint import DISTANCE, TIMESTAMP, build_blueprint
 from axlebox.viz.charts import Curve, log_chart
 from axlebox.viz.diagnostics import TargetDiagnostics, diagnose_model, model_summary
+from axlebox.viz.live import check_viewer, finish_stream, parse_viewer_url
 from axlebox.viz.series import (
     ROLE_COLORS,
     Plot,
@@ -60,12 +65,15 @@ __all__ = [
     "log_validity",
     "recording_id",
     "series_key",
+    "stream_recording",
     "write_recording",
     "write_recordings",
 ]
 
 #: Rerun application id of every axlebox recording.
 APPLICATION_ID = "axlebox"
+#: How long a live viewer may take, by default, to receive a whole ride.
+STREAM_TIMEOUT_S = 60.0
 
 _GAP_COLOR = (214, 39, 40)
 _LOOP_COLOR = (127, 127, 127)
@@ -397,12 +405,80 @@ def _as_model(model: ModelFile | str | PathLike[str] | None) -> ModelFile | None
     return load_model(model)
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """Everything a recording holds, computed once for every sink (file, live viewer)."""
+
+    table: RideTable
+    timelines: Timelines
+    plots: tuple[Plot, ...]
+    comparisons: tuple[SpectrumComparison, ...]
+    model: ModelFile | None
+    diagnostics: tuple[TargetDiagnostics, ...]
+    blueprint: rrb.Blueprint
+    recording_id: str
+
+
+def _plan(
+    table: RideTable, model: ModelFile | str | PathLike[str] | None, spectra: bool, fallback: str
+) -> _Plan:
+    tl = timelines(table)
+    table = with_uncertainty_band(with_observable_truth(table))
+    mf = _as_model(model)
+    plots = tuple(plan_plots(table))
+    comparisons = tuple(plan_spectra(table, plots)) if spectra else ()
+    diags = tuple(diagnose_model(mf, table)) if mf is not None else ()
+    blueprint = build_blueprint(plots, comparisons, diags)
+    return _Plan(table, tl, plots, comparisons, mf, diags, blueprint, recording_id(table, fallback))
+
+
+def _log_ride(rec: rr.RecordingStream, plan: _Plan) -> None:
+    """Every part of a ride into ``rec`` (its sinks attached, with the blueprint)."""
+    rec.send_recording_name(plan.recording_id)
+    log_series(rec, plan.table, plan.plots, plan.timelines)
+    gaps = log_validity(rec, plan.table, plan.plots, plan.timelines)
+    log_spectra(rec, plan.comparisons)
+    if plan.model is not None:
+        log_diagnostics(rec, plan.diagnostics, summary=model_summary(plan.model))
+    log_summary(rec, _ride_text(plan.table, plan.plots, gaps))
+
+
+def _save(plan: _Plan, out: Path) -> Path:
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DataError(
+            f"{out.parent}: cannot create the output directory ({err.strerror})"
+        ) from err
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=plan.recording_id)
+    with atomic_path(out) as tmp:
+        try:
+            rec.save(tmp, default_blueprint=plan.blueprint)
+            _log_ride(rec, plan)
+            rec.flush()
+        finally:
+            rec.disconnect()
+    return out
+
+
+def _stream(plan: _Plan, url: str, timeout_s: float) -> None:
+    check_viewer(url)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=plan.recording_id)
+    rec.connect_grpc(url, default_blueprint=plan.blueprint)
+    try:
+        _log_ride(rec, plan)
+    finally:
+        finish_stream(rec, url, timeout_s=timeout_s)
+
+
 def write_recording(
     table: RideTable,
     out_path: str | PathLike[str],
     *,
     model: ModelFile | str | PathLike[str] | None = None,
     spectra: bool = True,
+    connect: str | None = None,
+    timeout_s: float = STREAM_TIMEOUT_S,
 ) -> Path:
     """Write one ride as a Rerun recording (``.rrd``) with its blueprint.
 
@@ -420,6 +496,12 @@ def write_recording(
         Adds the model diagnostics (tab *Model*).
     spectra : bool
         Compute and log the spectra of reconstructed vs reference signals.
+    connect : str, optional
+        Also stream the recording live to the Rerun viewer or server at this gRPC URL
+        (``rerun+http://host:port/proxy``), after the file is written: the same data,
+        blueprint and recording id (:func:`stream_recording`).
+    timeout_s : float
+        With ``connect``: how long the viewer may take to receive the whole stream.
 
     Returns
     -------
@@ -434,78 +516,128 @@ def write_recording(
         If the table has no samples.
     ConfigError
         If ``model`` is a path that is not a model file.
+    ViewerError
+        With ``connect``, if the viewer cannot be reached or does not take the stream; the
+        file is then complete and in place.
     """
     out = Path(out_path)
     if out.is_dir():
         raise InputError(f"{out}: is a directory; give the .rrd file to write")
-    tl = timelines(table)
-    table = with_uncertainty_band(with_observable_truth(table))
-    mf = _as_model(model)
-    plots = plan_plots(table)
-    comparisons = plan_spectra(table, plots) if spectra else ()
-    diags = diagnose_model(mf, table) if mf is not None else ()
-    blueprint = build_blueprint(plots, comparisons, diags)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise DataError(
-            f"{out.parent}: cannot create the output directory ({err.strerror})"
-        ) from err
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(table, out.stem))
-    with atomic_path(out) as tmp:
-        try:
-            rec.save(tmp, default_blueprint=blueprint)
-            rec.send_recording_name(recording_id(table, out.stem))
-            log_series(rec, table, plots, tl)
-            gaps = log_validity(rec, table, plots, tl)
-            log_spectra(rec, comparisons)
-            if mf is not None:
-                log_diagnostics(rec, diags, summary=model_summary(mf))
-            log_summary(rec, _ride_text(table, plots, gaps))
-            rec.flush()
-        finally:
-            rec.disconnect()
+    if connect is not None:
+        parse_viewer_url(connect)
+    plan = _plan(table, model, spectra, out.stem)
+    _save(plan, out)
+    if connect is not None:
+        _stream(plan, connect, timeout_s)
     return out
+
+
+def stream_recording(
+    table: RideTable,
+    url: str,
+    *,
+    model: ModelFile | str | PathLike[str] | None = None,
+    spectra: bool = True,
+    name: str = "ride",
+    timeout_s: float = STREAM_TIMEOUT_S,
+) -> str:
+    """Stream one ride live to a Rerun viewer or server, as :func:`write_recording` writes it.
+
+    The same entities, blueprint (sent as the default blueprint), application id and
+    recording id (the ride id, else ``name``) as the file. The viewer is checked first
+    (:func:`axlebox.viz.live.check_viewer`: a refused, silent or non-gRPC address is an
+    error within seconds), and the end of the stream is waited for at most ``timeout_s``.
+
+    Parameters
+    ----------
+    table : RideTable
+    url : str
+        ``rerun+http://host:port/proxy`` (``rerun+https://…``, ``rerun://…``).
+    model, spectra
+        As for :func:`write_recording`.
+    name : str
+        Recording id of a ride without a ride id (the file output uses the file stem).
+    timeout_s : float
+        How long the viewer may take to receive the whole stream.
+
+    Returns
+    -------
+    str
+        The recording id.
+
+    Raises
+    ------
+    ViewerError
+        If the viewer cannot be reached or does not take the stream within ``timeout_s``.
+    """
+    parse_viewer_url(url)
+    plan = _plan(table, model, spectra, name)
+    _stream(plan, url, timeout_s)
+    return plan.recording_id
 
 
 def write_recordings(
     paths: Iterable[str | PathLike[str]],
-    out_dir: str | PathLike[str],
+    out_dir: str | PathLike[str] | None,
     *,
     model_path: str | PathLike[str] | None = None,
+    connect: str | None = None,
+    timeout_s: float = STREAM_TIMEOUT_S,
     progress: Callable[[str], None] | None = None,
     **ingest_options: Any,
 ) -> list[Path]:
-    """:func:`write_recording` for ride files: ``out_dir/<stem>.rrd`` each.
+    """:func:`write_recording` for ride files: ``out_dir/<stem>.rrd`` each, and/or streamed.
 
     Parameters
     ----------
     paths : iterable of path
         Ride or reconstruction tables (``.parquet``) or MCAP logs (``.mcap``, ingested on
         the fly with ``ingest_options``).
-    out_dir : path
-        Output directory (created if missing).
+    out_dir : path or None
+        Output directory (created if missing); ``None`` writes no files (with ``connect``).
     model_path : path, optional
         Model file for the diagnostics (loaded once).
+    connect : str, optional
+        Also stream each ride to the Rerun viewer or server at this gRPC URL, checked once
+        before the first ride (:func:`stream_recording`; recording id: ride id, else the
+        file stem, as in the files).
+    timeout_s : float
+        How long the viewer may take to receive one ride.
     progress : callable, optional
         Called with each file name when done.
 
     Returns
     -------
     list of Path
-        The recordings written, in input order.
+        The recordings written, in input order (none without ``out_dir``).
+
+    Raises
+    ------
+    InputError
+        Neither ``out_dir`` nor ``connect``.
+    ViewerError
+        The viewer cannot be reached (before any file is written) or fails during a ride.
     """
     from axlebox.process.rides import load_ride
 
+    if out_dir is None and connect is None:
+        raise InputError("nothing to do: give an output directory or a viewer URL to stream to")
+    if connect is not None:
+        check_viewer(connect)
     model = load_model(model_path) if model_path is not None else None
-    out = Path(out_dir)
     written = []
     for p in paths:
         src = Path(p)
         if not src.is_file():
             raise DataError(f"{src}: ride file not found")
         table = load_ride(src, **ingest_options)
-        written.append(write_recording(table, out / f"{src.stem}.rrd", model=model))
+        if out_dir is not None:
+            out = Path(out_dir) / f"{src.stem}.rrd"
+            written.append(
+                write_recording(table, out, model=model, connect=connect, timeout_s=timeout_s)
+            )
+        elif connect is not None:
+            stream_recording(table, connect, model=model, name=src.stem, timeout_s=timeout_s)
         if progress is not None:
             progress(src.name)
     return written
