@@ -1,5 +1,7 @@
 """The full demo on a tiny fleet: every stage's output is there and readable by its consumer."""
 
+import re
+
 import duckdb
 import pytest
 from click.testing import CliRunner
@@ -51,3 +53,19 @@ def test_demo_verb_help():
     res = CliRunner().invoke(cli, ["demo", "--help"])
     assert res.exit_code == 0
     assert "--out" in res.stdout
+
+
+def test_the_demo_writes_a_self_contained_report_page(demo):
+    from tests.batch.test_html import assert_self_contained, svgs
+
+    page = demo.report.read_text(encoding="utf-8")
+    assert demo.report == demo.dataset.parent / "report.html"
+    assert_self_contained(page)
+    assert "Rides: 5 ok, 0 failed, 0 skipped" in page
+    plots = svgs(page)
+    assert plots, "no inline plot"
+    for svg in plots:  # real drawings: path data, not empty frames
+        assert len(re.findall(r'<path d="M [-0-9.]+ [-0-9.]+', svg)) > 20
+    assert "<h3>Route " in page and "Pass to pass" in page
+    assert re.search(r"<td>fals-01-r00\d</td><td>(left|right)</td>", page)  # a worst segment
+    assert demo.report_s < 30

@@ -8,20 +8,22 @@ Public API
 - :func:`discover`, :func:`find_logs`, :func:`ride_identity` — finding and naming the logs
   (:class:`RideFile`; ids made safe by :func:`axlebox.paths.safe_name`).
 - :class:`Manifest`, :class:`ManifestEntry`, :func:`ride_key` — resumability.
-- :class:`BatchReport` — what a run did; :class:`BatchError` — the batch itself failed.
+- :class:`BatchReport` — what a run did (``report.json``; ``report.html`` by
+  :func:`write_html`); :class:`BatchError` — the batch itself failed.
 
-Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``errors``.
+Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``html``, ``errors``.
 """
 
 from axlebox.batch.discover import RideFile, discover, find_logs, ride_identity
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
-from axlebox.batch.report import BatchReport, write_report
-from axlebox.batch.run import REPORT_NAME, run_batch
+from axlebox.batch.report import BatchReport, write_html, write_report
+from axlebox.batch.run import REPORT_HTML_NAME, REPORT_NAME, run_batch
 from axlebox.batch.work import RideResult, RideTask, process_ride
 
 __all__ = [
     "MANIFEST_NAME",
+    "REPORT_HTML_NAME",
     "REPORT_NAME",
     "BatchError",
     "BatchReport",
@@ -36,5 +38,6 @@ __all__ = [
     "ride_identity",
     "ride_key",
     "run_batch",
+    "write_html",
     "write_report",
 ]

@@ -1,4 +1,5 @@
-"""The run report: what a batch did, as JSON (``report.json``) and as a short summary."""
+"""The run report: what a batch did, as JSON (``report.json``), as a page people look at
+(``report.html``, :mod:`axlebox.batch.html`) and as a short summary."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from typing import Any
 from axlebox.atomic import atomic_write_text
 from axlebox.batch.work import STAGES, RideResult
 
-__all__ = ["BatchReport", "write_report"]
+__all__ = ["BatchReport", "write_html", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -124,10 +125,60 @@ class BatchReport:
         lines.extend(f"  note: {note}" for note in self.notes)
         if self.error:
             lines.append(f"  BATCH FAILED: {self.error}")
-        lines.append(f"  report: {Path(self.out_dir) / 'report.json'}")
+        out = Path(self.out_dir)
+        lines.append(f"  report: {out / 'report.json'}, {out / 'report.html'}")
         return "\n".join(lines)
 
 
 def write_report(report: BatchReport, path: str | PathLike[str]) -> Path:
     """Write ``report.to_dict()`` as JSON, atomically."""
     return atomic_write_text(path, json.dumps(report.to_dict(), indent=2) + "\n")
+
+
+def write_html(report: BatchReport, path: str | PathLike[str]) -> Path:
+    """Write the run as a static, self-contained ``report.html`` (atomically).
+
+    Rides ok, failed (with their errors) and skipped; the validation scores and the worst D1
+    segments of this run's rides (their files in the ``rides`` and ``segments`` datasets);
+    plots of every route's multi-pass table (:mod:`axlebox.batch.html`).
+    """
+    from axlebox.batch.html import RideLine, write_html_report
+    from axlebox.batch.work import DATASETS_DIR
+
+    out = Path(report.out_dir)
+    lines = [
+        RideLine(
+            r.source,
+            r.status,
+            name=r.name,
+            error=r.error,
+            warnings=r.warnings,
+            outside_domain=r.outside_domain,
+        )
+        for r in report.results
+    ]
+    lines += [RideLine(s, "skipped", error=None) for s in report.skipped]
+    done = [out / o for r in report.ok for o in r.outputs]
+    rides_dir, segments_dir = out / DATASETS_DIR / "rides", out / DATASETS_DIR / "segments"
+    d = report.to_dict()
+    facts = [
+        ("started", report.started),
+        ("finished", f"{report.finished} ({report.wall_s:.1f} s)"),
+        ("model", f"{report.model} (sha256 {report.model_sha256[:12]}…)"),
+        ("engine", report.engine),
+        ("software", f"axlebox {report.software}"),
+        ("samples", f"{d['samples']} in {d['rides']['ok']} rides"),
+        ("output", report.out_dir),
+    ]
+    if report.error:
+        facts.append(("BATCH FAILED", report.error))
+    return write_html_report(
+        path,
+        title=f"axlebox batch {report.started}",
+        rides=lines,
+        rides_files=[p for p in done if p.is_relative_to(rides_dir)],
+        segments_files=[p for p in done if p.is_relative_to(segments_dir)],
+        passes_files=sorted((out / DATASETS_DIR / "passes").glob("route=*/passes.parquet")),
+        facts=facts,
+        notes=report.notes,
+    )

@@ -30,6 +30,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AbstractContextManager
+from dataclasses import replace
 from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
@@ -39,7 +40,7 @@ from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
-from axlebox.batch.report import BatchReport, write_report
+from axlebox.batch.report import BatchReport, write_html, write_report
 from axlebox.batch.work import (
     DATASETS_DIR,
     RIDES_DIR,
@@ -53,9 +54,10 @@ from axlebox.batch.work import (
 from axlebox.errors import InputError
 from axlebox.paths import check_not_inputs, output_path
 
-__all__ = ["REPORT_NAME", "run_batch"]
+__all__ = ["REPORT_HTML_NAME", "REPORT_NAME", "run_batch"]
 
 REPORT_NAME = "report.json"
+REPORT_HTML_NAME = "report.html"
 LOCK_NAME = ".axlebox-batch.lock"
 
 Progress = Callable[[int], AbstractContextManager[Callable[[str], None]]]
@@ -83,7 +85,8 @@ def _locked(out: Path) -> Iterator[None]:
 def _check_tree(out: Path) -> None:
     """The batch's own entries of ``out`` must not be symbolic links (the rule of every writer,
     :func:`axlebox.paths.output_path`; deeper links fail the ride that meets them)."""
-    for name in (RIDES_DIR, DATASETS_DIR, VIZ_DIR, MANIFEST_NAME, REPORT_NAME, LOCK_NAME):
+    names = (RIDES_DIR, DATASETS_DIR, VIZ_DIR, MANIFEST_NAME, REPORT_NAME, REPORT_HTML_NAME)
+    for name in (*names, LOCK_NAME):
         try:
             output_path(out, name)
         except InputError as err:
@@ -93,7 +96,7 @@ def _check_tree(out: Path) -> None:
 def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], model: Path) -> None:
     """No output of the batch over one of its inputs (:func:`axlebox.paths.check_not_inputs`;
     the datasets' files are checked by the export, per ride)."""
-    outputs = [out / MANIFEST_NAME, out / REPORT_NAME]
+    outputs = [out / MANIFEST_NAME, out / REPORT_NAME, out / REPORT_HTML_NAME]
     for t in tasks:
         outputs.append(out / RIDES_DIR / f"{t.name}.parquet")
         if t.viz:
@@ -367,7 +370,8 @@ def run_batch(
         Model file from ``axlebox fit``.
     out_dir : path-like
         Output directory (created): ``rides/``, ``datasets/``, ``viz/``, ``manifest.jsonl``,
-        ``report.json`` (:mod:`axlebox.batch.work`).
+        ``report.json`` and ``report.html`` (:mod:`axlebox.batch.work`,
+        :mod:`axlebox.batch.html`).
     workers : int, optional
         Worker processes of the local pool (default: the CPU count). Ignored with ``scheduler``.
     scheduler : str, optional
@@ -399,7 +403,8 @@ def run_batch(
     Returns
     -------
     BatchReport
-        Also written to ``out_dir/report.json``. Failed rides are in the report, not raised.
+        Also written to ``out_dir/report.json`` and, as a page to look at, ``report.html``.
+        Failed rides are in the report, not raised.
 
     Raises
     ------
@@ -551,6 +556,13 @@ def run_batch(
             notes=tuple(notes),
             error=None if failure is None else str(failure),
         )
+        try:
+            write_html(report, out / REPORT_HTML_NAME)
+        except Exception as err:  # the rides stay done; report.json says what failed
+            if failure is None:
+                failure = BatchError(f"writing {REPORT_HTML_NAME} failed: {one_line(err)}")
+                failure.__cause__ = err
+                report = replace(report, error=str(failure))
         write_report(report, out / REPORT_NAME)
     if failure is not None:
         raise failure
