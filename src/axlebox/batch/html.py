@@ -136,7 +136,7 @@ def _svg(fig: Any, salt: str) -> str:
     meta = {"Date": None, "Creator": None, "Format": None, "Type": None}
     # unique ids per figure (clip paths, markers) within one page, and reproducible bytes
     with matplotlib.rc_context({"svg.hashsalt": salt, "svg.fonttype": "path"}):
-        fig.savefig(buf, format="svg", metadata=meta, bbox_inches="tight")
+        fig.savefig(buf, format="svg", metadata=meta)
     text = buf.getvalue()
     text = text[text.index("<svg") :]
     return re.sub(r'\s+xmlns(:xlink)?="[^"]*"', "", text, count=2)
