@@ -631,7 +631,8 @@ def demo(out_dir: Path, seed: int) -> None:
     """The whole pipeline on a built-in simulated fleet, like the paper's experiment.
 
     Eight 20 s rides at 30–100 km/h (fit: four identify, four validate) and two 60 s test rides
-    on another stretch of line at other speeds (reconstructed and scored).
+    on another stretch of line at other speeds (reconstructed and scored). Writes the
+    datasets, Rerun recordings and report.html (the page a nightly batch writes).
     """
     import time
 
@@ -657,7 +658,7 @@ def demo(out_dir: Path, seed: int) -> None:
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
     required=True,
-    help="Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json.",
+    help="Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json, report.html.",
 )
 @click.option(
     "--workers",
@@ -690,6 +691,10 @@ def batch(
     as_json: bool,
 ) -> None:
     """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
+
+    Writes report.json and report.html: a static page (opens from a file share, no network)
+    with the rides ok/failed/skipped and their errors, validation scores, the worst D1
+    segments per route and pass-to-pass plots.
 
     Resumable: rides already done with the same content, model, software and options are
     skipped; failed rides are tried again. A log whose size and modification time are what

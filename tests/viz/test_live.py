@@ -166,3 +166,38 @@ def test_spawn_uses_a_viewer_already_there(tmp_path, monkeypatch):
     with rerun_server(tmp_path) as server:
         port = parse_viewer_url(server.url).port
         assert spawn_viewer(port=port) == server.url
+
+
+def test_a_viewer_that_stops_mid_stream_is_an_error_within_the_timeout(ride):
+    """It answers the HTTP/2 hello (the check passes), then takes nothing: the stream ends
+    with an error after ``timeout_s``, not a hang."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(8)
+    port = sock.getsockname()[1]
+    held: list[socket.socket] = []
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                return
+            held.append(conn)
+            try:
+                conn.recv(65536)
+                conn.sendall(bytes([0, 0, 0, 4, 0, 0, 0, 0, 0]))  # SETTINGS, then silence
+            except OSError:
+                pass
+
+    threading.Thread(target=serve, daemon=True).start()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(ViewerError, match=r"the viewer did not take the stream within 2 s$"):
+            stream_recording(ride, url, timeout_s=2)
+        assert time.perf_counter() - t0 < 15
+    finally:
+        sock.close()
+        for conn in held:  # lets the SDK's sender end
+            conn.close()
