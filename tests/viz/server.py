@@ -37,14 +37,40 @@ class Server:
     process: subprocess.Popen[bytes]
 
     def stop(self) -> Path:
-        """End the server (Ctrl-C, as its log says) and return the file it saved."""
+        """End the server (Ctrl-C, as its log says) and return the file it saved.
+
+        First waits until the file has stopped growing: the server writes what it received
+        asynchronously, and Ctrl-C drops what it has not written yet.
+        """
+        last, since, deadline = -1, time.monotonic(), time.monotonic() + 60
+        while time.monotonic() < deadline:
+            size = self.saved.stat().st_size if self.saved.exists() else -1
+            if size != last:
+                last, since = size, time.monotonic()
+            elif time.monotonic() - since > 1.5:
+                break
+            time.sleep(0.1)
+        # the whole process group, as Ctrl-C does: pip's `rerun` is a Python wrapper that
+        # runs the real binary as its child and does not pass the signal on
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, signal.SIGINT)
             try:
                 self.process.wait(timeout=15)
             except subprocess.TimeoutExpired:
-                self.process.kill()
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.process.pid, signal.SIGKILL)
                 self.process.wait(timeout=5)
+        deadline = time.monotonic() + 15  # the wrapper returns at once; wait for the binary
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(self.process.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, signal.SIGKILL)
         return self.saved
 
 
@@ -64,6 +90,7 @@ def rerun_server(tmp_path: Path) -> Iterator[Server]:
         stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL,
         env=env,
+        start_new_session=True,  # its own process group, ended as one by stop()
     )
     server = Server(f"rerun+http://127.0.0.1:{port}/proxy", saved, proc)
     try:
