@@ -29,7 +29,7 @@ from os import PathLike
 import pyarrow.parquet as pq
 
 from axlebox.errors import ClashError, InputError
-from axlebox.export.dataset import ride_file
+from axlebox.export.dataset import ride_file, ride_keys
 from axlebox.ingest import RideTable
 from axlebox.paths import clash_names, safe_name
 
@@ -103,8 +103,6 @@ def claim_ride_id(
     InputError
         An unknown ``on_conflict``.
     """
-    from axlebox.export.write import ride_keys
-
     if on_conflict not in ON_CONFLICT:
         raise InputError(
             f"on_conflict must be one of {', '.join(ON_CONFLICT)}, got {on_conflict!r}"

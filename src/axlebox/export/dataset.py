@@ -20,17 +20,22 @@ import re
 from os import PathLike
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from axlebox.atomic import atomic_write
 from axlebox.errors import InputError
+from axlebox.ingest import RideTable
 from axlebox.paths import output_path, safe_name
 
 __all__ = [
     "ROW_GROUP_ROWS",
+    "UNKNOWN_VEHICLE",
     "date_of",
     "ride_file",
+    "ride_id_of",
+    "ride_keys",
     "write_atomic",
     "write_ride_file",
 ]
@@ -108,3 +113,46 @@ def write_ride_file(
             with contextlib.suppress(FileNotFoundError):
                 old.unlink()
     return out
+
+
+UNKNOWN_VEHICLE = "unknown"
+
+
+def ride_id_of(table: RideTable) -> str:
+    """The ride id of a table: its metadata's, else its source file's stem (may be empty)."""
+    ride = table.meta.get("ride_id")
+    if ride:
+        return str(ride)
+    return Path(str((table.meta.get("source") or {}).get("name", ""))).stem
+
+
+def ride_keys(table: RideTable) -> tuple[str, str, str]:
+    """``(vehicle, date, ride)`` partition keys of a ride, made safe for paths.
+
+    The ride id falls back to the source file's stem (then written into the rows as the ride
+    id), the vehicle to ``"unknown"``.
+
+    Raises
+    ------
+    InputError
+        If the table is empty, has neither a ride id nor a source file name, or has a route id
+        that is empty (it would name the ride's ``passes/route=…`` partition: refused here,
+        before any file is written, rather than in every later :func:`update_passes`).
+    """
+    if not isinstance(table, RideTable):
+        raise InputError(f"export needs a RideTable, got {type(table).__name__}")
+    if len(table) == 0:
+        raise InputError(f"ride {table.meta.get('ride_id', '?')} has no samples to export")
+    ride = ride_id_of(table)
+    if not ride:
+        raise InputError("ride has neither a ride_id in its metadata nor a source file name")
+    route = table.meta.get("route_id")
+    if route is not None and not str(route).strip():
+        raise InputError(f"ride {ride}: its route id is empty; give it a route id or none")
+    vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
+    date = date_of(int(np.min(table.time)))
+    return (
+        safe_name(vehicle, what="vehicle id"),
+        date,
+        safe_name(ride, what="ride id"),
+    )

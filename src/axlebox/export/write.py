@@ -8,16 +8,12 @@ from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
 
-import numpy as np
-
-from axlebox.errors import InputError
 from axlebox.export.clash import Claim, claim_ride_id
-from axlebox.export.dataset import date_of, ride_file, write_ride_file
+from axlebox.export.dataset import ride_file, ride_id_of, ride_keys, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
 from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
 from axlebox.ingest import RideTable
-from axlebox.paths import safe_name
 
 __all__ = [
     "DATASETS",
@@ -31,46 +27,6 @@ __all__ = [
 
 #: The per-ride datasets, in the order :func:`export_ride` writes them.
 DATASETS = ("samples", "rides", "segments")
-UNKNOWN_VEHICLE = "unknown"
-
-
-def _ride_id(table: RideTable) -> str:
-    ride = table.meta.get("ride_id")
-    if ride:
-        return str(ride)
-    return Path(str((table.meta.get("source") or {}).get("name", ""))).stem
-
-
-def ride_keys(table: RideTable) -> tuple[str, str, str]:
-    """``(vehicle, date, ride)`` partition keys of a ride, made safe for paths.
-
-    The ride id falls back to the source file's stem (then written into the rows as the ride
-    id), the vehicle to ``"unknown"``.
-
-    Raises
-    ------
-    InputError
-        If the table is empty, has neither a ride id nor a source file name, or has a route id
-        that is empty (it would name the ride's ``passes/route=…`` partition: refused here,
-        before any file is written, rather than in every later :func:`update_passes`).
-    """
-    if not isinstance(table, RideTable):
-        raise InputError(f"export needs a RideTable, got {type(table).__name__}")
-    if len(table) == 0:
-        raise InputError(f"ride {table.meta.get('ride_id', '?')} has no samples to export")
-    ride = _ride_id(table)
-    if not ride:
-        raise InputError("ride has neither a ride_id in its metadata nor a source file name")
-    route = table.meta.get("route_id")
-    if route is not None and not str(route).strip():
-        raise InputError(f"ride {ride}: its route id is empty; give it a route id or none")
-    vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
-    date = date_of(int(np.min(table.time)))
-    return (
-        safe_name(vehicle, what="vehicle id"),
-        date,
-        safe_name(ride, what="ride id"),
-    )
 
 
 def ride_paths(table: RideTable, dataset_dir: str | PathLike[str]) -> list[Path]:
@@ -147,7 +103,7 @@ def export_ride(
     table = renamed(table, claim_ride_id(table, dataset_dir, on_conflict=on_conflict))
     vehicle, date, ride = ride_keys(table)
     if not table.meta.get("ride_id"):
-        table = with_ride_id(table, _ride_id(table))
+        table = with_ride_id(table, ride_id_of(table))
     tables = {
         "samples": samples_table(table),
         "rides": ride_row(table),
