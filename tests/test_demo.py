@@ -1,6 +1,7 @@
 """The full demo on a tiny fleet: every stage's output is there and readable by its consumer."""
 
 import re
+from pathlib import Path
 
 import duckdb
 import pytest
@@ -71,3 +72,17 @@ def test_the_demo_writes_a_self_contained_report_page(demo):
     assert "<h3>Route " in page and "Pass to pass" in page
     assert re.search(r"<td>fals-01-r00\d</td><td>(left|right)</td>", page)  # a worst segment
     assert demo.report_s < 30
+
+
+def _readme_sql_blocks() -> list[str]:
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    return re.findall(r"```sql\n(.*?)```", readme, flags=re.S)
+
+
+def test_the_readmes_first_query_returns_rows_on_the_demo_output_as_written(demo):
+    first = _readme_sql_blocks()[0]
+    rows = duckdb.connect().execute(first.replace("DATASET", str(demo.dataset))).fetchall()
+    assert 1 <= len(rows) <= 10
+    assert all(r[1] == rows[0][1] for r in rows)  # one day: the latest in the data
+    stds = [r[5] for r in rows]
+    assert stds == sorted(stds, reverse=True) and 0.2 < stds[0] < 10  # mm
