@@ -49,7 +49,7 @@ def _logs(rides: int, duration: float) -> list[Path]:
 
 
 def _model(logs: list[Path]) -> Path:
-    from axlebox.process.demo import DEMO_TARGETS
+    from axlebox.demo import DEMO_TARGETS
     from axlebox.process.pipeline import fit_files
 
     model = OUT / "model.json"  # the demo's six targets: forces and both rails' irregularities

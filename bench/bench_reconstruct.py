@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from axlebox.demo import DEMO_TARGETS
 from axlebox.ingest import ingest_file
-from axlebox.process.demo import DEMO_TARGETS
 from axlebox.process.fit import FitOptions
 from axlebox.process.pipeline import fit_files, reconstruct_files
 from axlebox.process.reconstruct import results_table

@@ -10,8 +10,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from axlebox.demo import run_demo
 from axlebox.ingest import RideTable, read_ride_table
-from axlebox.process.demo import run_demo
 from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import load_model
 from axlebox.process.reconstruct import reconstruct_ride

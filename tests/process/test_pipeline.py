@@ -8,8 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from axlebox.cli import cli
+from axlebox.demo import DEMO_TARGETS, run_demo
 from axlebox.ingest import read_ride_table
-from axlebox.process.demo import DEMO_TARGETS, run_demo
 from axlebox.process.modelfile import load_model
 
 

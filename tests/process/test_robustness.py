@@ -22,7 +22,7 @@ from tests.fast_fit import FAST
 
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):
-    from axlebox.process.demo import run_demo
+    from axlebox.demo import run_demo
 
     demo = run_demo(
         tmp_path_factory.mktemp("rob"),

@@ -58,7 +58,7 @@ def ride() -> RideTable:
 @pytest.fixture(scope="session")
 def demo(tmp_path_factory):
     """The demo pipeline once (~20 s): rides, tables, a multi-channel model, reconstructions."""
-    from axlebox.process.demo import run_demo
+    from axlebox.demo import run_demo
 
     out = tmp_path_factory.mktemp("viz-demo")
     return run_demo(
