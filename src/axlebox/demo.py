@@ -8,8 +8,9 @@ instrumented wheelset (strain gauges → bending moments → forces, the paper's
 Table 3); irregularities on the simulator's true rail profile (the paper's simulation and its
 Table 2). :func:`run_full_demo` adds what analysts and engineers get: every ride
 reconstructed and exported to the partitioned datasets (with the multi-pass tables of both
-lines), a Rerun recording of each test ride with the model's diagnostics, and ``report.html`` (the page a batch writes:
-rides, validation scores, worst D1 segments, pass-to-pass plots).
+lines), a Rerun recording of each test ride with the model's diagnostics, and
+``report.html`` (the page a batch writes: rides, validation scores, worst D1 segments,
+pass-to-pass plots).
 """
 
 from __future__ import annotations
