@@ -68,8 +68,26 @@ def run_demo(
 ) -> DemoResult:
     """Run the demo pipeline under ``out_dir`` (rides/, tables/, model.json, recon/).
 
-    ``options``: the fit's search (default :class:`~axlebox.process.fit.FitOptions`); tests of
-    the plumbing pass a smaller one.
+    Parameters
+    ----------
+    out_dir
+        Where everything is written (created).
+    seed
+        Seeds the identification fleet; the test rides use ``seed + 1`` (another line).
+    train_rides, train_duration_s
+        Identification rides and their length in s (30–100 km/h).
+    test_rides, test_duration_s
+        Test rides and their length in s (45–85 km/h, on another line).
+    say
+        Called with one line per step (the CLI prints them).
+    options
+        The fit's search (default :class:`~axlebox.process.fit.FitOptions`); tests of the
+        plumbing pass a smaller one.
+
+    Returns
+    -------
+    DemoResult
+        The files written, the printed text and the mean test score per target.
     """
     out = Path(out_dir)
     say(f"simulating {train_rides} rides of {train_duration_s:g} s at 30-100 km/h ...")

@@ -10,12 +10,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from axlebox.demo import run_demo
 from axlebox.ingest import RideTable, read_ride_table
 from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import load_model
 from axlebox.process.reconstruct import reconstruct_ride
-from tests.fast_fit import FAST
 
 RATE = 150.0
 T0 = 1_767_258_000_000_000_000  # 2026-01-01T09:00:00Z
@@ -139,17 +137,8 @@ class Fleet:
 
 
 @pytest.fixture(scope="session")
-def fleet(tmp_path_factory) -> Fleet:
-    out = tmp_path_factory.mktemp("fleet")
-    demo = run_demo(
-        out,
-        seed=0,
-        train_rides=6,
-        train_duration_s=12.0,
-        test_rides=1,
-        test_duration_s=30.0,
-        options=FAST,
-    )
+def fleet(demo_fleet) -> Fleet:
+    demo = demo_fleet
     model = load_model(demo.model)
     tables = [read_ride_table(p) for p in demo.reconstructions]
     tables += [

@@ -17,22 +17,11 @@ from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile, load_model, save_model
 from axlebox.process.reconstruct import reconstruct_ride, score_ride
 from axlebox.vehicle import G
-from tests.fast_fit import FAST
 
 
 @pytest.fixture(scope="module")
-def tables(tmp_path_factory):
-    from axlebox.demo import run_demo
-
-    demo = run_demo(
-        tmp_path_factory.mktemp("rob"),
-        seed=6,
-        train_rides=4,
-        train_duration_s=10.0,
-        test_rides=1,
-        test_duration_s=20.0,
-        options=FAST,
-    )
+def tables(demo_fleet):
+    demo = demo_fleet
     return [with_measured_forces(read_ride_table(p)) for p in demo.tables], demo
 
 

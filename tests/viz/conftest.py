@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from axlebox.ingest import RideTable
-from tests.fast_fit import FAST
 
 T0_NS = 1_767_279_600_000_000_000  # 2026-01-01 15:00 UTC
 
@@ -56,20 +55,10 @@ def ride() -> RideTable:
 
 
 @pytest.fixture(scope="session")
-def demo(tmp_path_factory):
-    """The demo pipeline once (~20 s): rides, tables, a multi-channel model, reconstructions."""
-    from axlebox.demo import run_demo
-
-    out = tmp_path_factory.mktemp("viz-demo")
-    return run_demo(
-        out,
-        seed=3,
-        train_rides=6,
-        train_duration_s=12.0,
-        test_rides=1,
-        test_duration_s=30.0,
-        options=FAST,
-    )
+def demo(demo_fleet):
+    """The session's demo pipeline (tests/conftest.py): rides, tables, a multi-channel model,
+    reconstructions."""
+    return demo_fleet
 
 
 @pytest.fixture(scope="session")

@@ -238,6 +238,22 @@ def fit_targets(
         Output signal of the SISO method per target (default: the target's own axle box).
     validation
         Ride ids to validate on (a fixed split instead of cross-validation).
+    options
+        The search space (:class:`FitOptions`; default: ``miso``, ``fir`` and ``narx`` over
+        their default lags, feature sets and ridge path).
+
+    Returns
+    -------
+    ModelFile
+        One fitted target per input, with its cross-validated scores, uncertainty and the
+        identification domain; every candidate tried with its score. Not yet saved
+        (:func:`~axlebox.process.modelfile.save_model`).
+
+    Raises
+    ------
+    InputError
+        Fewer than two rides, rides at different rates, an unknown validation ride, a target
+        named twice, a SISO target without an axle box, or options out of range.
     """
     opts = options or FitOptions()
     if not targets:

@@ -77,6 +77,8 @@ class Fitted:
 def reference(
     table: RideTable, name: str, highpass_hz: float
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A target signal as it is trained on: gaps bridged, irregularities high-passed (the long
+    waves no accelerometer sees); with its validity mask."""
     u, ok = filled(table, name)
     if is_irregularity(name):
         u = target_highpass(u, fs=table.rate_hz, highpass_hz=highpass_hz)

@@ -127,6 +127,23 @@ def reconstruct_ride(
     (a warning when outside) and the metadata ``reconstruction`` added (model hash, methods,
     structures, domain, the wavelength band the ride's speed makes observable).
 
+    Parameters
+    ----------
+    table
+        The ride (from :func:`~axlebox.ingest.load_ride`), at the model's rate.
+    model
+        From :func:`~axlebox.process.fit.fit_targets` or
+        :func:`~axlebox.process.modelfile.load_model`.
+    vehicle
+        The vehicle whose axle geometry turns strain into forces (default: the one the ride
+        names in its metadata).
+
+    Returns
+    -------
+    RideTable
+        The ride with ``recon.<input>`` (and ``recon.<input>.std``) columns and the
+        ``reconstruction`` metadata; the input table is not changed.
+
     Raises
     ------
     InputError

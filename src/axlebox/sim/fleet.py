@@ -111,17 +111,37 @@ def simulate_fleet(
     track_offset_m: float = 0.0,
     route_length_m: float | None = None,
 ) -> Iterator[Path]:
-    """Simulate rides (:func:`fleet_rides`, whose parameters these are) and write
-    ``<out_dir>/<ride_id>.mcap`` in ``encoding``; yields each path.
+    """Simulate rides (:func:`fleet_rides`) and write ``<out_dir>/<ride_id>.mcap`` each.
 
     The file name is the ride id made safe by :func:`axlebox.paths.safe_name` (a vehicle id
     like ``../x`` cannot climb out of ``out_dir``); the MCAP metadata keeps the ids as given.
-    The same arguments give byte-identical files.
+    The same arguments give byte-identical files. Every argument is checked when the function
+    is called; the rides are simulated and written one by one as the iterator is consumed.
+
+    Parameters
+    ----------
+    out_dir
+        Directory of the MCAP files (created).
+    encoding
+        Message encoding: ``ros2`` (CDR), ``protobuf`` or ``json``.
+    vehicle, rides, seed, duration_s, speed_kmh, speed_variation, track_class, sensors, \
+vehicle_id, route_id, first_index, track_seed, track_offset_m, route_length_m
+        As in :func:`fleet_rides`.
+
+    Returns
+    -------
+    iterator of Path
+        Each file as it is written (consume it: ``list(simulate_fleet(...))``).
+
+    Raises
+    ------
+    InputError
+        An encoding, track class, speed range, count or length out of its range.
     """
     if encoding not in ENCODINGS:
         raise InputError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     out = Path(out_dir)
-    for ride in fleet_rides(
+    simulated = fleet_rides(
         vehicle=vehicle,
         rides=rides,
         seed=seed,
@@ -136,9 +156,13 @@ def simulate_fleet(
         track_seed=track_seed,
         track_offset_m=track_offset_m,
         route_length_m=route_length_m,
-    ):
+    )
+
+    def written(ride: SimulatedRide) -> Path:
         name = f"{safe_name(ride.spec.ride_id, what='ride id')}.mcap"
-        yield write_ride(ride, output_path(out, name), encoding=encoding)
+        return write_ride(ride, output_path(out, name), encoding=encoding)
+
+    return map(written, simulated)
 
 
 def fleet_rides(
@@ -158,7 +182,10 @@ def fleet_rides(
     track_offset_m: float = 0.0,
     route_length_m: float | None = None,
 ) -> Iterator[SimulatedRide]:
-    """Simulate ``rides`` rides of one vehicle over one line, in memory; yields each ride.
+    """Simulate ``rides`` rides of one vehicle over one line, in memory, one by one.
+
+    Every argument is checked (and the line synthesised) when the function is called; each
+    ride is simulated as the returned iterator reaches it.
 
     Ride ids are ``<vehicle_id>-<tag>-r<index>``, the tag six hex digits of a hash of every
     argument that shapes the rides (seed, speeds, durations, stretch, line, vehicle, sensors):
@@ -236,5 +263,5 @@ def fleet_rides(
             "sensors": dataclasses.asdict(sensors),
         }
     )
-    for spec in fleet_specs(**args, route_id=line if route_id is None else route_id, tag=tag):
-        yield simulate_ride(spec, vehicle, track=track, sensors=sensors)
+    specs = fleet_specs(**args, route_id=line if route_id is None else route_id, tag=tag)
+    return (simulate_ride(spec, vehicle, track=track, sensors=sensors) for spec in specs)
