@@ -70,7 +70,7 @@ def test_the_demo_writes_a_self_contained_report_page(demo):
     for svg in plots:  # real drawings: path data, not empty frames
         assert len(re.findall(r'<path d="M [-0-9.]+ [-0-9.]+', svg)) > 20
     assert "<h3>Route " in page and "Pass to pass" in page
-    assert re.search(r"<td>fals-01-r00\d</td><td>(left|right)</td>", page)  # a worst segment
+    assert re.search(r"<td>fals-01-\w{6}-r00\d</td><td>(left|right)</td>", page)  # a worst segment
     assert demo.report_s < 30
 
 

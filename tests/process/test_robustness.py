@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import warnings
 from types import MappingProxyType
 
 import numpy as np
@@ -105,8 +106,11 @@ def test_methods_are_compared_the_way_reconstruct_reports(tables):
     assert target.method == "miso"  # the multi-channel inverse wins on validation rides
     assert target.validation["scheme"] == "fixed split"
     model = res
-    valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation]
-    reported = np.mean([s.pearson for t in valid for s in score_ride(reconstruct_ride(t, model))])
+    valid = [t for t in tabs[:4] if t.meta["ride_id"] in res.validation_rides]
+    with warnings.catch_warnings():  # a validation ride may lie outside the fitted speeds
+        warnings.simplefilter("ignore", AxleboxWarning)
+        recon = [reconstruct_ride(t, model) for t in valid]
+    reported = np.mean([s.pearson for t in recon for s in score_ride(t)])
     assert target.validation["pearson"] == pytest.approx(reported)
 
 
