@@ -273,7 +273,7 @@ def simulate(
 
 
 @cli.command()
-@click.argument("rides", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("rides", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--out",
     "out_dir",
@@ -331,23 +331,32 @@ def ingest(
     lenient: bool,
     as_json: bool,
 ) -> None:
-    """Turn MCAP ride logs into Parquet ride tables on one uniform time grid."""
+    """Turn ride logs into Parquet ride tables on one uniform time grid.
+
+    RIDES are MCAP files, rosbag2 bag directories (metadata.yaml and its split files, storage
+    mcap or sqlite3: one ride each, its files in metadata order, message counts and times
+    checked against metadata.yaml), rosbag2 .db3 files or ROS 1 .bag files. A ride is written
+    to OUT/<file stem>.parquet (a bag directory: OUT/<its name>.parquet). A ride that no topic
+    maps to a signal is refused.
+    """
     import warnings
 
-    from axlebox.ingest import IngestWarning, load_mapping, read_ride, write_ride_table
+    from axlebox.ingest import IngestWarning, load_mapping, read_ride, ride_stem, write_ride_table
 
     if strict and lenient:
         raise click.UsageError("--strict and --lenient exclude each other")
     seen: dict[str, Path] = {}
     for src in rides:
-        if src.stem in seen:
+        stem = ride_stem(src)
+        if stem in seen:
             raise click.UsageError(
-                f"{seen[src.stem]} and {src} would both write {out_dir / (src.stem + '.parquet')}"
+                f"{seen[stem]} and {src} would both write {out_dir / (stem + '.parquet')}"
             )
-        seen[src.stem] = src
+        seen[stem] = src
     check_not_inputs([out_dir / f"{s}.parquet" for s in seen], [*rides, mapping_file])
     mapping = load_mapping(mapping_file) if mapping_file is not None else None
     summary = []
+    named: list[list[str]] = []  # per ride: "topic (type)" of its unmapped topics
     with _progress(len(rides), "ingesting") as advance:
         for src in rides:
             with warnings.catch_warnings(record=True) as caught:
@@ -368,8 +377,9 @@ def ingest(
                 out_dir.mkdir(parents=True, exist_ok=True)
             except OSError as err:
                 raise click.ClickException(f"cannot create {out_dir}: {err}") from err
-            out = write_ride_table(table, out_dir / f"{src.stem}.parquet")
+            out = write_ride_table(table, out_dir / f"{ride_stem(src)}.parquet")
             report = table.report
+            named.append([f"{u['topic']} ({u['schema_name']})" for u in report["unmapped_topics"]])
             summary.append(
                 {
                     "source": str(src),
@@ -384,12 +394,16 @@ def ingest(
     if as_json:
         click.echo(json.dumps({"rides": summary}, indent=2))
     else:
-        for s in summary:
+        for s, unmapped in zip(summary, named, strict=True):
             click.echo(
                 f"{s['source']} -> {s['output']}: {s['rows']} rows, {s['signals']} "
                 f"signals, {len(s['problems'])} problems, "
                 f"{len(s['unmapped_topics'])} unmapped topics"
             )
+            for problem in s["problems"]:  # named, not only counted
+                click.echo(f"  problem: {problem['kind']}: {problem['message']}")
+            if unmapped:
+                click.echo(f"  unmapped: {', '.join(unmapped)}")
 
 
 def _split(values: tuple[str, ...]) -> list[str]:
@@ -398,7 +412,7 @@ def _split(values: tuple[str, ...]) -> list[str]:
 
 
 _RIDES = click.argument(
-    "rides", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path)
+    "rides", nargs=-1, required=True, type=click.Path(path_type=Path)
 )
 _STATICS_VEHICLE = click.option(
     "--vehicle",
@@ -485,7 +499,11 @@ def fit(
     vehicle_file: Path | None,
     as_json: bool,
 ) -> None:
-    """Identify, select and invert models that reconstruct INPUT signals from accelerations."""
+    """Identify, select and invert models that reconstruct INPUT signals from accelerations.
+
+    RIDES are ride tables (.parquet) or ride logs, ingested on the fly: MCAP files, rosbag2
+    bag directories (one ride each), rosbag2 .db3 files or ROS 1 .bag files.
+    """
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
 
@@ -579,7 +597,11 @@ def reconstruct(
     vehicle_file: Path | None,
     as_json: bool,
 ) -> None:
-    """Reconstruct forces and irregularities of RIDES from their accelerations alone."""
+    """Reconstruct forces and irregularities of RIDES from their accelerations alone.
+
+    RIDES are ride tables (.parquet) or ride logs, ingested on the fly: MCAP files, rosbag2
+    bag directories (one ride each), rosbag2 .db3 files or ROS 1 .bag files.
+    """
     from axlebox.process.pipeline import reconstruct_files
     from axlebox.process.reconstruct import results_table
 
@@ -682,7 +704,10 @@ def batch(
     verify: bool,
     as_json: bool,
 ) -> None:
-    """Process LOGS (.mcap files, directories, globs): ingest, reconstruct, export, every ride.
+    """Process LOGS (files, directories, globs): ingest, reconstruct, export, every ride.
+
+    Directories are searched for .mcap, .db3 and .bag files; a rosbag2 bag directory (one
+    with metadata.yaml) is one ride, whose split files are not searched on their own.
 
     Resumable: rides already done with the same content, model, software and options are
     skipped; failed rides are tried again. A log whose size and modification time are what
@@ -736,7 +761,11 @@ def batch(
 )
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
 def viz(rides: tuple[Path, ...], out_dir: Path, model_file: Path | None, as_json: bool) -> None:
-    """Write a Rerun recording of each of RIDES (tables or MCAP); open one with `rerun FILE.rrd`."""
+    """Write a Rerun recording of each of RIDES; open one with `rerun FILE.rrd`.
+
+    RIDES are ride tables (.parquet) or ride logs, ingested on the fly: MCAP files, rosbag2
+    bag directories (one ride each), rosbag2 .db3 files or ROS 1 .bag files.
+    """
     from axlebox.viz import write_recordings
 
     check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
@@ -782,7 +811,11 @@ def export_(
     no_passes: bool,
     as_json: bool,
 ) -> None:
-    """Write RIDES (reconstruction or ride tables, or MCAP logs) into Parquet datasets."""
+    """Write RIDES (reconstruction or ride tables, or ride logs) into Parquet datasets.
+
+    Ride logs are ingested on the fly: MCAP files, rosbag2 bag directories (one ride each),
+    rosbag2 .db3 files or ROS 1 .bag files.
+    """
     from axlebox.export import export_files
 
     with _progress(len(rides), "exporting") as advance:

@@ -26,8 +26,12 @@ def test_find_logs_dirs_globs_files(logs: Path) -> None:
     ("inputs", "match"),
     [
         (["nowhere"], "nowhere: no such file or directory"),
-        (["nowhere/*.mcap"], "no .mcap files found in nowhere/"),
-        ([], "no .mcap files found"),
+        (
+            ["nowhere/*.mcap"],
+            r"no ride logs \(\.mcap, \.db3, \.bag files or rosbag2 bag directories\) found in "
+            "nowhere/",
+        ),
+        ([], "no ride logs .* found in no inputs"),
     ],
 )
 def test_find_logs_errors(

@@ -75,8 +75,8 @@ def test_export_without_a_model_warns_that_segments_are_empty(fleet, tmp_path):
         (["{tmp}/missing.parquet"], "axlebox: error: {tmp}/missing.parquet: file not found"),
         (
             ["{tmp}/notes.txt"],
-            "axlebox: error: {tmp}/notes.txt: expected a ride table (.parquet) or an MCAP log "
-            "(.mcap)",
+            "axlebox: error: {tmp}/notes.txt: expected a ride table (.parquet) or a ride log "
+            "(.mcap, .db3, .bag, or a rosbag2 bag directory)",
         ),
         (
             ["{table}", "--model", "{tmp}/none.json"],

@@ -23,6 +23,7 @@ from axlebox.ingest import (
     IndexMismatchError,
     IngestWarning,
     MissingTopicError,
+    NoSignalsError,
     NotMcapError,
     SchemaError,
     TruncatedFileError,
@@ -347,9 +348,17 @@ def test_lenient_skips_a_bad_chunk_and_records_it(
 
 def test_lenient_skips_a_channel_without_schema(tmp_path: Path) -> None:
     path = _write_channel(tmp_path / "m.mcap", schema_id=7)
-    with pytest.warns(IngestWarning, match="schema id 7"):
-        ride = read_ride(path, lenient=True)
-    assert len(ride) == 0 and ride.report["problems"][0]["kind"] == "SchemaError"
+    # the only channel skipped: nothing left to make a table of (issue 15, item 4)
+    with (
+        pytest.warns(IngestWarning, match="schema id 7"),
+        pytest.raises(
+            NoSignalsError,
+            match=r"m\.mcap: no topic matched a signal rule; unmapped: /frame/imu \(cdr\); 1 "
+            r"problem\(s\), the first: SchemaError: .*m\.mcap: topic '/frame/imu' \(channel 1\) "
+            "refers to schema id 7",
+        ),
+    ):
+        read_ride(path, lenient=True)
 
 
 def test_strict_and_lenient_exclude_each_other(small_ride: Path) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +15,10 @@ import pytest
 from axlebox.errors import DataError
 from axlebox.ingest import (
     METADATA_KEY,
+    NoSignalsError,
     NotMcapError,
     RideTable,
+    decode_file,
     ingest_file,
     read_ride,
     read_ride_table,
@@ -70,13 +73,19 @@ def test_shared_data_has_the_files_the_readme_lists() -> None:
 @requires_shared
 @pytest.mark.parametrize("path", SHARED_FILES, ids=[p.name for p in SHARED_FILES])
 def test_every_shared_bag_reads_without_error(path: Path) -> None:
+    if path.name != "test_bag_mcap.mcap":  # rosbag2 bags: strings, logs, test types
+        # nothing to ingest: refused, naming every topic with messages and its type
+        unmapped = decode_file(path).unmapped
+        assert unmapped
+        listing = ", ".join(f"{u.topic} ({u.schema_name})" for u in unmapped)
+        with pytest.raises(NoSignalsError) as caught:
+            read_ride(path, strict=True)
+        assert str(caught.value) == f"{path}: no topic matched a signal rule; unmapped: {listing}"
+        return
     ride = read_ride(path, strict=True)
     rep = ride.report
     assert not any(p["kind"].endswith("Error") for p in rep["problems"])
-    listed = {u["topic"] for u in rep["unmapped_topics"]} | set(rep["channels"])
-    assert listed, "every topic with messages is either mapped or listed"
-    if path.name != "test_bag_mcap.mcap":  # rosbag2 bags: strings, logs, test types
-        assert len(ride.signals) == 0 and rep["unmapped_topics"]
+    assert rep["unmapped_topics"] and len(ride.signals) > 0
 
 
 @requires_shared
@@ -92,8 +101,9 @@ def test_shared_bag_counts_match_their_metadata() -> None:
     }
     for path in SHARED_FILES:
         if path.name in counts:
-            rep = read_ride(path).report
-            assert sum(u["messages"] for u in rep["unmapped_topics"]) == counts[path.name]
+            decoded = decode_file(path)
+            assert sum(u.messages for u in decoded.unmapped) == counts[path.name]
+            assert sum(decoded.topic_counts.values()) == counts[path.name]
 
 
 @requires_shared
@@ -294,8 +304,8 @@ def test_unmapped_topics_are_listed(tmp_path: Path) -> None:
     p = write_ros2(tmp_path / "u.mcap", msgs)
     from axlebox.ingest import Mapping
 
-    ride = read_ride(p, mapping=Mapping(use_defaults=False))
-    assert ride.report["unmapped_topics"] == [
+    decoded = decode_file(p, mapping=Mapping(use_defaults=False))
+    assert [asdict(u) for u in decoded.unmapped] == [
         {
             "topic": "/frame/imu",
             "schema_name": "sensor_msgs/msg/Imu",
@@ -303,7 +313,15 @@ def test_unmapped_topics_are_listed(tmp_path: Path) -> None:
             "messages": len(msgs),
         }
     ]
-    assert len(ride) == 0 and [p["kind"] for p in ride.report["problems"]] == ["NoSignals"]
+    # nothing maps: refused with the reason (issue 15, item 4), nothing written
+    out = tmp_path / "out"
+    with pytest.raises(
+        NoSignalsError,
+        match=r"u\.mcap: no topic matched a signal rule; unmapped: /frame/imu "
+        r"\(sensor_msgs/msg/Imu\)$",
+    ):
+        ingest_file(p, out, mapping=Mapping(use_defaults=False))
+    assert not out.exists()
 
 
 # -- the simulator's own rides --------------------------------------------------------------

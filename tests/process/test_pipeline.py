@@ -147,8 +147,8 @@ def test_cli_siso_fit_names_the_structure(demo, tmp_path):
                 "--out",
                 "{tmp}/m.json",
             ],
-            "axlebox: error: {tmp}/ride.csv: expected a ride table (.parquet) or an MCAP log"
-            " (.mcap)",
+            "axlebox: error: {tmp}/ride.csv: expected a ride table (.parquet) or a ride log"
+            " (.mcap, .db3, .bag, or a rosbag2 bag directory)",
         ),
     ],
 )

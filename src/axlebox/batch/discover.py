@@ -1,10 +1,15 @@
 """Find the ride logs of a batch and name them safely.
 
-Inputs are files, directories (searched recursively for ``*.mcap``) and glob patterns
-(``logs/**/2026-*.mcap``). Each ride gets a vehicle, a date and a ride id, from the MCAP
-``axlebox.ride`` metadata record when the file has one (``vehicle``, ``ride_id``, ``date`` or
-``start_time_ns``), else from the path (``vehicle=…`` / ``date=…`` components, a
-``YYYY-MM-DD`` or ``YYYYMMDD`` component, the file stem). Every identifier is passed through
+Inputs are files, directories and glob patterns (``logs/**/2026-*.mcap``). Directories are
+searched recursively for ride logs (``*.mcap``, ``*.db3``, ``*.bag``); a directory with a
+``metadata.yaml`` is a rosbag2 bag and one ride (its split files are not rides of their own),
+whether found by the search, named or matched by a glob. Each ride gets a vehicle, a date and a
+ride id, from the MCAP ``axlebox.ride`` metadata record when the file (a bag: its first MCAP
+file) has one (``vehicle``, ``ride_id``, ``date`` or ``start_time_ns``), else from the path
+(``vehicle=…`` / ``date=…`` components, a ``YYYY-MM-DD`` or ``YYYYMMDD`` component, the file
+stem or the bag directory's name). A bag's content hash is that of its files together
+(:func:`axlebox.ingest.source_sha256`), its size their sum and its modification time their
+latest. Every identifier is passed through
 :func:`axlebox.paths.safe_name`, the one sanitiser of every stage, so nothing read from a file
 can name a path outside the output directory, or a file the dataset readers skip.
 """
@@ -23,7 +28,8 @@ from os import PathLike
 from pathlib import Path, PurePosixPath
 
 from axlebox.batch.errors import BatchError
-from axlebox.ingest import file_sha256
+from axlebox.ingest import LOG_SUFFIXES, is_bag_dir, ride_stem, source_files, source_sha256
+from axlebox.errors import AxleboxError
 from axlebox.paths import safe_name
 
 __all__ = [
@@ -69,10 +75,21 @@ def _mcap_ride_metadata(path: Path) -> Mapping[str, str]:
     return {}
 
 
+def _ride_metadata(path: Path) -> Mapping[str, str]:
+    """The ``axlebox.ride`` record of a log, or of a bag's first MCAP file (else ``{}``)."""
+    if not path.is_dir():
+        return _mcap_ride_metadata(path)
+    try:
+        first = next((f for f in source_files(path) if f.suffix == ".mcap"), None)
+    except AxleboxError:
+        return {}
+    return _mcap_ride_metadata(first) if first is not None else {}
+
+
 def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
-    """``(vehicle, date, ride_id)`` of one log, sanitised (module docstring)."""
+    """``(vehicle, date, ride_id)`` of one log or bag directory, sanitised (module docstring)."""
     p = Path(path)
-    md = _mcap_ride_metadata(p)
+    md = _ride_metadata(p)
     parts = p.parts[:-1]
     hive = dict(part.split("=", 1) for part in parts if "=" in part)
     vehicle = _given(md.get("vehicle")) or _given(hive.get("vehicle")) or UNKNOWN
@@ -87,7 +104,7 @@ def ride_identity(path: str | PathLike[str]) -> tuple[str, str, str]:
         date = _date(hive.get("date")) or next(
             (d for part in reversed(parts) if (d := _date(part))), None
         )
-    ride = _given(md.get("ride_id")) or _given(p.stem) or "ride"
+    ride = _given(md.get("ride_id")) or _given(ride_stem(p)) or "ride"
     return (
         safe_name(vehicle, what="vehicle id"),
         date or UNKNOWN,
@@ -102,7 +119,7 @@ class RideFile:
     Attributes
     ----------
     path : Path
-        Absolute path of the log.
+        Absolute path of the log (a file, or a rosbag2 bag directory).
     sha256 : str
         Hex SHA-256 of its content (the manifest key's first part).
     size, mtime_ns : int
@@ -136,9 +153,30 @@ class DiscoveredFile:
     error: str
 
 
+def _search(top: Path) -> set[Path]:
+    """Ride logs under a directory: bag directories (not searched further) and log files."""
+    found: set[Path] = set()
+    for here, dirs, files in os.walk(top):
+        d = Path(here)
+        if is_bag_dir(d):
+            found.add(d)
+            dirs[:] = []
+            continue
+        dirs.sort()
+        found.update(d / f for f in files if Path(f).suffix in LOG_SUFFIXES and (d / f).is_file())
+    return found
+
+
+def _inside_a_bag(path: Path) -> bool:
+    """Whether ``path`` is a storage file of a bag that is a ride already (its parent)."""
+    return path.is_file() and is_bag_dir(path.parent)
+
+
 def find_logs(inputs: Iterable[str | PathLike[str]]) -> list[Path]:
-    """Every ``.mcap`` file named by ``inputs`` (files, directories, globs), absolute, sorted,
-    each once.
+    """Every ride log named by ``inputs`` (files, directories, globs), absolute, sorted, each
+    once: files (``.mcap``, ``.db3``, ``.bag`` where searched or matched; any file named) and
+    rosbag2 bag directories (module docstring). A glob that matches a bag's split files finds
+    the bag, once.
 
     Raises
     ------
@@ -150,21 +188,27 @@ def find_logs(inputs: Iterable[str | PathLike[str]]) -> list[Path]:
     for name in names:
         p = Path(name)
         if p.is_dir():
-            found.update(q for q in p.rglob("*.mcap") if q.is_file())
+            found.update(_search(p))
         elif p.is_file():
             found.add(p)
         elif _GLOB_CHARS & set(name):
             for hit in glob.glob(name, recursive=True):
                 h = Path(hit)
                 if h.is_dir():
-                    found.update(q for q in h.rglob("*.mcap") if q.is_file())
-                elif h.is_file() and h.suffix == ".mcap":
-                    found.add(h)
+                    found.update(_search(h))
+                elif h.is_file() and h.suffix in LOG_SUFFIXES:
+                    found.add(h.parent if _inside_a_bag(h) else h)
         else:
             raise BatchError(f"{name}: no such file or directory")
     if not found:
-        raise BatchError(f"no .mcap files found in {', '.join(names) or 'no inputs'}")
-    return sorted({p.resolve() for p in found})
+        kinds = ", ".join(LOG_SUFFIXES)
+        raise BatchError(
+            f"no ride logs ({kinds} files or rosbag2 bag directories) found in "
+            f"{', '.join(names) or 'no inputs'}"
+        )
+    resolved = {p.resolve() for p in found}
+    # a bag found by a search and one of its files matched by a glob: the bag, once
+    return sorted(p for p in resolved if not (p.is_file() and p.parent in resolved))
 
 
 HashCache = Mapping[str, tuple[int, int, str, int]]
@@ -175,22 +219,40 @@ HashCache = Mapping[str, tuple[int, int, str, int]]
 RACY_NS = 2_000_000_000
 
 
-def _trusted(hit: tuple[int, int, str, int], st: os.stat_result) -> bool:
+def _trusted(hit: tuple[int, int, str, int], st: _Stat | os.stat_result) -> bool:
     size, mtime_ns, _, hashed_ns = hit
     return size == st.st_size and mtime_ns == st.st_mtime_ns < hashed_ns - RACY_NS
+
+
+@dataclass(frozen=True)
+class _Stat:
+    """Size and modification time of a log: of a bag, its files' sum and latest."""
+
+    st_size: int
+    st_mtime_ns: int
+
+
+def _stat(path: Path) -> _Stat:
+    if not path.is_dir():
+        st = path.stat()
+        return _Stat(st.st_size, st.st_mtime_ns)
+    stats = [f.stat() for f in source_files(path)]
+    return _Stat(sum(s.st_size for s in stats), max((s.st_mtime_ns for s in stats), default=0))
 
 
 def _hash(path: Path, cache: HashCache, verify: bool) -> RideFile | DiscoveredFile:
     try:
         now = time.time_ns()
-        st = path.stat()
+        st = _stat(path)
         hit = None if verify else cache.get(str(path))
         if hit is not None and _trusted(hit, st):
             sha, hashed = hit[2], hit[3]
         else:
-            sha, hashed = file_sha256(path), now
+            sha, hashed = source_sha256(path), now
     except OSError as err:
         return DiscoveredFile(path, f"cannot read the file: {err.strerror or err}")
+    except AxleboxError as err:  # a bag whose metadata.yaml cannot be read
+        return DiscoveredFile(path, str(err))
     vehicle, date, ride = ride_identity(path)
     return RideFile(path, sha, st.st_size, st.st_mtime_ns, vehicle, date, ride, hashed)
 

@@ -1,9 +1,14 @@
-"""axlebox.ingest: MCAP ride logs → aligned ride tables (Parquet).
+"""axlebox.ingest: ride logs → aligned ride tables (Parquet).
+
+A ride log is an MCAP file, a rosbag2 bag directory (``metadata.yaml`` + split files, storage
+mcap or sqlite3, read as one ride), a rosbag2 ``.db3`` file or a ROS 1 ``.bag`` file.
 
 Public functions
 ----------------
-- :func:`read_ride` — one MCAP file → :class:`RideTable` on a uniform grid.
+- :func:`read_ride` — one ride log → :class:`RideTable` on a uniform grid.
 - :func:`ingest_file` — the same, written to ``out_dir/<stem>.parquet`` atomically.
+- :func:`decode_source`, :func:`source_sha256`, :func:`source_files`, :func:`ride_stem` — what a
+  ride's source is made of, its digest and its outputs' name.
 - :func:`write_ride_table` / :func:`read_ride_table` — Parquet I/O of ride tables.
 - :func:`decode_file` — the per-channel samples before alignment (for tests and tools).
 - :func:`load_mapping` / :func:`default_mapping` — topic → signal rules.
@@ -13,10 +18,16 @@ Encodings: ROS 2 CDR (vectorised for fixed-layout types, mcap-ros2-support other
 
 Modules: ``records`` and ``scan`` (MCAP records, streaming scan), ``ros2msg`` and ``cdr_fast``
 (schema parsing, vectorised CDR), ``decoders`` (per-message fallbacks), ``mapping``, ``align``,
-``table`` and ``write``, ``ride``, ``errors``, ``policy``.
+``table`` and ``write``, ``ride``, ``errors``, ``policy``; ``source`` (which reader),
+``bag`` (rosbag2 directories), ``rosbags_read`` (sqlite3 and ROS 1 through ``rosbags``),
+``digest``.
 """
 
+from axlebox.ingest.bag import is_bag_dir
+from axlebox.ingest.digest import file_sha256
 from axlebox.ingest.errors import (
+    BagError,
+    BagMismatchError,
     CorruptRecordError,
     CrcMismatchError,
     DecodeError,
@@ -25,6 +36,7 @@ from axlebox.ingest.errors import (
     IngestError,
     IngestWarning,
     MissingTopicError,
+    NoSignalsError,
     NotMcapError,
     SchemaError,
     TimeBaseError,
@@ -33,13 +45,23 @@ from axlebox.ingest.errors import (
 )
 from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
-from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, file_sha256, ingest_file, read_ride
+from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, ingest_file, read_ride
+from axlebox.ingest.source import (
+    LOG_SUFFIXES,
+    decode_source,
+    ride_stem,
+    source_files,
+    source_sha256,
+)
 from axlebox.ingest.table import METADATA_KEY, RideTable
 from axlebox.ingest.write import read_ride_table, write_ride_table
 
 __all__ = [
     "DEFAULT_MAX_GAP_S",
+    "LOG_SUFFIXES",
     "METADATA_KEY",
+    "BagError",
+    "BagMismatchError",
     "ChannelData",
     "CorruptRecordError",
     "CrcMismatchError",
@@ -51,6 +73,7 @@ __all__ = [
     "IngestWarning",
     "Mapping",
     "MissingTopicError",
+    "NoSignalsError",
     "NotMcapError",
     "RideTable",
     "SchemaError",
@@ -59,11 +82,16 @@ __all__ = [
     "TruncatedFileError",
     "UnknownEncodingError",
     "decode_file",
+    "decode_source",
     "default_mapping",
     "file_sha256",
     "ingest_file",
+    "is_bag_dir",
     "load_mapping",
     "read_ride",
     "read_ride_table",
+    "ride_stem",
+    "source_files",
+    "source_sha256",
     "write_ride_table",
 ]

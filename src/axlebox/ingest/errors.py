@@ -11,6 +11,8 @@ from os import PathLike
 from axlebox.errors import AxleboxWarning, DataError
 
 __all__ = [
+    "BagError",
+    "BagMismatchError",
     "CorruptRecordError",
     "CrcMismatchError",
     "DecodeError",
@@ -19,6 +21,7 @@ __all__ = [
     "IngestError",
     "IngestWarning",
     "MissingTopicError",
+    "NoSignalsError",
     "NotMcapError",
     "SchemaError",
     "TimeBaseError",
@@ -86,6 +89,22 @@ class DecodeError(IngestError):
 
 class MissingTopicError(IngestError):
     """A topic or signal that was required (mapping file or ``require=``) is not in the file."""
+
+
+class NoSignalsError(IngestError):
+    """No topic of the file matched a signal rule (or none gave a sample): nothing to ingest."""
+
+
+class BagError(IngestError):
+    """A bag (a rosbag2 directory, a ``.db3`` file, a ROS 1 ``.bag``) cannot be read as one
+    ride: no ``metadata.yaml`` and no split files, a listed file missing, split files that go
+    back in time on a topic, or an error of the bag reader."""
+
+
+class BagMismatchError(IndexMismatchError):
+    """A rosbag2 directory's ``metadata.yaml`` disagrees with its files (message counts, time
+    ranges) or is missing: like a summary that disagrees with the data, recorded by default and
+    refused in strict mode; the files' messages are what the table is made of."""
 
 
 class TimeBaseError(IngestError):

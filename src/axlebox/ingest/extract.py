@@ -15,8 +15,8 @@ one id and different contents a :class:`~axlebox.ingest.errors.CorruptRecordErro
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
@@ -45,7 +45,10 @@ from axlebox.ingest.records import ChannelRecord, MetadataRecord, SchemaRecord
 from axlebox.ingest.ros2msg import parse_ros2msg
 from axlebox.ingest.scan import McapScanner, MessageBatch, SummaryDefinitions, group_channels
 
-__all__ = ["ChannelData", "DecodedFile", "UnmappedTopic", "decode_file"]
+#: What a scan yields, in file order.
+Item = SchemaRecord | ChannelRecord | MetadataRecord | MessageBatch | SummaryDefinitions
+
+__all__ = ["ChannelData", "DecodedFile", "Item", "UnmappedTopic", "decode_file", "decode_records"]
 
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 #: Elements kept of a mapped sequence field (``data[*]``).
@@ -95,7 +98,12 @@ class UnmappedTopic:
 
 @dataclass(frozen=True)
 class DecodedFile:
-    """Everything :func:`decode_file` read from one file."""
+    """Everything :func:`decode_file` read from one file (or a bag, :mod:`axlebox.ingest.bag`).
+
+    ``topic_counts`` holds the messages read per topic (every topic, mapped or not);
+    ``log_time_range`` the first and last log time of any message (None: no message);
+    ``bag`` what a bag directory's ``metadata.yaml`` said and what was checked against it.
+    """
 
     path: Path
     profile: str
@@ -110,6 +118,9 @@ class DecodedFile:
     truncated: bool
     sha256: str
     problems: tuple[Problem, ...]
+    topic_counts: MappingProxyType[str, int] = field(default_factory=lambda: MappingProxyType({}))
+    log_time_range: tuple[int, int] | None = None
+    bag: MappingProxyType[str, Any] | None = None
 
 
 class _Columns:
@@ -180,6 +191,8 @@ class _Decoder:
         self.metadata: dict[str, MappingProxyType[str, str]] = {}
         self._factories: list[DecoderFactory] | None = None
         self.counts: dict[int, int] = {}  # message counts per channel id (Statistics), a hint
+        self.first_log: int | None = None  # earliest and latest log time of any message
+        self.last_log: int | None = None
 
     @property
     def factories(self) -> list[DecoderFactory]:
@@ -360,6 +373,10 @@ class _Decoder:
 
     # -- messages ---------------------------------------------------------------------------
     def add_batch(self, batch: MessageBatch) -> None:
+        if len(batch):
+            lo, hi = int(batch.log_time.min()), int(batch.log_time.max())
+            self.first_log = lo if self.first_log is None else min(self.first_log, lo)
+            self.last_log = hi if self.last_log is None else max(self.last_log, hi)
         ids, starts, order = group_channels(batch.channel_id)
         for k, cid_ in enumerate(ids.tolist()):
             cid = int(cid_)
@@ -375,7 +392,7 @@ class _Decoder:
                     SchemaError(
                         self.path,
                         f"{n} messages on channel id {cid}, which no Channel record defines "
-                        f"(chunk at byte {batch.file_offset})",
+                        f"({batch.origin})",
                     )
                 )
                 continue
@@ -444,8 +461,8 @@ class _Decoder:
         self.policy.handle(
             DecodeError(
                 self.path,
-                f"topic {ch.rec.topic!r}: {which.shape[0]} message(s) of the chunk at byte "
-                f"{batch.file_offset} are not of this type, {_sname(ch.schema)} (the first: "
+                f"topic {ch.rec.topic!r}: {which.shape[0]} message(s) of the {batch.origin} "
+                f"are not of this type, {_sname(ch.schema)} (the first: "
                 f"{int(dl[int(which[0])])} bytes, {why})",
             )
         )
@@ -458,8 +475,8 @@ class _Decoder:
             self.policy.handle(
                 DecodeError(
                     self.path,
-                    f"{where}: a message is not plain CDR (chunk at byte "
-                    f"{batch.file_offset}) and no other decoder exists",
+                    f"{where}: a message is not plain CDR ({batch.origin}) and no other "
+                    "decoder exists",
                 )
             )
             return None
@@ -472,7 +489,7 @@ class _Decoder:
                 DecodeError(
                     self.path,
                     f"{where}: message of {length} bytes does not decode as "
-                    f"{_sname(ch.schema)} (chunk at byte {batch.file_offset}): {err}",
+                    f"{_sname(ch.schema)} ({batch.origin}): {err}",
                 )
             )
             return None
@@ -501,7 +518,33 @@ class _Decoder:
         ch.slow += 1
         return row
 
+    def feed(self, item: Item) -> None:
+        """Take one item of a scan (definitions, metadata or a batch of messages)."""
+        if isinstance(item, MessageBatch):
+            self.add_batch(item)
+        elif isinstance(item, ChannelRecord):
+            self.add_channel(item)
+        elif isinstance(item, SchemaRecord):
+            self.add_schema(item)
+        elif isinstance(item, SummaryDefinitions):
+            self.add_summary(item)
+        elif isinstance(item, MetadataRecord):
+            self.metadata[item.name] = item.metadata
+
     # -- results ----------------------------------------------------------------------------
+    def topic_counts(self) -> dict[str, int]:
+        """Messages read per topic, every channel (mapped or not) with messages."""
+        out: dict[str, int] = {}
+        for ch in self.channels.values():
+            if ch.messages:
+                out[ch.rec.topic] = out.get(ch.rec.topic, 0) + ch.messages
+        return out
+
+    def log_time_range(self) -> tuple[int, int] | None:
+        if self.first_log is None or self.last_log is None:
+            return None
+        return (self.first_log, self.last_log)
+
     def channel_data(self) -> tuple[dict[str, ChannelData], list[UnmappedTopic]]:
         by_topic: dict[str, list[_Channel]] = {}
         for ch in self.channels.values():
@@ -650,16 +693,7 @@ def decode_file(
     dec.counts = scanner.channel_counts  # filled from the summary before the first message
     try:
         for item in scanner:
-            if isinstance(item, MessageBatch):
-                dec.add_batch(item)
-            elif isinstance(item, ChannelRecord):
-                dec.add_channel(item)
-            elif isinstance(item, SchemaRecord):
-                dec.add_schema(item)
-            elif isinstance(item, SummaryDefinitions):
-                dec.add_summary(item)
-            elif isinstance(item, MetadataRecord):
-                dec.metadata[item.name] = item.metadata
+            dec.feed(item)
     except FileNotFoundError as err:
         from axlebox.ingest.errors import IngestError
 
@@ -696,4 +730,62 @@ def decode_file(
         truncated=scanner.truncated,
         sha256=scanner.sha256,
         problems=tuple(pol.problems),
+        topic_counts=MappingProxyType(dec.topic_counts()),
+        log_time_range=dec.log_time_range(),
+    )
+
+
+def decode_records(
+    path: str | PathLike[str],
+    items: Iterable[Item],
+    *,
+    mapping: Mapping | None = None,
+    fast: bool = True,
+    policy: Policy,
+    counts: dict[int, int] | None = None,
+    profile: str = "",
+    library: str = "",
+    file_size: int = 0,
+    sha256: str = "",
+) -> DecodedFile:
+    """Decode a stream of MCAP-like items that another reader made (a rosbag2 sqlite3 file,
+    a ROS 1 bag: :mod:`axlebox.ingest.rosbags_read`) exactly as :func:`decode_file` decodes
+    an MCAP file's: the same decoders, the same merging of channels, the same problems.
+
+    Parameters
+    ----------
+    path : path-like
+        The file the items come from (named in messages).
+    items : iterable
+        :class:`SchemaRecord`, :class:`ChannelRecord`, :class:`MetadataRecord` and
+        :class:`MessageBatch` objects, definitions before the messages that use them.
+    mapping, fast, policy
+        As for :func:`decode_file`.
+    counts : dict, optional
+        Messages per channel id, when the reader knows them (preallocation only).
+    profile, library, file_size, sha256
+        Facts of the file for the report.
+    """
+    p = Path(path)
+    dec = _Decoder(p, mapping if mapping is not None else default_mapping(), policy, fast)
+    dec.counts = dict(counts or {})
+    for item in items:
+        dec.feed(item)
+    channels, unmapped = dec.channel_data()
+    return DecodedFile(
+        path=p,
+        profile=profile,
+        library=library,
+        channels=MappingProxyType(channels),
+        unmapped=tuple(unmapped),
+        metadata=MappingProxyType(dict(dec.metadata)),
+        file_size=file_size,
+        chunks=0,
+        chunks_skipped=0,
+        bytes_lost=0,
+        truncated=False,
+        sha256=sha256,
+        problems=tuple(policy.problems),
+        topic_counts=MappingProxyType(dec.topic_counts()),
+        log_time_range=dec.log_time_range(),
     )

@@ -1,8 +1,11 @@
-"""MCAP file → ride table: decode, map, align, report. The functions the CLI and batch call."""
+"""Ride log → ride table: decode, map, align, report. The functions the CLI and batch call.
+
+A ride log is an MCAP file, a rosbag2 bag directory, a rosbag2 ``.db3`` file or a ROS 1 ``.bag``
+(:mod:`axlebox.ingest.source`); every kind goes through the same mapping and alignment.
+"""
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterable
 from dataclasses import asdict, replace
 from os import PathLike
@@ -23,10 +26,17 @@ from axlebox.ingest.align import (
     make_grid,
     timing,
 )
-from axlebox.ingest.errors import IngestError, MissingTopicError, TimeBaseError
-from axlebox.ingest.extract import DecodedFile, decode_file
+from axlebox.ingest.digest import file_sha256
+from axlebox.ingest.errors import (
+    IngestError,
+    MissingTopicError,
+    NoSignalsError,
+    TimeBaseError,
+)
+from axlebox.ingest.extract import DecodedFile
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
 from axlebox.ingest.policy import Policy
+from axlebox.ingest.source import decode_source, ride_stem
 from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTable
 from axlebox.ingest.write import write_ride_table
 
@@ -37,15 +47,6 @@ DEFAULT_MAX_GAP_S = 0.05
 #: Longest ride accepted (s); beyond this the clocks are wrong, not the ride long.
 DEFAULT_MAX_SPAN_S = 2 * 86400.0
 SPEED_SIGNAL = "vehicle.speed"
-
-
-def file_sha256(path: str | PathLike[str]) -> str:
-    """Hex SHA-256 of a file, read in 4 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(1 << 22):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _mapping(mapping: Mapping | str | PathLike[str] | None) -> Mapping:
@@ -70,12 +71,14 @@ def read_ride(
     verify_crc: bool = True,
     max_span_s: float = DEFAULT_MAX_SPAN_S,
 ) -> RideTable:
-    """Read one MCAP ride log into a :class:`RideTable` on a uniform grid.
+    """Read one ride log into a :class:`RideTable` on a uniform grid.
 
     Parameters
     ----------
     path : path-like
-        The MCAP file.
+        An MCAP file, a rosbag2 bag directory (``metadata.yaml`` and its split files, storage
+        mcap or sqlite3: one ride, :mod:`axlebox.ingest.bag`), a rosbag2 ``.db3`` file or a
+        ROS 1 ``.bag`` file (read through ``rosbags``).
     mapping : Mapping or path-like, optional
         Topic → signal rules, or a TOML mapping file (:mod:`axlebox.ingest.mapping`);
         default: the built-in rules (standard types and the simulator's topics).
@@ -106,7 +109,8 @@ def read_ride(
     axlebox.ingest.errors.IngestError
         Subclasses name the problem: EmptyFileError, NotMcapError, TruncatedFileError,
         CorruptRecordError, CrcMismatchError, SchemaError, UnknownEncodingError, DecodeError,
-        MissingTopicError, TimeBaseError.
+        MissingTopicError, NoSignalsError (no topic gave a signal: nothing to ingest),
+        TimeBaseError, BagError and BagMismatchError (bags).
 
     Examples
     --------
@@ -122,7 +126,7 @@ def read_ride(
     p = Path(path)
     rules = _mapping(mapping)
     policy = Policy(p, strict=strict, lenient=lenient)
-    decoded = decode_file(p, mapping=rules, fast=fast, verify_crc=verify_crc, policy=policy)
+    decoded = decode_source(p, mapping=rules, fast=fast, verify_crc=verify_crc, policy=policy)
     required = set(rules.require) | set(require)
     missing = sorted(t for t in required if t not in decoded.channels)
     if missing:
@@ -187,8 +191,7 @@ def _assemble(
             )
         grid = make_grid(start, stop, rate_hz, max_samples=int(max_span_s * rate_hz) + 2).time
     else:
-        grid = np.zeros(0, np.int64)
-        policy.note("NoSignals", "no topic maps to a signal; the ride table is empty")
+        raise NoSignalsError(p, _nothing_mapped(decoded, policy))
     # 3. interpolate
     signals: dict[str, np.ndarray] = {}
     valid: dict[str, np.ndarray] = {}
@@ -249,6 +252,8 @@ def _assemble(
         "unmapped_topics": [asdict(u) for u in decoded.unmapped],
         "problems": [pr.to_dict() for pr in policy.problems],
     }
+    if decoded.bag is not None:
+        report["bag"] = dict(decoded.bag)
     units_all = {"time": TIME_UNIT, "distance": "m", **{n: units[n] for n in order_names}}
     meta: dict[str, Any] = {
         "schema": SCHEMA_NAME,
@@ -265,7 +270,7 @@ def _assemble(
         "vehicle_config": dict(vehicle_md),
         "source": {
             "name": p.name,
-            "sha256": decoded.sha256 or file_sha256(p),
+            "sha256": decoded.sha256 or file_sha256(p),  # a bag's: its files' together
             "size": decoded.file_size,
             "profile": decoded.profile,
             "library": decoded.library,
@@ -282,6 +287,24 @@ def _assemble(
         rate_hz=float(rate_hz),
         meta=MappingProxyType(meta),
     )
+
+
+def _nothing_mapped(decoded: DecodedFile, policy: Policy, shown: int = 8) -> str:
+    """Why no signal came out: the unmapped topics and their types, and the problems."""
+    unmapped = [f"{u.topic} ({u.schema_name or u.message_encoding or 'no schema'})"
+                for u in decoded.unmapped]  # fmt: skip
+    more = f", ... ({len(unmapped) - shown} more)" if len(unmapped) > shown else ""
+    if decoded.channels:
+        what = f"the mapped topics ({', '.join(sorted(decoded.channels))}) gave no sample"
+    elif not policy.problems or unmapped:
+        what = "no topic matched a signal rule"
+    else:
+        what = "no mapped topic could be decoded"
+    text = what + (f"; unmapped: {', '.join(unmapped[:shown])}{more}" if unmapped else "")
+    errors = [pr for pr in policy.problems if pr.kind.endswith("Error")]
+    if errors:
+        text += f"; {len(errors)} problem(s), the first: {errors[0].kind}: {errors[0].message}"
+    return text
 
 
 def _expand(specs: Iterable[SignalSpec], fields: Any) -> list[SignalSpec]:
@@ -305,7 +328,8 @@ def ingest_file(
     **options: Any,
 ) -> Path:
     """Read ``src`` with :func:`read_ride` (``options`` passed on) and write
-    ``out_dir/<src stem>.parquet`` atomically; returns the path written.
+    ``out_dir/<src stem>.parquet`` atomically (a bag directory: ``<its name>.parquet``);
+    returns the path written.
 
     Nothing is written when reading fails.
     """
@@ -316,4 +340,4 @@ def ingest_file(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise IngestError(out, f"cannot create the output directory: {err}") from err
-    return write_ride_table(table, out / f"{src_p.stem}.parquet")
+    return write_ride_table(table, out / f"{ride_stem(src_p)}.parquet")

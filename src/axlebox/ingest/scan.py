@@ -111,9 +111,16 @@ class MessageBatch:
     data_start: np.ndarray
     data_length: np.ndarray
     file_offset: int
+    #: where the batch came from, for messages (default: ``chunk at byte <file_offset>``)
+    label: str = ""
 
     def __len__(self) -> int:
         return int(self.channel_id.shape[0])
+
+    @property
+    def origin(self) -> str:
+        """Where the batch came from, for messages: ``chunk at byte N`` in an MCAP file."""
+        return self.label or f"chunk at byte {self.file_offset}"
 
     def payload(self, i: int) -> bytes:
         """The payload of message ``i`` as bytes (for the per-message decoders)."""

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxWarning, ConfigError, DataError, InputError
-from axlebox.ingest import RideTable, read_ride, read_ride_table
+from axlebox.ingest import LOG_SUFFIXES, RideTable, read_ride, read_ride_table
 from axlebox.process.forces import bending_moment, wheel_forces
 from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
 
@@ -38,13 +38,18 @@ _BOX = {"left": "axlebox_fl", "right": "axlebox_fr"}
 
 
 def load_ride(path: str | PathLike[str], **ingest_options: Any) -> RideTable:
-    """A ride table from Parquet (``axlebox ingest`` output) or straight from an MCAP log."""
+    """A ride table from Parquet (``axlebox ingest`` output) or straight from a ride log: an
+    MCAP file, a rosbag2 bag directory, a ``.db3`` or a ROS 1 ``.bag`` file
+    (:func:`axlebox.ingest.read_ride`)."""
     p = Path(path)
-    if p.suffix.lower() == ".mcap":
+    if p.suffix.lower() in LOG_SUFFIXES or p.is_dir():
         return read_ride(p, **ingest_options)
     if p.suffix.lower() == ".parquet":
         return read_ride_table(p)
-    raise DataError(f"{p}: expected a ride table (.parquet) or an MCAP log (.mcap)")
+    raise DataError(
+        f"{p}: expected a ride table (.parquet) or a ride log (.mcap, .db3, .bag, or a rosbag2 "
+        "bag directory)"
+    )
 
 
 def ride_name(table: RideTable) -> str:

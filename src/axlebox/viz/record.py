@@ -481,8 +481,8 @@ def write_recordings(
     Parameters
     ----------
     paths : iterable of path
-        Ride or reconstruction tables (``.parquet``) or MCAP logs (``.mcap``, ingested on
-        the fly with ``ingest_options``).
+        Ride or reconstruction tables (``.parquet``) or ride logs (``.mcap``, ``.db3``,
+        ``.bag``, rosbag2 bag directories; ingested on the fly with ``ingest_options``).
     out_dir : path
         Output directory (created if missing).
     model_path : path, optional
@@ -502,7 +502,7 @@ def write_recordings(
     written = []
     for p in paths:
         src = Path(p)
-        if not src.is_file():
+        if not src.exists():  # a file, or a rosbag2 bag directory
             raise DataError(f"{src}: ride file not found")
         table = load_ride(src, **ingest_options)
         written.append(write_recording(table, out / f"{src.stem}.rrd", model=model))
