@@ -411,9 +411,7 @@ def _split(values: tuple[str, ...]) -> list[str]:
     return [v.strip() for item in values for v in item.split(",") if v.strip()]
 
 
-_RIDES = click.argument(
-    "rides", nargs=-1, required=True, type=click.Path(path_type=Path)
-)
+_RIDES = click.argument("rides", nargs=-1, required=True, type=click.Path(path_type=Path))
 _STATICS_VEHICLE = click.option(
     "--vehicle",
     "vehicle_file",

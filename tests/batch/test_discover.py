@@ -85,3 +85,36 @@ def test_a_hash_taken_within_a_clock_tick_of_the_last_change_is_not_trusted(
     cache = {str(first.path): (first.size, first.mtime_ns, "f" * 64, hashed)}
     again, _ = discover([logs], hash_cache=cache)
     assert again[0].sha256 == first.sha256 and again[0].hashed_ns != hashed  # read again
+
+
+def test_a_bag_directory_is_one_ride(tmp_path: Path) -> None:
+    """A rosbag2 directory (split in 3, written by rosbags) is one ride wherever it is named."""
+    import shutil
+
+    from axlebox.ingest import read_ride, source_sha256
+    from axlebox.sim import simulate_fleet
+    from tests.ingest.bags import read_raw, write_ros1, write_split
+
+    ride = next(iter(simulate_fleet(tmp_path / "sim", rides=1, duration_s=1.0)))
+    raws, schemas = read_raw(ride)
+    day = tmp_path / "logs" / "day"
+    day.mkdir(parents=True)
+    bag = write_split(day / "ride-7", raws, schemas, parts=3, storage="mcap").resolve()
+    plain = day / "plain.mcap"
+    shutil.copy(ride, plain)
+    ros1 = write_ros1(tmp_path / "logs" / "old.bag", raws, schemas).resolve()
+    assert find_logs([tmp_path / "logs"]) == sorted([bag, plain.resolve(), ros1])
+    assert find_logs([bag]) == [bag]
+    assert find_logs([str(bag / "*.mcap")]) == [bag]  # a glob of its splits: the bag, once
+    assert find_logs([str(day / "**" / "*.mcap")]) == sorted([bag, plain.resolve()])
+    rides, bad = discover([tmp_path / "logs"])
+    assert not bad and len(rides) == 3
+    found = next(r for r in rides if r.path == bag)
+    assert found.sha256 == source_sha256(bag) == read_ride(bag).meta["source"]["sha256"]
+    assert found.size == sum(f.stat().st_size for f in bag.iterdir())
+    assert (found.vehicle, found.date, found.ride_id) == ("unknown", "unknown", "ride-7")
+    # the hash cache holds for a bag as for a file; a changed split changes the hash
+    again, _ = discover([bag], hash_cache={str(bag): (found.size, found.mtime_ns, "cached", 0)})
+    assert again[0].sha256 == found.sha256  # racy (hashed_ns 0): hashed anew
+    (bag / "ride-7_1.mcap").write_bytes(b"\x89MCAP0\r\n")
+    assert discover([bag])[0][0].sha256 != found.sha256

@@ -28,8 +28,8 @@ from os import PathLike
 from pathlib import Path, PurePosixPath
 
 from axlebox.batch.errors import BatchError
-from axlebox.ingest import LOG_SUFFIXES, is_bag_dir, ride_stem, source_files, source_sha256
 from axlebox.errors import AxleboxError
+from axlebox.ingest import LOG_SUFFIXES, is_bag_dir, ride_stem, source_files, source_sha256
 from axlebox.paths import safe_name
 
 __all__ = [

@@ -19,6 +19,11 @@ summary that disagrees with the data):
 - the first and last time stamp of each file and of the bag against ``starting_time`` and
   ``duration`` of ``metadata.yaml``.
 
+A split file cut off (a power loss while recording) is salvaged like a truncated MCAP file:
+what it holds is read, the rest reported (``TruncatedFileError``, and the shortfall against
+``metadata.yaml``); one cut off before its first whole message adds nothing. Strict mode refuses
+both.
+
 What is refused (``BagError``; recorded and read past only in lenient mode):
 
 - a file ``metadata.yaml`` lists that is not there;
@@ -38,6 +43,7 @@ separate rides, and joining those would change the data.
 
 from __future__ import annotations
 
+import itertools
 import re
 import tempfile
 from collections.abc import Iterable
@@ -50,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from axlebox.ingest.digest import combined_sha256, file_sha256
-from axlebox.ingest.errors import BagError, BagMismatchError, EmptyFileError
+from axlebox.ingest.errors import BagError, BagMismatchError, EmptyFileError, TruncatedFileError
 from axlebox.ingest.extract import ChannelData, DecodedFile, UnmappedTopic, decode_file
 from axlebox.ingest.mapping import Mapping
 from axlebox.ingest.policy import Policy
@@ -298,6 +304,20 @@ def _decode_part(
     return decode_file(part.path, mapping=mapping, fast=fast, verify_crc=verify_crc, policy=policy)
 
 
+def _cut_short(path: Path, info: BagInfo) -> bool:
+    """Whether an MCAP storage file lacks its closing magic (a recording cut off)."""
+    if info.storage != "mcap" or info.compression_mode:
+        return False
+    from axlebox.ingest.records import MAGIC
+
+    with open(path, "rb") as f:
+        size = f.seek(0, 2)
+        if size < len(MAGIC):
+            return True
+        f.seek(size - len(MAGIC))
+        return f.read() != MAGIC
+
+
 def _with_path(decoded: DecodedFile, path: Path) -> DecodedFile:
     return replace(decoded, path=path, sha256=file_sha256(path), file_size=path.stat().st_size)
 
@@ -311,8 +331,9 @@ def _listing(names: Iterable[str]) -> str:
 def _check_counts(info: BagInfo, parts: list[tuple[BagFile, DecodedFile]], policy: Policy) -> None:
     """Messages per file, per topic and in all against ``metadata.yaml``."""
     where = info.path / METADATA_FILE
-    for bf, dec in parts:
-        have = sum(dec.topic_counts.values())
+    read = {bf.path: dec for bf, dec in parts}
+    for bf in info.files:  # a file cut off before its first message, or missing: 0
+        have = sum(read[bf.path].topic_counts.values()) if bf.path in read else 0
         if bf.message_count is not None and have != bf.message_count:
             policy.handle(
                 BagMismatchError(
@@ -380,17 +401,18 @@ def _check_times(info: BagInfo, parts: list[tuple[BagFile, DecodedFile]], policy
 def _join(topic: str, pieces: list[tuple[Path, ChannelData]], policy: Policy) -> ChannelData:
     """One topic's channels of consecutive files, end to end (module docstring)."""
     first = pieces[0][1]
-    same = [(p, c) for p, c in pieces if (c.schema_name, c.message_encoding) == (
-        first.schema_name, first.message_encoding)]  # fmt: skip
+    same: list[tuple[Path, ChannelData]] = []
     for p, c in pieces:
-        if (p, c) not in same:
+        if (c.schema_name, c.message_encoding) == (first.schema_name, first.message_encoding):
+            same.append((p, c))
+        else:
             policy.note(
                 "UnmergedChannel",
                 f"topic {topic!r}: the {len(c)} messages in {p.name} are of type "
                 f"{c.schema_name!r}, not {first.schema_name!r} as in {pieces[0][0].name}: left out",
             )
     chans = [c for _, c in same]
-    for (pa, a), (pb, b) in zip(same, same[1:], strict=False):
+    for (pa, a), (pb, b) in itertools.pairwise(same):
         if len(a) and len(b) and int(b.log_time.min()) < int(a.log_time.max()):
             policy.handle(
                 BagError(
@@ -406,7 +428,9 @@ def _join(topic: str, pieces: list[tuple[Path, ChannelData]], policy: Policy) ->
     pub = np.concatenate([c.publish_time for c in chans])
     names = list(dict.fromkeys(k for c in chans for k in c.fields))
     fields = {
-        k: np.concatenate([c.fields[k] if k in c.fields else np.full(len(c), np.nan) for c in chans])
+        k: np.concatenate(
+            [c.fields[k] if k in c.fields else np.full(len(c), np.nan) for c in chans]
+        )
         for k in names
     }
     header = None
@@ -415,9 +439,9 @@ def _join(topic: str, pieces: list[tuple[Path, ChannelData]], policy: Policy) ->
             [c.header_time if c.header_time is not None else np.full(len(c), -1) for c in chans]
         ).astype(np.int64)
     flags = {
-        k: all(c.flags.get(k, True) for c in chans) for k in dict.fromkeys(
-            k for c in chans for k in c.flags)
-    }  # fmt: skip
+        k: all(c.flags.get(k, True) for c in chans)
+        for k in dict.fromkeys(k for c in chans for k in c.flags)
+    }
     if (np.diff(log) < 0).any() and policy.lenient:
         order = np.argsort(log, kind="stable")
         log, pub = log[order], pub[order]
@@ -452,9 +476,12 @@ def _merge(
         for u in dec.unmapped:
             known = unmapped.get(u.topic)
             unmapped[u.topic] = (
-                u if known is None else UnmappedTopic(
-                    u.topic, known.schema_name, known.message_encoding, known.messages + u.messages)
-            )  # fmt: skip
+                u
+                if known is None
+                else UnmappedTopic(
+                    u.topic, known.schema_name, known.message_encoding, known.messages + u.messages
+                )
+            )
         for name, record in dec.metadata.items():
             if name not in metadata:
                 metadata[name] = record
@@ -553,15 +580,26 @@ def decode_bag(
             child = _child(bf.path, policy)
             try:
                 dec = _decode_part(
-                    info, bf, Path(tmp), mapping=mapping, fast=fast, verify_crc=verify_crc,
+                    info,
+                    bf,
+                    Path(tmp),
+                    mapping=mapping,
+                    fast=fast,
+                    verify_crc=verify_crc,
                     policy=child,
-                )  # fmt: skip
-            except EmptyFileError:
+                )
+            except EmptyFileError as err:
                 policy.problems.extend(child.problems)
-                if bf.message_count == 0:  # an empty split that the metadata expects
-                    digests.append((bf.path.name, file_sha256(bf.path)))
-                    continue
-                raise
+                if bf.message_count != 0 and not _cut_short(bf.path, info):
+                    raise
+                if bf.message_count != 0:  # a split cut off before its first whole message
+                    policy.handle(
+                        TruncatedFileError(
+                            bf.path, f"{err.problem}: cut off, no message of it can be read"
+                        )
+                    )
+                digests.append((bf.path.name, file_sha256(bf.path)))
+                continue
             policy.problems.extend(child.problems)
             digests.append((bf.path.name, dec.sha256))
             parts.append((bf, dec))
@@ -571,4 +609,3 @@ def decode_bag(
         _check_counts(info, parts, policy)
         _check_times(info, parts, policy)
     return _merge(info, parts, policy, combined_sha256(digests))
-

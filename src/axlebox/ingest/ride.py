@@ -291,8 +291,10 @@ def _assemble(
 
 def _nothing_mapped(decoded: DecodedFile, policy: Policy, shown: int = 8) -> str:
     """Why no signal came out: the unmapped topics and their types, and the problems."""
-    unmapped = [f"{u.topic} ({u.schema_name or u.message_encoding or 'no schema'})"
-                for u in decoded.unmapped]  # fmt: skip
+    unmapped = [
+        f"{u.topic} ({u.schema_name or u.message_encoding or 'no schema'})"
+        for u in decoded.unmapped
+    ]
     more = f", ... ({len(unmapped) - shown} more)" if len(unmapped) > shown else ""
     if decoded.channels:
         what = f"the mapped topics ({', '.join(sorted(decoded.channels))}) gave no sample"

@@ -50,12 +50,19 @@ def _library() -> str:
 
 
 def _reader_errors() -> tuple[type[BaseException], ...]:
-    """What rosbags (and the sqlite library under it) raise for a file it cannot read."""
-    import apsw
+    """What rosbags (and the sqlite library under it: the standard library's sqlite3 up to
+    rosbags 0.11.5, apsw since) raise for a file it cannot read."""
+    import sqlite3
+
     from rosbags.rosbag1 import ReaderError as Ros1ReaderError
     from rosbags.rosbag2 import ReaderError as Ros2ReaderError
 
-    return (Ros1ReaderError, Ros2ReaderError, apsw.Error)
+    errors: tuple[type[BaseException], ...] = (Ros1ReaderError, Ros2ReaderError, sqlite3.Error)
+    try:
+        import apsw
+    except ImportError:
+        return errors
+    return (*errors, apsw.Error)
 
 
 def _batch(
@@ -293,9 +300,14 @@ def decode_db3(
             except zstandard.ZstdError as err:
                 raise BagError(p, f"cannot decompress it (zstd): {err}") from err
             decoded = _decode(
-                plain, lambda: Reader(plain), ros1=False, mapping=mapping, fast=fast,
-                policy=policy, shown=p,
-            )  # fmt: skip
+                plain,
+                lambda: Reader(plain),
+                ros1=False,
+                mapping=mapping,
+                fast=fast,
+                policy=policy,
+                shown=p,
+            )
             return dataclasses.replace(decoded, sha256=file_sha256(p), file_size=p.stat().st_size)
     unpack = None
     if compression == "message":
@@ -325,4 +337,3 @@ def decode_ros1_bag(
 
     p = Path(path)
     return _decode(p, lambda: Reader(p), ros1=True, mapping=mapping, fast=fast, policy=policy)
-
