@@ -231,6 +231,18 @@ def test_a_truncated_sqlite3_file_is_refused(bags: Path, tmp_path: Path) -> None
         read_ride(bag)
 
 
+def test_a_cut_off_ros1_bag_is_refused_with_the_hint(bags: Path, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.bag"
+    data = (bags / "ride.bag").read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(
+        BagError,
+        match=r"cut\.bag: cannot read it: .*; a bag cut off while recording: `rosbag "
+        "reindex` rebuilds its index$",
+    ):
+        read_ride(cut)
+
+
 def test_files_out_of_order_are_refused_and_lenient_puts_them_in_time_order(
     bags: Path, tmp_path: Path, reference: RideTable
 ) -> None:

@@ -200,6 +200,7 @@ def _decode(
     shown: Path | None = None,
 ) -> DecodedFile:
     shown = shown or path
+    hint = "; a bag cut off while recording: `rosbag reindex` rebuilds its index" if ros1 else ""
     rules = mapping if mapping is not None else default_mapping()
     errors = _reader_errors()
     skipped: dict[str, int] = {}
@@ -213,7 +214,7 @@ def _decode(
     except FileNotFoundError as err:
         raise BagError(shown, "file not found") from err
     except errors as err:
-        raise BagError(shown, f"cannot read it: {err}") from err
+        raise BagError(shown, f"cannot read it: {err}{hint}") from err
     except OSError as err:
         raise BagError(shown, f"cannot read the file: {err.strerror or err}") from err
     try:
@@ -242,7 +243,7 @@ def _decode(
             file_size=size,
         )
     except errors as err:
-        raise BagError(shown, f"cannot read it: {err}") from err
+        raise BagError(shown, f"cannot read it: {err}{hint}") from err
     finally:
         reader.close()
     if definitions.assumed:
