@@ -34,7 +34,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from axlebox.errors import AxleboxError
-from axlebox.ingest import IngestError, RideTable, read_ride
+from axlebox.ingest import IngestError, NoSignalsError, RideTable, read_ride
 from axlebox.ingest.records import (
     OP_CHANNEL,
     OP_CHUNK,
@@ -111,13 +111,19 @@ def _read(path: Path, mode: str) -> RideTable:
 
 
 @cache
-def original(which: str) -> RideTable:
+def original(which: str) -> RideTable | None:
+    """The seed's table; None for a seed no topic of which maps to a signal (the rosbag2 bags
+    of strings and test types): reading it is an error (NoSignalsError), and so must be every
+    mutant's."""
     d = Path(tempfile.mkdtemp(prefix="axlebox-fuzz-"))
     path = d / "orig.mcap"
     path.write_bytes(seeds()[which])
-    ride = _read(path, "strict")
-    shutil.rmtree(d)
-    return ride
+    try:
+        return _read(path, "strict")
+    except NoSignalsError:
+        return None
+    finally:
+        shutil.rmtree(d)
 
 
 KINDS = (
@@ -224,6 +230,7 @@ def check(path: Path, which: str, mode: str) -> tuple[str, str]:
         assert not isinstance(err, IngestError) or msg.startswith(f"{path}: "), msg
         return "error", type(err).__name__
     base = original(which)
+    assert base is not None, f"a table from a mutant of {which}, which maps nothing"
     diffs = table_differences(base, ride)
     if not diffs:
         return "identical", ""
