@@ -122,6 +122,20 @@ def test_a_bag_gives_the_table_of_the_mcap_file(
     assert not [k for k in _kinds(table) if k.endswith("Error")]
 
 
+def test_a_single_storage_file_is_a_ride_of_its_own(bags: Path, reference: RideTable) -> None:
+    whole = read_ride(bags / "whole-sqlite3" / "whole-sqlite3.db3")
+    assert_same_table(whole, reference)
+    assert "PartOfBag" not in _kinds(whole)
+    part = bags / "split-sqlite3" / "split-sqlite3_1.db3"
+    table = read_ride(part)
+    note = next(p for p in table.report["problems"] if p["kind"] == "PartOfBag")
+    assert note["message"] == (
+        f"{part}: one of the 3 files of the bag {part.parent}; only this file is read (give the "
+        "directory to read the whole bag)"
+    )
+    assert reference.time[0] < table.time[0] and table.time[-1] < reference.time[-1]
+
+
 def test_a_split_bag_reports_its_files_in_metadata_order(bags: Path) -> None:
     table = read_ride(bags / "split-sqlite3")
     bag = table.report["bag"]
