@@ -28,13 +28,13 @@ from axlebox.ingest import (
     RideTable,
     SchemaError,
     TruncatedFileError,
+    load_ride,
     read_ride,
     read_ride_table,
     source_sha256,
 )
 from axlebox.ingest.bag import decode_bag
 from axlebox.ingest.policy import Policy
-from axlebox.process.rides import load_ride
 
 from .bags import (
     Raw,

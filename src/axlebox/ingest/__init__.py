@@ -7,6 +7,7 @@ Public functions
 ----------------
 - :func:`read_ride` — one ride log → :class:`RideTable` on a uniform grid.
 - :func:`ingest_file` — the same, written to ``out_dir/<stem>.parquet`` atomically.
+- :func:`load_ride` — a ride table from Parquet, or straight from a ride log.
 - :func:`decode_source`, :func:`source_sha256`, :func:`source_files`, :func:`ride_stem` — what a
   ride's source is made of, its digest and its outputs' name.
 - :func:`write_ride_table` / :func:`read_ride_table` — Parquet I/O of ride tables.
@@ -44,6 +45,7 @@ from axlebox.ingest.errors import (
     UnknownEncodingError,
 )
 from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
+from axlebox.ingest.load import load_ride
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
 from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, ingest_file, read_ride
 from axlebox.ingest.source import (
@@ -88,6 +90,7 @@ __all__ = [
     "ingest_file",
     "is_bag_dir",
     "load_mapping",
+    "load_ride",
     "read_ride",
     "read_ride_table",
     "ride_stem",
