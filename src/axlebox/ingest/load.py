@@ -1,4 +1,4 @@
-"""One ride from whatever a user points at: a ride table (Parquet) or an MCAP log."""
+"""One ride from whatever a user points at: a ride table (Parquet) or a ride log."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Any
 
 from axlebox.errors import DataError
 from axlebox.ingest.ride import read_ride
+from axlebox.ingest.source import LOG_SUFFIXES
 from axlebox.ingest.table import RideTable
 from axlebox.ingest.write import read_ride_table
 
@@ -15,10 +16,15 @@ __all__ = ["load_ride"]
 
 
 def load_ride(path: str | PathLike[str], **ingest_options: Any) -> RideTable:
-    """A ride table from Parquet (``axlebox ingest`` output) or straight from an MCAP log."""
+    """A ride table from Parquet (``axlebox ingest`` output) or straight from a ride log: an
+    MCAP file, a rosbag2 bag directory, a ``.db3`` or a ROS 1 ``.bag`` file
+    (:func:`axlebox.ingest.read_ride`)."""
     p = Path(path)
-    if p.suffix.lower() == ".mcap":
+    if p.suffix.lower() in LOG_SUFFIXES or p.is_dir():
         return read_ride(p, **ingest_options)
     if p.suffix.lower() == ".parquet":
         return read_ride_table(p)
-    raise DataError(f"{p}: expected a ride table (.parquet) or an MCAP log (.mcap)")
+    raise DataError(
+        f"{p}: expected a ride table (.parquet) or a ride log (.mcap, .db3, .bag, or a rosbag2 "
+        "bag directory)"
+    )

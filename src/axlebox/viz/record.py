@@ -591,8 +591,8 @@ def write_recordings(
     Parameters
     ----------
     paths : iterable of path
-        Ride or reconstruction tables (``.parquet``) or MCAP logs (``.mcap``, ingested on
-        the fly with ``ingest_options``).
+        Ride or reconstruction tables (``.parquet``) or ride logs (``.mcap``, ``.db3``,
+        ``.bag``, rosbag2 bag directories; ingested on the fly with ``ingest_options``).
     out_dir : path or None
         Output directory (created if missing); ``None`` writes no files (with ``connect``).
     model_path : path, optional
@@ -628,7 +628,7 @@ def write_recordings(
     written = []
     for p in paths:
         src = Path(p)
-        if not src.is_file():
+        if not src.exists():  # a file, or a rosbag2 bag directory
             raise DataError(f"{src}: ride file not found")
         table = load_ride(src, **ingest_options)
         if out_dir is not None:
