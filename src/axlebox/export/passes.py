@@ -59,6 +59,7 @@ from axlebox.export.segments import (
 )
 from axlebox.paths import output_path, safe_name
 from axlebox.process.invert import EN13848_BANDS
+from axlebox.signals import SPEED
 
 __all__ = ["Alignment", "align_profiles", "update_passes"]
 
@@ -277,8 +278,8 @@ def _read_pass(ride: dict[str, Any], samples: Path) -> _Pass | None:
     if not names:
         return None
     cols = ["time", "distance", *names]
-    if "vehicle.speed" in schema.names:
-        cols.append("vehicle.speed")
+    if SPEED in schema.names:
+        cols.append(SPEED)
     t = pq.read_table(samples, columns=cols)
     profiles = {}
     for name in names:
@@ -286,8 +287,8 @@ def _read_pass(ride: dict[str, Any], samples: Path) -> _Pass | None:
         ok = ~np.asarray(col.is_null().to_numpy(zero_copy_only=False), bool)
         profiles[name] = (col.to_numpy(zero_copy_only=False).astype(np.float64), ok)
     speed = None
-    if "vehicle.speed" in cols:
-        s = t.column("vehicle.speed").to_numpy(zero_copy_only=False).astype(np.float64)
+    if SPEED in cols:
+        s = t.column(SPEED).to_numpy(zero_copy_only=False).astype(np.float64)
         good = np.isfinite(s)
         if good.any():
             i = np.arange(s.size)

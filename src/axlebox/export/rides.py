@@ -13,11 +13,9 @@ from axlebox.export.samples import track_start
 from axlebox.export.schema import RIDES_COLUMNS, arrow_schema
 from axlebox.ingest import RideTable
 from axlebox.process.reconstruct import score_ride
-from axlebox.signals import RECON_PREFIX
+from axlebox.signals import RECON_PREFIX, SPEED
 
 __all__ = ["observability", "ride_row"]
-
-SPEED = "vehicle.speed"
 
 
 def observability(table: RideTable) -> Mapping[str, Any] | None:

@@ -42,6 +42,7 @@ from axlebox.export.samples import track_start
 from axlebox.export.schema import SEGMENTS_COLUMNS, arrow_schema
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass
+from axlebox.signals import SPEED
 
 __all__ = [
     "DEFAULT_THRESHOLDS",
@@ -383,9 +384,9 @@ def ride_segments(
     ride_id = str(table.meta.get("ride_id", ""))
     route = table.meta.get("route_id")
     speed = None
-    if "vehicle.speed" in table.signals:
-        speed = np.asarray(table.signals["vehicle.speed"], np.float64)
-        sv = np.asarray(table.valid["vehicle.speed"], bool) & np.isfinite(speed)
+    if SPEED in table.signals:
+        speed = np.asarray(table.signals[SPEED], np.float64)
+        sv = np.asarray(table.valid[SPEED], bool) & np.isfinite(speed)
         if sv.any():
             i = np.arange(speed.size)
             speed = np.interp(i, i[sv], speed[sv])

@@ -83,6 +83,7 @@ from types import MappingProxyType
 from typing import Any
 
 from axlebox.errors import ConfigError
+from axlebox.signals import truth_name
 
 __all__ = [
     "INTERPOLATIONS",
@@ -272,16 +273,16 @@ _TRUTH_WHEEL = re.compile(r"^/truth/(ws[12]_(?:left|right))/(contact|irregularit
 def _simulator_rule(topic: str, stype: str) -> TopicMap | None:
     """The simulator's ground-truth topics (see :mod:`axlebox.sim`)."""
     if topic == "/truth/distance" and stype == "PointStamped":
-        return TopicMap(topic, (SignalSpec("truth.distance", "point.x", "m"),), "simulator")
+        return TopicMap(topic, (SignalSpec(truth_name("distance"), "point.x", "m"),), "simulator")
     m = _TRUTH_WHEEL.match(topic)
     if m is None:
         return None
     ws, what = m.groups()
     if what == "contact" and stype == "WrenchStamped":
-        specs = tuple(_xyz(f"truth.{ws}", "force", "wrench.force", "N"))
+        specs = tuple(_xyz(truth_name(ws), "force", "wrench.force", "N"))
         return TopicMap(topic, specs, "simulator")
     if what == "irregularity" and stype == "Vector3Stamped":
-        specs = tuple(SignalSpec(f"truth.{ws}.irr.{ax}", f"vector.{ax}", "m") for ax in "yz")
+        specs = tuple(SignalSpec(truth_name(f"{ws}.irr.{ax}"), f"vector.{ax}", "m") for ax in "yz")
         return TopicMap(topic, specs, "simulator")
     return None
 

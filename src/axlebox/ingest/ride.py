@@ -39,6 +39,7 @@ from axlebox.ingest.policy import Policy
 from axlebox.ingest.source import decode_source, ride_stem
 from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTable
 from axlebox.ingest.write import write_ride_table
+from axlebox.signals import SPEED
 
 __all__ = ["DEFAULT_MAX_GAP_S", "file_sha256", "ingest_file", "read_ride"]
 
@@ -46,7 +47,6 @@ __all__ = ["DEFAULT_MAX_GAP_S", "file_sha256", "ingest_file", "read_ride"]
 DEFAULT_MAX_GAP_S = 0.05
 #: Longest ride accepted (s); beyond this the clocks are wrong, not the ride long.
 DEFAULT_MAX_SPAN_S = 2 * 86400.0
-SPEED_SIGNAL = "vehicle.speed"
 
 
 def _mapping(mapping: Mapping | str | PathLike[str] | None) -> Mapping:
@@ -225,12 +225,12 @@ def _assemble(
             }
     order_names = sorted(signals)
     # 4. distance
-    if SPEED_SIGNAL in signals:
-        distance = integrate_distance(grid, signals[SPEED_SIGNAL], valid[SPEED_SIGNAL])
+    if SPEED in signals:
+        distance = integrate_distance(grid, signals[SPEED], valid[SPEED])
     else:
         distance = np.full(grid.shape[0], np.nan)
         if grid.size:
-            policy.note("NoSpeed", f"no {SPEED_SIGNAL!r} signal: distance is NaN")
+            policy.note("NoSpeed", f"no {SPEED!r} signal: distance is NaN")
     # 5. metadata
     ride_md = dict(decoded.metadata.get("axlebox.ride", {}))
     vehicle_md: Any = decoded.metadata.get("axlebox.vehicle", {})

@@ -20,7 +20,15 @@ from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import bandpass
 from axlebox.process.tables import filled, with_signals
-from axlebox.signals import RECON_PREFIX, SPEED, STD_SUFFIX
+from axlebox.signals import (
+    RECON_PREFIX,
+    SPEED,
+    STD_SUFFIX,
+    is_irregularity,
+    measured_name,
+    recon_name,
+    truth_name,
+)
 
 __all__ = ["BAND_PREFIX", "observable_hz", "with_observable_truth", "with_uncertainty_band"]
 
@@ -60,10 +68,10 @@ def with_observable_truth(table: RideTable) -> RideTable:
         return table
     extra: dict[str, tuple[Any, Any, str]] = {}
     for name in table.signals:
-        if not name.startswith("truth.") or ".irr." not in name:
+        if name != truth_name(name) or not is_irregularity(name):
             continue
-        base = name.removeprefix("truth.")
-        if f"recon.{base}" not in table.signals:
+        base = measured_name(name)
+        if recon_name(base) not in table.signals:
             continue
         try:
             x, ok = filled(table, name)
