@@ -66,7 +66,7 @@ def main() -> None:
                 first_index=n_train,
             )
         )
-        tables = [ingest_file(p, out / "tables") for p in (*train, *test)]
+        tables = [ingest_file(p, out / "tables").output for p in (*train, *test)]
         rows = []
         for label, opts in methods.items():
             t0 = time.perf_counter()

@@ -22,7 +22,7 @@ def _boom(*args: object, **kwargs: object) -> None:
     ("target", "args"),
     [
         ("axlebox.sim.simulate_fleet", ["simulate", "--out", "{tmp}/sim"]),
-        ("axlebox.ingest.read_ride", ["ingest", "{tmp}/a.mcap", "--out", "{tmp}/t"]),
+        ("axlebox.ingest.ingest_file", ["ingest", "{tmp}/a.mcap", "--out", "{tmp}/t"]),
         ("axlebox.demo.run_full_demo", ["demo", "--out", "{tmp}/demo"]),
         ("axlebox.viz.write_recordings", ["viz", "{tmp}/a.parquet", "--out", "{tmp}/rrd"]),
     ],

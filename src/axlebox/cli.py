@@ -6,26 +6,34 @@ output names come from the data, do it in the library, as ``reconstruct`` does
 (:func:`axlebox.process.pipeline.reconstruct_files`).
 
 Library errors (:class:`axlebox.errors.AxleboxError`) become one line on stderr and exit code 1
-(2 for usage errors, from click); ``--debug`` shows the traceback instead.
+(2 for usage errors, from click); ``--debug`` shows the traceback instead. Warnings of axlebox
+(:class:`axlebox.errors.AxleboxWarning`) become one line ``axlebox: warning: …`` each
+(:func:`_warnings_shown`). Options that several verbs share are made once (``_out_dir``,
+``_json``, ``_model``, :func:`ingest_options`, the ``--quiet``/``--verbose`` pair).
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import math
 import sys
+import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
+from click.core import ParameterSource
 
 from axlebox import __version__
 from axlebox.errors import AxleboxError, AxleboxWarning
 from axlebox.paths import check_not_inputs
 
 if TYPE_CHECKING:
+    from axlebox.ingest.options import IngestOptions
     from axlebox.vehicle import Vehicle
 
 #: ``fit`` choices: the method registry's names and defaults (axlebox.process.methods), the
@@ -56,7 +64,8 @@ class _Verbs(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
-            return super().invoke(ctx)
+            with _warnings_shown():
+                return super().invoke(ctx)
         except (click.ClickException, click.exceptions.Exit, click.Abort):
             raise
         except (AxleboxError, OSError) as err:
@@ -69,6 +78,112 @@ class _Verbs(click.Group):
                 raise
             click.echo(_internal_error_line(err), err=True)
             sys.exit(1)
+
+
+@contextlib.contextmanager
+def _warnings_shown() -> Iterator[None]:
+    """The one warning display: each axlebox warning as it comes, one plain line on stderr
+    (none with ``--quiet``); other warnings keep Python's format and filters."""
+    python_show = warnings.showwarning
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: Any = None,
+        line: str | None = None,
+    ) -> None:
+        if not issubclass(category, AxleboxWarning):
+            python_show(message, category, filename, lineno, file, line)
+        elif _verbosity() >= 0:
+            click.echo(f"axlebox: warning: {message}", err=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", AxleboxWarning)
+        warnings.showwarning = show
+        yield
+
+
+_VERBOSITY = "axlebox.verbosity"
+
+
+def _verbosity() -> int:
+    """-1 with ``--quiet``, 1 with ``--verbose``, else 0 (outside a command: 0)."""
+    ctx = click.get_current_context(silent=True)
+    return int(ctx.meta.get(_VERBOSITY, 0)) if ctx is not None else 0
+
+
+def _set_verbosity(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    if not value:
+        return
+    level = -1 if param.name == "quiet" else 1
+    if ctx.meta.get(_VERBOSITY, level) != level:
+        raise click.UsageError("--quiet and --verbose exclude each other", ctx=ctx)
+    ctx.meta[_VERBOSITY] = level
+
+
+def _verbosity_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--quiet`` / ``--verbose`` (every verb)."""
+    f = click.option(
+        "--verbose",
+        "-v",
+        is_flag=True,
+        expose_value=False,
+        callback=_set_verbosity,
+        help="Say more: a line per file, ride or candidate, with times.",
+    )(f)
+    return click.option(
+        "--quiet",
+        "-q",
+        is_flag=True,
+        expose_value=False,
+        callback=_set_verbosity,
+        help="Only errors: no progress, no warnings, no summary (--json still prints).",
+    )(f)
+
+
+def _echo(text: str = "") -> None:
+    """A result line on stdout (not with ``--quiet``)."""
+    if _verbosity() >= 0:
+        click.echo(text)
+
+
+def _detail(text: str) -> None:
+    """A ``--verbose`` line on stderr."""
+    if _verbosity() > 0:
+        click.echo(text, err=True)
+
+
+def _warn(text: str) -> None:
+    """A warning of the CLI itself, shown like the library's."""
+    warnings.warn(text, AxleboxWarning, stacklevel=2)
+
+
+def _out_dir(help: str, **kw: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--out DIR`` (required unless ``kw`` says otherwise)."""
+    kw.setdefault("required", True)
+    return click.option(
+        "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help=help, **kw
+    )
+
+
+def _model(help: str, **kw: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--model FILE``."""
+    return click.option(
+        "--model", "model_file", type=click.Path(dir_okay=False, path_type=Path), help=help, **kw
+    )
+
+
+def _json(
+    help: str = "Print a machine-readable summary.",
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--json``."""
+    return click.option("--json", "as_json", is_flag=True, help=help)
+
+
+def _print_json(data: Any) -> None:
+    click.echo(json.dumps(data, indent=2))
 
 
 class _Number(click.FloatRange):
@@ -100,6 +215,111 @@ def _parse_range(text: str, *, name: str, bounds: tuple[float, float]) -> tuple[
     return low, high
 
 
+#: ``(parameter name, IngestOptions field)`` of the options :func:`ingest_options` adds
+_INGEST_PARAMS = (
+    ("mapping_file", "mapping"),
+    ("rate", "rate_hz"),
+    ("time_source", "time_source"),
+    ("max_gap", "max_gap_s"),
+    ("require", "require"),
+    ("strict", "strict"),
+    ("lenient", "lenient"),
+)
+_INGEST_OPTIONS = (
+    click.option(
+        "--map",
+        "mapping_file",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help="TOML mapping of topics/fields to signals (default: the built-in rules).",
+    ),
+    click.option(
+        "--rate",
+        type=_Number(1.0, 10_000.0),
+        default=150.0,
+        show_default=True,
+        help="Grid rate in Hz (1 to 10 000).",
+    ),
+    click.option(
+        "--time-source",
+        type=click.Choice(["header", "publish_time", "log_time"]),
+        default="header",
+        show_default=True,
+        help="Which time stamps the samples.",
+    ),
+    click.option(
+        "--max-gap",
+        type=_Number(0.0, 3600.0),
+        default=0.05,
+        show_default=True,
+        help="Gaps longer than this many seconds (or 2.5 periods) stay NaN (0 to 3600).",
+    ),
+    click.option(
+        "--require",
+        multiple=True,
+        metavar="TOPIC",
+        help="Refuse a ride without this topic (repeatable).",
+    ),
+    click.option("--strict", is_flag=True, help="Refuse any imperfect file, truncated ones too."),
+    click.option(
+        "--lenient",
+        is_flag=True,
+        help="Record recoverable problems in the report instead of failing.",
+    ),
+)
+
+
+_INGEST_GIVEN = "axlebox.ingest_given"
+
+
+def _ingest_given(ctx: click.Context, values: dict[str, Any]) -> dict[str, Any]:
+    """The ingest options given on the command line (or the environment), by field name."""
+    given = {}
+    for param, name in _INGEST_PARAMS:
+        source = ctx.get_parameter_source(param)
+        if source not in (None, ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP):
+            value = values[param]
+            given[name] = tuple(value) if name == "require" else value
+    return given
+
+
+def ingest_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """Add the MCAP reading options (``--map``, ``--rate``, ``--time-source``, ``--max-gap``,
+    ``--require``, ``--strict``, ``--lenient``) to a verb, which gets them as one checked
+    :class:`axlebox.ingest.IngestOptions` in ``ingest``; the fields given on the command line
+    are in ``ctx.meta[_INGEST_GIVEN]`` (for merging with a configuration file)."""
+
+    @functools.wraps(f)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from axlebox.ingest.options import IngestOptions
+
+        ctx = click.get_current_context()
+        values = {param: kwargs.pop(param) for param, _ in _INGEST_PARAMS}
+        if values["strict"] and values["lenient"]:
+            raise click.UsageError("--strict and --lenient exclude each other", ctx=ctx)
+        given = _ingest_given(ctx, values)
+        ctx.meta[_INGEST_GIVEN] = given
+        kwargs["ingest"] = IngestOptions(**given)
+        return f(*args, **kwargs)
+
+    for option in reversed(_INGEST_OPTIONS):
+        wrapper = option(wrapper)
+    return wrapper
+
+
+def _read_options(rides: Sequence[Path], ingest: IngestOptions) -> dict[str, Any]:
+    """Keywords of the MCAP reader for ``rides``: the mapping loaded (checked) once; a
+    warning when options are given but some inputs are ride tables, which they cannot change."""
+    if not ingest.is_default:
+        tables = [str(r) for r in rides if Path(r).suffix.lower() == ".parquet"]
+        if tables:
+            _warn(
+                f"the ingest options apply to MCAP logs only; {', '.join(tables[:3])}"
+                + (f" and {len(tables) - 3} more" if len(tables) > 3 else "")
+                + " are ride tables, read as they were ingested"
+            )
+    return ingest.read_kwargs(mapping=ingest.rules() if ingest.mapping is not None else None)
+
+
 @click.group(cls=_Verbs, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="axlebox")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
@@ -108,13 +328,7 @@ def cli(debug: bool) -> None:
 
 
 @cli.command()
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Directory for the MCAP ride logs (created if missing).",
-)
+@_out_dir("Directory for the MCAP ride logs (created if missing).")
 @click.option("--rides", type=click.IntRange(1, 10_000), default=8, show_default=True)
 @click.option(
     "--seed",
@@ -221,7 +435,8 @@ def cli(debug: bool) -> None:
     "a/b per section, /ws1_<side>/strain) or bend (one de-rotated, signed bending strain per "
     "section, /ws1_<side>/bending).",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@_json()
+@_verbosity_options
 def simulate(
     out_dir: Path,
     rides: int,
@@ -274,6 +489,7 @@ def simulate(
     if route_id is not None and not route_id.strip():
         raise click.BadParameter("must not be empty", param_hint="--route-id")
     written = []
+    t0 = time.perf_counter()
     with _progress(rides, "simulating") as advance:
         for path in simulate_fleet(
             out_dir,
@@ -294,11 +510,13 @@ def simulate(
         ):
             written.append(path)
             advance(path.name)
+            _detail(f"{path}: {time.perf_counter() - t0:.1f} s")
+            t0 = time.perf_counter()
     routes = sorted({_simulated_route(p) for p in written})
     if as_json:
-        click.echo(json.dumps({"rides": [str(p) for p in written], "routes": routes}, indent=2))
+        _print_json({"rides": [str(p) for p in written], "routes": routes})
     else:
-        click.echo(f"wrote {len(written)} rides to {out_dir} (route {', '.join(routes)})")
+        _echo(f"wrote {len(written)} rides to {out_dir} (route {', '.join(routes)})")
 
 
 def _simulated_route(path: Path) -> str:
@@ -314,63 +532,11 @@ def _simulated_route(path: Path) -> str:
 
 @cli.command()
 @click.argument("rides", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Directory for the Parquet ride tables (created if missing).",
-)
-@click.option(
-    "--map",
-    "mapping_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="TOML mapping of topics/fields to signals (default: the built-in rules).",
-)
-@click.option(
-    "--rate",
-    type=_Number(1.0, 10_000.0),
-    default=150.0,
-    show_default=True,
-    help="Grid rate in Hz (1 to 10 000).",
-)
-@click.option(
-    "--time-source",
-    type=click.Choice(["header", "publish_time", "log_time"]),
-    default="header",
-    show_default=True,
-    help="Which time stamps the samples.",
-)
-@click.option(
-    "--max-gap",
-    type=_Number(0.0, 3600.0),
-    default=0.05,
-    show_default=True,
-    help="Gaps longer than this many seconds (or 2.5 periods) stay NaN (0 to 3600).",
-)
-@click.option(
-    "--require",
-    multiple=True,
-    metavar="TOPIC",
-    help="Refuse a ride without this topic (repeatable).",
-)
-@click.option("--strict", is_flag=True, help="Refuse any imperfect file, truncated ones too.")
-@click.option(
-    "--lenient", is_flag=True, help="Record recoverable problems in the report instead of failing."
-)
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
-def ingest(
-    rides: tuple[Path, ...],
-    out_dir: Path,
-    mapping_file: Path | None,
-    rate: float,
-    time_source: str,
-    max_gap: float,
-    require: tuple[str, ...],
-    strict: bool,
-    lenient: bool,
-    as_json: bool,
-) -> None:
+@_out_dir("Directory for the Parquet ride tables (created if missing).")
+@ingest_options
+@_json()
+@_verbosity_options
+def ingest(rides: tuple[Path, ...], out_dir: Path, ingest: IngestOptions, as_json: bool) -> None:
     """Turn ride logs into Parquet ride tables on one uniform time grid.
 
     RIDES are MCAP files, rosbag2 bag directories (metadata.yaml and its split files, storage
@@ -379,12 +545,8 @@ def ingest(
     to OUT/<file stem>.parquet (a bag directory: OUT/<its name>.parquet). A ride that no topic
     maps to a signal is refused.
     """
-    import warnings
+    from axlebox.ingest import ingest_file, ride_stem
 
-    from axlebox.ingest import IngestWarning, load_mapping, read_ride, ride_stem, write_ride_table
-
-    if strict and lenient:
-        raise click.UsageError("--strict and --lenient exclude each other")
     seen: dict[str, Path] = {}
     for src in rides:
         stem = ride_stem(src)
@@ -393,57 +555,63 @@ def ingest(
                 f"{seen[stem]} and {src} would both write {out_dir / (stem + '.parquet')}"
             )
         seen[stem] = src
-    check_not_inputs([out_dir / f"{s}.parquet" for s in seen], [*rides, mapping_file])
-    mapping = load_mapping(mapping_file) if mapping_file is not None else None
-    summary = []
-    named: list[list[str]] = []  # per ride: "topic (type)" of its unmapped topics
-    with _progress(len(rides), "ingesting") as advance:
-        for src in rides:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", IngestWarning)
-                table = read_ride(
-                    src,
-                    mapping=mapping,
-                    rate_hz=rate,
-                    time_source=time_source,
-                    max_gap_s=max_gap,
-                    strict=strict,
-                    lenient=lenient,
-                    require=require,
-                )
-            for w in caught:
-                click.echo(f"axlebox: warning: {w.message}", err=True)
-            try:
-                out_dir.mkdir(parents=True, exist_ok=True)
-            except OSError as err:
-                raise click.ClickException(f"cannot create {out_dir}: {err}") from err
-            out = write_ride_table(table, out_dir / f"{ride_stem(src)}.parquet")
-            report = table.report
-            named.append([f"{u['topic']} ({u['schema_name']})" for u in report["unmapped_topics"]])
-            summary.append(
-                {
-                    "source": str(src),
-                    "output": str(out),
-                    "rows": len(table),
-                    "signals": len(table.signals),
-                    "problems": report["problems"],
-                    "unmapped_topics": [u["topic"] for u in report["unmapped_topics"]],
-                }
+    check_not_inputs([out_dir / f"{s}.parquet" for s in seen], [*rides, ingest.mapping])
+    options = _read_options(rides, ingest)
+    sizes = [_size(src) for src in rides]
+    done = []
+    with _progress(sum(sizes), "ingesting", unit="bytes", items=len(rides)) as bar:
+        for src, size in zip(rides, sizes, strict=True):
+            t0 = time.perf_counter()
+            moved = functools.partial(_bytes_read, bar, bar.completed)
+            done.append(ingest_file(src, out_dir, **options, progress=moved))
+            bar.advance(src.name, moved.args[1] + size - bar.completed)
+            seconds = time.perf_counter() - t0
+            _detail(
+                f"{src}: {size / 1e6:.1f} MB in {seconds:.2f} s "
+                f"({size / 1e6 / max(seconds, 1e-9):.0f} MB/s), {done[-1].rows} rows"
             )
-            advance(src.name)
     if as_json:
-        click.echo(json.dumps({"rides": summary}, indent=2))
-    else:
-        for s, unmapped in zip(summary, named, strict=True):
-            click.echo(
-                f"{s['source']} -> {s['output']}: {s['rows']} rows, {s['signals']} "
-                f"signals, {len(s['problems'])} problems, "
-                f"{len(s['unmapped_topics'])} unmapped topics"
-            )
-            for problem in s["problems"]:  # named, not only counted
-                click.echo(f"  problem: {problem['kind']}: {problem['message']}")
-            if unmapped:
-                click.echo(f"  unmapped: {', '.join(unmapped)}")
+        _print_json({"rides": [d.to_dict() for d in done]})
+        return
+    for d in done:
+        _echo(
+            f"{d.source} -> {d.output}: {d.rows} rows, {d.signals} "
+            f"signals, {len(d.problems)} problems, "
+            f"{len(d.unmapped_topics)} unmapped topics"
+        )
+        for problem in d.problems:  # named, not only counted
+            _echo(f"  problem: {problem['kind']}: {problem['message']}")
+        if d.unmapped_topics:
+            named = (f"{t} ({k})" for t, k in zip(d.unmapped_topics, d.unmapped_types, strict=True))
+            _echo(f"  unmapped: {', '.join(named)}")
+
+
+def _bytes_read(bar: _progress, base: int, n: int, _size: int) -> None:
+    bar.update(base + n)
+
+
+def _size(path: Path) -> int:
+    """A ride's size in bytes for the progress bar: its file's, or its bag's files' (0 when
+    it cannot be read: the reader says why)."""
+    from axlebox.ingest import source_files
+
+    try:
+        return sum(f.stat().st_size for f in source_files(path))
+    except (OSError, AxleboxError):
+        return 0
+
+
+def _timed(advance: Callable[[str], None]) -> Callable[[str], None]:
+    """``advance``, with a ``--verbose`` line per item and its time."""
+    t0 = time.perf_counter()
+
+    def done(item: str) -> None:
+        nonlocal t0
+        advance(item)
+        _detail(f"{item}: {time.perf_counter() - t0:.2f} s")
+        t0 = time.perf_counter()
+
+    return done
 
 
 def _split(values: tuple[str, ...]) -> list[str]:
@@ -526,7 +694,9 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     help="Rides to validate on: a fixed split instead of cross-validation by whole rides.",
 )
 @_STATICS_VEHICLE
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@ingest_options
+@_json()
+@_verbosity_options
 def fit(
     rides: tuple[Path, ...],
     inputs: tuple[str, ...],
@@ -537,6 +707,7 @@ def fit(
     invert_method: str,
     validation: tuple[str, ...],
     vehicle_file: Path | None,
+    ingest: IngestOptions,
     as_json: bool,
 ) -> None:
     """Identify, select and invert models that reconstruct INPUT signals from accelerations.
@@ -547,7 +718,7 @@ def fit(
     from axlebox.process.fit import FitOptions
     from axlebox.process.pipeline import fit_files
 
-    check_not_inputs([out_file], [*rides, vehicle_file])
+    check_not_inputs([out_file], [*rides, vehicle_file, ingest.mapping])
     vehicle = _statics_vehicle(vehicle_file)
     chosen = methods or FitOptions().methods
     outs = _split(outputs)
@@ -564,7 +735,27 @@ def fit(
         structures=tuple(structures or ("arx", "oe")),
         invert_method=invert_method,
     )
-    with _progress(len(rides), "loading") as advance:
+    read = _read_options(rides, ingest)
+    with contextlib.ExitStack() as stack:
+        loading = stack.enter_context(_progress(len(rides), "loading"))
+        search: _progress | None = None
+        t0 = time.perf_counter()
+
+        def loaded(name: str) -> None:
+            nonlocal t0
+            loading(name)
+            _detail(f"loaded {name} in {time.perf_counter() - t0:.2f} s")
+            t0 = time.perf_counter()
+
+        def scored(done: int, total: int, what: str) -> None:
+            nonlocal search, t0
+            if search is None:  # the rides are loaded: the search begins
+                loading.__exit__(None, None, None)
+                search = stack.enter_context(_progress(total, "fitting"))
+            search(what)
+            _detail(f"candidate {done}/{total} {what}: {time.perf_counter() - t0:.2f} s")
+            t0 = time.perf_counter()
+
         model = fit_files(
             rides,
             out_file,
@@ -573,8 +764,10 @@ def fit(
             channels=None if siso_only else outs or None,
             validation=_split(validation) or None,
             options=opts,
-            progress=advance,
+            progress=loaded,
             vehicle=vehicle,
+            search_progress=scored,
+            **read,
         )
     summary = {
         "model": str(out_file),
@@ -595,7 +788,7 @@ def fit(
         ],
     }
     if as_json:
-        click.echo(json.dumps(summary, indent=2))
+        _print_json(summary)
         return
     scheme = model.targets[0].validation.get("scheme", "")
     how = (
@@ -603,38 +796,27 @@ def fit(
         if model.validation_rides
         else f"fitted on all {len(model.identification_rides)} rides, scores {scheme}"
     )
-    click.echo(f"wrote {out_file}: {how}")
+    _echo(f"wrote {out_file}: {how}")
     for t in model.targets:
         spread = t.validation.get("pearson_std")
         pm = f" ± {100 * spread:.1f}" if spread else ""
-        click.echo(
-            f"  {t.name:28s} {t.describe()}: Pearson {100 * t.validation['pearson']:.1f}{pm} %"
-        )
+        _echo(f"  {t.name:28s} {t.describe()}: Pearson {100 * t.validation['pearson']:.1f}{pm} %")
 
 
 @cli.command()
 @_RIDES
-@click.option(
-    "--model",
-    "model_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="Model file from `axlebox fit`.",
-)
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Directory for the reconstruction tables (Parquet).",
-)
+@_model("Model file from `axlebox fit`.", required=True)
+@_out_dir("Directory for the reconstruction tables (Parquet).")
 @_STATICS_VEHICLE
-@click.option("--json", "as_json", is_flag=True, help="Print scores as JSON.")
+@ingest_options
+@_json("Print scores as JSON.")
+@_verbosity_options
 def reconstruct(
     rides: tuple[Path, ...],
     model_file: Path,
     out_dir: Path,
     vehicle_file: Path | None,
+    ingest: IngestOptions,
     as_json: bool,
 ) -> None:
     """Reconstruct forces and irregularities of RIDES from their accelerations alone.
@@ -646,33 +828,20 @@ def reconstruct(
     from axlebox.process.reconstruct import results_table
 
     vehicle = _statics_vehicle(vehicle_file)
+    read = _read_options(rides, ingest)
     with _progress(len(rides), "reconstructing") as advance:
-        done = reconstruct_files(rides, model_file, out_dir, progress=advance, vehicle=vehicle)
-    if as_json:
-        click.echo(
-            json.dumps(
-                {
-                    "rides": [
-                        {
-                            "source": str(d.source),
-                            "output": str(d.output),
-                            "ride_id": d.ride_id,
-                            "observable": d.observable,
-                            "scores": [s.__dict__ for s in d.scores],
-                        }
-                        for d in done
-                    ]
-                },
-                indent=2,
-            )
+        done = reconstruct_files(
+            rides, model_file, out_dir, progress=_timed(advance), vehicle=vehicle, **read
         )
+    if as_json:
+        _print_json({"rides": [d.to_dict() for d in done]})
         return
     for d in done:
-        click.echo(f"{d.source} -> {d.output}")
+        _echo(f"{d.source} -> {d.output}")
     scores = [s for d in done for s in d.scores]
     if scores:
-        click.echo()
-        click.echo(
+        _echo()
+        _echo(
             results_table(
                 scores,
                 title=f"Reconstructed vs reference, {len(done)} ride(s), Pearson correlation",
@@ -681,14 +850,14 @@ def reconstruct(
 
 
 @cli.command()
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
+@_out_dir(
+    "Directory for everything the demo writes.",
     default=Path("demo-output"),
+    required=False,
     show_default=True,
 )
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@_verbosity_options
 def demo(out_dir: Path, seed: int) -> None:
     """The whole pipeline on a built-in simulated fleet, like the paper's experiment.
 
@@ -696,31 +865,49 @@ def demo(out_dir: Path, seed: int) -> None:
     on another stretch of line at other speeds (reconstructed and scored). Writes the
     datasets, Rerun recordings and report.html (the page a nightly batch writes).
     """
-    import time
-
     from axlebox.demo import run_full_demo
 
     t0 = time.perf_counter()
-    result = run_full_demo(out_dir, seed=seed, say=lambda line: click.echo(line, err=True))
-    click.echo(result.text)
-    click.echo(f"\ndone in {time.perf_counter() - t0:.0f} s; everything is under {out_dir}/")
+    t_step = time.perf_counter()
+
+    def say(line: str) -> None:
+        nonlocal t_step
+        _detail(f"  ({time.perf_counter() - t_step:.1f} s)")
+        t_step = time.perf_counter()
+        if _verbosity() >= 0:
+            click.echo(line, err=True)
+
+    result = run_full_demo(out_dir, seed=seed, say=say)
+    _echo(result.text)
+    _echo(f"\ndone in {time.perf_counter() - t0:.0f} s; everything is under {out_dir}/")
+
+
+#: ``batch`` parameters a configuration file may set: parameter name → BatchConfig field
+_BATCH_KEYS = {
+    "logs": "logs",
+    "model_file": "model",
+    "out_dir": "out",
+    "workers": "workers",
+    "scheduler": "scheduler",
+    "viz": "viz",
+    "viz_connect": "viz_connect",
+    "verify": "verify",
+    "segment_m": "segment_m",
+}
 
 
 @cli.command()
-@click.argument("logs", nargs=-1, required=True)
+@click.argument("logs", nargs=-1)
 @click.option(
-    "--model",
-    "model_file",
+    "--config",
+    "config_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="Model file from `axlebox fit`.",
+    help="TOML configuration file (keys below); flags given here override it.",
 )
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json, report.html.",
+@_model("Model file from `axlebox fit`.")
+@_out_dir(
+    "Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json, report.html.",
+    required=False,
 )
 @click.option(
     "--workers",
@@ -740,16 +927,28 @@ def demo(out_dir: Path, seed: int) -> None:
     is_flag=True,
     help="Hash every log (default: trust the manifest's hash while size and mtime are unchanged).",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the run report as JSON.")
+@click.option(
+    "--segment-m",
+    type=_Number(1.0, 100_000.0),
+    default=200.0,
+    show_default=True,
+    help="Track-segment length of the export in m (1 to 100 000).",
+)
+@ingest_options
+@_json("Print the run report as JSON.")
+@_verbosity_options
 def batch(
     logs: tuple[str, ...],
-    model_file: Path,
-    out_dir: Path,
+    config_file: Path | None,
+    model_file: Path | None,
+    out_dir: Path | None,
     workers: int | None,
     scheduler: str | None,
     viz: bool,
     viz_connect: str | None,
     verify: bool,
+    segment_m: float,
+    ingest: IngestOptions,
     as_json: bool,
 ) -> None:
     """Process LOGS (files, directories, globs): ingest, reconstruct, export, every ride.
@@ -765,54 +964,107 @@ def batch(
     skipped; failed rides are tried again. A log whose size and modification time are what
     the manifest recorded keeps its recorded content hash, unless it changed within 2 s of
     being hashed; --verify hashes every log (a log changed with its mtime set back). A glob is
-    expanded by axlebox when quoted.
+    expanded by axlebox when quoted. The MCAP reading options (--map, --rate, ...) apply to
+    every log; the mapping file must be at the same path on every Dask worker.
+
+    \b
+    --config FILE: a TOML file with any of the keys
+      logs = ["/data/logs"]  model = "model.json"  out = "/data/axlebox"
+      workers = 16  scheduler = "tcp://head:8786"  viz = true  verify = false
+      viz_connect = "rerun+http://host:9876/proxy"  segment_m = 200.0
+      [ingest] mapping, rate_hz, time_source, max_gap_s, strict, lenient, require
+      [thresholds.D1] std_m = 0.002, mean_to_peak_m = 0.010  (also D2, D3)
+    Relative paths in the file are relative to the file's directory. A flag given on the
+    command line overrides the file's value; LOGS given replace the file's logs. The
+    effective configuration is stored in report.json ("config").
 
     \b
     Exit codes:
       0  every ride done (or skipped as done before)
       1  some rides failed: listed, with their errors; all others are done
-      2  the batch itself failed: no logs, bad model file, output directory in use or
-         unwritable, Dask scheduler unreachable, the multi-pass tables failing,
-         the --viz-connect viewer not answering
+      2  the batch itself failed: no logs, bad model, mapping or configuration file, output
+         directory in use or unwritable, Dask scheduler unreachable, the multi-pass tables
+         failing, the --viz-connect viewer not answering
     """
-    from axlebox.batch import run_batch
+    import dataclasses
 
+    from axlebox.batch import run_batch
+    from axlebox.batch.config import BatchConfig, load_batch_config
+
+    ctx = click.get_current_context()
+    debug = ctx.find_root().params.get("debug")
     try:
-        report = run_batch(
-            logs,
-            model_file,
-            out_dir,
-            workers=workers,
-            scheduler=scheduler,
-            viz=viz,
-            viz_connect=viz_connect,
-            verify=verify,
-            progress=lambda total: _progress(total, "batch"),
+        config, _ = load_batch_config(config_file) if config_file else (BatchConfig(), None)
+        given = {
+            field: ctx.params[param]
+            for param, field in _BATCH_KEYS.items()
+            if ctx.get_parameter_source(param)
+            not in (None, ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
+        }
+        if logs:
+            given["logs"] = tuple(logs)
+        config = dataclasses.replace(
+            config, **given, ingest=config.ingest.replace(**ctx.meta[_INGEST_GIVEN])
         )
     except AxleboxError as err:
-        if click.get_current_context().find_root().params.get("debug"):
+        if debug:
             raise
         click.echo(f"axlebox: error: {err}", err=True)
         sys.exit(2)
-    click.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.summary())
+    for param, field in (("logs", "logs"), ("model_file", "model"), ("out_dir", "out")):
+        if not getattr(config, field):
+            where = f" (nor in {config_file})" if config_file else ""
+            hint = next(p for p in ctx.command.params if p.name == param)
+            raise click.MissingParameter(ctx=ctx, param=hint, message=where.strip() or None)
+    assert config.model is not None and config.out is not None
+    t_start = time.perf_counter()
+
+    def progress(total: int) -> _progress:
+        def done(item: str) -> None:
+            _detail(f"{item}: done after {time.perf_counter() - t_start:.1f} s")
+
+        return _progress(total, "batch", after=done)
+
+    try:
+        report = run_batch(
+            config.logs,
+            config.model,
+            config.out,
+            workers=config.workers,
+            scheduler=config.scheduler,
+            viz=config.viz,
+            viz_connect=config.viz_connect,
+            verify=config.verify,
+            segment_m=config.segment_m,
+            ingest=config.ingest,
+            thresholds=config.thresholds,
+            config_file=config.source,
+            progress=progress,
+        )
+    except AxleboxError as err:
+        if debug:
+            raise
+        click.echo(f"axlebox: error: {err}", err=True)
+        sys.exit(2)
+    if as_json:
+        _print_json(report.to_dict())
+    else:
+        _echo(report.summary())
+        if _verbosity() > 0:
+            for r in report.results:
+                stages = ", ".join(f"{k} {v:.2f} s" for k, v in r.timings.items())
+                _detail(f"{r.source}: {r.status} ({stages or 'no stage ran'})")
     sys.exit(report.exit_code)
 
 
 @cli.command()
 @_RIDES
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Directory for the Rerun recordings, one <ride>.rrd each (created if missing); "
+@_out_dir(
+    "Directory for the Rerun recordings, one <ride>.rrd each (created if missing); "
     "optional with --connect or --spawn.",
+    required=False,
 )
-@click.option(
-    "--model",
-    "model_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Model file from `axlebox fit`: adds the model diagnostics.",
-)
+@_model("Model file from `axlebox fit`: adds the model diagnostics.")
 @click.option(
     "--connect",
     "connect_url",
@@ -833,7 +1085,9 @@ def batch(
     show_default=True,
     help="Seconds the viewer may take to receive one ride (1 to 3600).",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@ingest_options
+@_json()
+@_verbosity_options
 def viz(
     rides: tuple[Path, ...],
     out_dir: Path | None,
@@ -841,6 +1095,7 @@ def viz(
     connect_url: str | None,
     spawn: bool,
     timeout_s: float,
+    ingest: IngestOptions,
     as_json: bool,
 ) -> None:
     """Write a Rerun recording of each of RIDES, or stream it to a viewer.
@@ -860,7 +1115,11 @@ def viz(
     from axlebox.viz.live import check_viewer
 
     if out_dir is not None:
-        check_not_inputs([out_dir / f"{Path(r).stem}.rrd" for r in rides], [*rides, model_file])
+        check_not_inputs(
+            [out_dir / f"{Path(r).stem}.rrd" for r in rides],
+            [*rides, model_file, ingest.mapping],
+        )
+    read = _read_options(rides, ingest)
     url = connect_url
     if url is not None:
         check_viewer(url)
@@ -873,35 +1132,25 @@ def viz(
             model_path=model_file,
             connect=url,
             timeout_s=timeout_s,
-            progress=advance,
+            progress=_timed(advance),
+            **read,
         )
     outputs = [str(o) for o in written] if out_dir is not None else [None] * len(rides)
     pairs = [
         {"source": str(s), "output": o, "viewer": url} for s, o in zip(rides, outputs, strict=True)
     ]
     if as_json:
-        click.echo(json.dumps({"recordings": pairs}, indent=2))
+        _print_json({"recordings": pairs})
         return
     for p in pairs:
         targets = [t for t in (p["output"], p["viewer"]) if t is not None]
-        click.echo(f"{p['source']} -> {' and '.join(targets)}")
+        _echo(f"{p['source']} -> {' and '.join(targets)}")
 
 
 @cli.command("export")
 @_RIDES
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Dataset root: samples/, rides/, segments/, passes/, alignments/ (created if missing).",
-)
-@click.option(
-    "--model",
-    "model_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Model file from `axlebox fit`: reconstruct every ride with it first.",
-)
+@_out_dir("Dataset root: samples/, rides/, segments/, passes/, alignments/ (created if missing).")
+@_model("Model file from `axlebox fit`: reconstruct every ride with it first.")
 @click.option(
     "--segment-m",
     type=_Number(1.0, 100_000.0),
@@ -919,7 +1168,9 @@ def viz(
     "SHA-256; the same log again is always a replace): refuse and write nothing, overwrite "
     "it, or export under <ride id>-<8 hex digits of the log's SHA-256>.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary.")
+@ingest_options
+@_json()
+@_verbosity_options
 def export_(
     rides: tuple[Path, ...],
     out_dir: Path,
@@ -927,6 +1178,7 @@ def export_(
     segment_m: float,
     no_passes: bool,
     on_conflict: str,
+    ingest: IngestOptions,
     as_json: bool,
 ) -> None:
     """Write RIDES (reconstruction or ride tables, or ride logs) into Parquet datasets.
@@ -938,6 +1190,7 @@ def export_(
     """
     from axlebox.export import export_files
 
+    read = _read_options(rides, ingest)
     with _progress(len(rides), "exporting") as advance:
         done, passes = export_files(
             rides,
@@ -945,96 +1198,113 @@ def export_(
             model=model_file,
             segment_m=segment_m,
             passes=not no_passes,
-            progress=advance,
+            progress=_timed(advance),
             on_conflict=on_conflict,
+            **read,
         )
-    summary = {
-        "dataset": str(out_dir),
-        "rides": [
-            {
-                "source": str(d.source),
-                "ride_id": d.ride_id,
-                "route_id": d.route_id,
-                "samples": d.samples,
-                "reconstructed": d.reconstructed,
-                "renamed_from": d.renamed_from,
-                "files": [str(f) for f in d.files],
-            }
-            for d in done
-        ],
-        "passes": [str(p) for p in passes],
-    }
     if as_json:
-        click.echo(json.dumps(summary, indent=2))
+        _print_json(
+            {
+                "dataset": str(out_dir),
+                "rides": [d.to_dict() for d in done],
+                "passes": [str(p) for p in passes],
+            }
+        )
         return
     for d in done:
-        click.echo(f"{d.source} -> {d.ride_id}: {d.samples} samples")
+        _echo(f"{d.source} -> {d.ride_id}: {d.samples} samples")
         if d.renamed_from is not None:
-            click.echo(
-                f"axlebox: warning: {d.source}: ride id {d.renamed_from} is taken by another "
-                f"ride; exported as {d.ride_id}",
-                err=True,
+            _warn(
+                f"{d.source}: ride id {d.renamed_from} is taken by another ride; exported as "
+                f"{d.ride_id}"
             )
         if not d.reconstructed:
-            click.echo(
-                f"axlebox: warning: {d.source}: no reconstruction (give --model); "
-                "its segments are empty",
-                err=True,
-            )
-    click.echo(f"wrote {len(done)} rides and {len(passes)} pass files to {out_dir}")
+            _warn(f"{d.source}: no reconstruction (give --model); its segments are empty")
+    _echo(f"wrote {len(done)} rides and {len(passes)} pass files to {out_dir}")
 
 
 class _progress:
-    """A rich progress bar on a terminal, plain lines otherwise."""
+    """A rich progress bar on a terminal, plain lines otherwise, nothing with ``--quiet``.
 
-    def __init__(self, total: int, label: str) -> None:
+    Called with an item's name, it counts that item done (``advance``); ``update`` moves the
+    bar within an item (bytes read, candidates scored) and prints nothing off a terminal.
+    ``unit="bytes"`` counts ``total`` bytes over ``items`` items (the plain lines count items).
+    """
+
+    def __init__(
+        self,
+        total: int,
+        label: str,
+        *,
+        unit: str = "",
+        items: int | None = None,
+        after: Callable[[str], None] | None = None,
+    ) -> None:
+        self.after = after
         self.total = total
         self.label = label
-        self.done = 0
+        self.unit = unit
+        self.items = total if items is None else items
+        self.done = 0  # items
+        self.completed = 0  # units of total
         self._bar: Any = None
 
-    def __enter__(self) -> Callable[[str], None]:
-        if sys.stderr.isatty():
-            from rich.progress import Progress
+    def __enter__(self) -> _progress:
+        if _verbosity() >= 0 and sys.stderr.isatty():
+            from rich.progress import (
+                BarColumn,
+                DownloadColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeRemainingColumn,
+                TransferSpeedColumn,
+            )
 
-            self._bar = Progress(transient=True)
+            columns: list[Any] = [TextColumn("{task.description}"), BarColumn()]
+            if self.unit == "bytes":
+                columns += [DownloadColumn(), TransferSpeedColumn()]
+            else:
+                columns.append(MofNCompleteColumn())
+            columns.append(TimeRemainingColumn())
+            self._bar = Progress(*columns, transient=True)
             self._bar.start()
             self._task = self._bar.add_task(self.label, total=self.total)
-        return self.advance
+        return self
 
-    def advance(self, item: str) -> None:
+    def __call__(self, item: str) -> None:
+        self.advance(item)
+
+    def advance(self, item: str, amount: int = 1) -> None:
+        """One more item done (``amount`` units of the total)."""
         self.done += 1
+        self.completed += amount
         if self._bar is not None:
-            self._bar.update(self._task, advance=1, description=f"{self.label} {item}")
-        else:
-            click.echo(f"{self.label} {self.done}/{self.total} {item}", err=True)
+            self._bar.update(
+                self._task, completed=self.completed, description=f"{self.label} {item}"
+            )
+        elif _verbosity() >= 0:
+            click.echo(f"{self.label} {self.done}/{self.items} {item}", err=True)
+        if self.after is not None:
+            self.after(item)
+
+    def update(self, completed: int, total: int | None = None, item: str | None = None) -> None:
+        """Move the bar to ``completed`` (and ``total``) within an item; no plain line."""
+        self.completed = completed
+        if total is not None:
+            self.total = total
+        if self._bar is not None:
+            extra = {} if item is None else {"description": f"{self.label} {item}"}
+            self._bar.update(self._task, completed=completed, total=self.total, **extra)
 
     def __exit__(self, *exc: object) -> None:
         if self._bar is not None:
             self._bar.stop()
-
-
-def _warning_line(
-    message: Warning | str,
-    category: type[Warning],
-    filename: str,
-    lineno: int,
-    file: Any = None,
-    line: str | None = None,
-) -> None:
-    """Our warnings as one plain line on stderr (others keep Python's format)."""
-    if issubclass(category, AxleboxWarning):
-        click.echo(f"axlebox: warning: {message}", err=True)
-    else:
-        _python_showwarning(message, category, filename, lineno, file, line)
-
-
-_python_showwarning = warnings.showwarning
+            self._bar = None
 
 
 def main() -> None:
-    """Console-script entry point."""
-    warnings.showwarning = _warning_line
+    """Console-script entry point (also ``python -m axlebox``)."""
     cli(prog_name="axlebox")
 
 

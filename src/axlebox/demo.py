@@ -112,7 +112,7 @@ def run_demo(
         )
     )
     say("ingesting MCAP -> Parquet ride tables ...")
-    tables = [ingest_file(p, out / "tables") for p in (*train, *test)]
+    tables = [ingest_file(p, out / "tables").output for p in (*train, *test)]
     say(f"fitting {len(DEMO_TARGETS)} reconstructions (identify + select + invert) ...")
     model_path = out / "model.json"
     model = fit_files(tables[:train_rides], model_path, targets=DEMO_TARGETS, options=options)

@@ -280,8 +280,10 @@ def test_write_is_atomic(tmp_path: Path, ride: RideTable, monkeypatch: pytest.Mo
 
 
 def test_ingest_file_writes_one_file_or_nothing(tmp_path: Path, ros2_ride: Path) -> None:
-    out = ingest_file(ros2_ride, tmp_path / "out")
+    done = ingest_file(ros2_ride, tmp_path / "out")
+    out = done.output
     assert out == tmp_path / "out" / "ride_ros2.parquet" and out.exists()
+    assert Path(done) == out and done.rows == len(read_ride_table(out))
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(b"not an mcap file at all")
     with pytest.raises(NotMcapError):

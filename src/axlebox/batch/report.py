@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,8 @@ class BatchReport:
     ``results`` holds the rides processed in this run (ok or failed, in source order);
     ``skipped`` the sources already done with the same content, model, software and options;
     ``error`` what made the batch itself fail after the rides (then :func:`.run_batch` raises
-    it, after writing this report).
+    it, after writing this report); ``config`` the effective configuration (configuration
+    file and command line merged, paths absolute).
     """
 
     started: str
@@ -38,6 +40,7 @@ class BatchReport:
     skipped: tuple[str, ...]
     notes: tuple[str, ...] = ()
     error: str | None = None
+    config: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> tuple[RideResult, ...]:
@@ -78,6 +81,7 @@ class BatchReport:
             "software": self.software,
             "engine": self.engine,
             "workers": self.workers,
+            "config": dict(self.config),
             "rides": {
                 "ok": len(ok),
                 "failed": len(self.failed),

@@ -26,7 +26,7 @@ import select
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AbstractContextManager
@@ -52,6 +52,7 @@ from axlebox.batch.work import (
     process_ride,
 )
 from axlebox.errors import InputError
+from axlebox.ingest.options import IngestOptions
 from axlebox.paths import check_not_inputs, clash_names, output_path
 
 __all__ = ["REPORT_HTML_NAME", "REPORT_NAME", "run_batch"]
@@ -343,6 +344,32 @@ def _dask_results(
             fut.release()
 
 
+def _effective_config(
+    *,
+    logs: Iterable[str | PathLike[str]],
+    thresholds: Mapping[str, Mapping[str, float | None]],
+    ingest: IngestOptions,
+    mapping_sha256: str | None,
+    config_file: str | PathLike[str] | None,
+    **values: Any,
+) -> dict[str, Any]:
+    """What the batch ran with, JSON-ready, paths absolute (for ``report.json``)."""
+    from axlebox.export.segments import DEFAULT_THRESHOLDS
+
+    limits = {
+        b: {"std_m": th.std_m, "mean_to_peak_m": th.mean_to_peak_m}
+        for b, th in DEFAULT_THRESHOLDS.items()
+    }
+    limits.update({b: dict(lim) for b, lim in thresholds.items()})
+    return {
+        "config_file": None if config_file is None else str(Path(config_file).resolve()),
+        "logs": [os.path.abspath(os.fspath(x)) for x in logs],
+        **{k: str(v) if isinstance(v, Path) else v for k, v in values.items()},
+        "thresholds": limits,
+        "ingest": {**ingest.to_dict(), "mapping_sha256": mapping_sha256},
+    }
+
+
 def run_batch(
     logs: Iterable[str | PathLike[str]],
     model: str | PathLike[str],
@@ -358,6 +385,9 @@ def run_batch(
     verify: bool = False,
     connect_timeout_s: float = 30.0,
     progress: Progress | None = None,
+    ingest: IngestOptions | None = None,
+    thresholds: Mapping[str, Mapping[str, float | None]] | None = None,
+    config_file: str | PathLike[str] | None = None,
 ) -> BatchReport:
     """Run the nightly batch over ``logs`` with ``model``; outputs, manifest and report in
     ``out_dir``.
@@ -399,6 +429,15 @@ def run_batch(
     progress : callable, optional
         ``progress(total)`` returns a context manager giving ``advance(item)``; called once with
         the number of rides to process, ``advance`` once per ride done.
+    ingest : IngestOptions, optional
+        How each log is read (mapping file, grid rate, time source, gaps, strictness, required
+        topics); default the built-in rules. The mapping file is checked before any ride and
+        must be at the same path on every worker.
+    thresholds : mapping, optional
+        Exceedance limits of the export per band, ``{"D1": {"std_m": …, "mean_to_peak_m":
+        …}}`` (a limit left out is not flagged); bands not given keep the defaults.
+    config_file : path-like, optional
+        The configuration file these options came from (recorded in the report).
 
     Returns
     -------
@@ -412,8 +451,10 @@ def run_batch(
         When the batch itself cannot run: no logs, unusable output directory, another batch on
         it, Dask missing or the scheduler unreachable, the dataset-level export step failing.
     axlebox.errors.ConfigError
-        If the model file is missing or invalid.
+        If the model file or the mapping file is missing or invalid, or a threshold is.
     """
+    from axlebox.batch.config import thresholds_from_dict
+    from axlebox.ingest import file_sha256
     from axlebox.process.modelfile import load_model
 
     if workers is not None and workers < 1:
@@ -430,13 +471,45 @@ def run_batch(
         viz = True
     t0 = time.perf_counter()
     started = _now()
+    logs = list(logs)  # read twice: for the report and by the discovery
     out = Path(out_dir).resolve()
     model_path = Path(model).resolve()
     model_file = load_model(model_path)
+    reading = ingest if ingest is not None else IngestOptions()
+    if not isinstance(reading, IngestOptions):
+        raise InputError(f"ingest must be IngestOptions, got {type(reading).__name__}")
+    mapping_sha256 = None
+    if reading.mapping is not None:
+        mapping_path = Path(reading.mapping).resolve()
+        reading = reading.replace(mapping=mapping_path)
+        reading.rules()  # a bad mapping file stops the batch before any ride
+        mapping_sha256 = file_sha256(mapping_path)
+    limits = thresholds_from_dict(thresholds or {}, where="thresholds")
+    bands = tuple((b, lim["std_m"], lim["mean_to_peak_m"]) for b, lim in sorted(limits.items()))
     notes: list[str] = []
     n_workers = workers or os.cpu_count() or 1
     engine = f"dask {scheduler}" if scheduler else f"process pool, {n_workers} workers"
-    options = {"export": export, "viz": viz, "segment_m": float(segment_m)}
+    options: dict[str, Any] = {"export": export, "viz": viz, "segment_m": float(segment_m)}
+    if not reading.is_default:  # keys of runs with the default reading stay what they were
+        options["ingest"] = {**reading.to_dict(), "mapping": mapping_sha256}
+    if bands:
+        options["thresholds"] = [list(b) for b in bands]
+    config = _effective_config(
+        logs=logs,
+        model=model_path,
+        out=out,
+        workers=None if scheduler else n_workers,
+        scheduler=scheduler,
+        viz=viz,
+        viz_connect=viz_connect,
+        verify=verify,
+        export=export,
+        segment_m=float(segment_m),
+        thresholds=limits,
+        ingest=reading,
+        mapping_sha256=mapping_sha256,
+        config_file=config_file,
+    )
     failure: BatchError | None = None
     with contextlib.ExitStack() as stack:
         client = (
@@ -480,11 +553,15 @@ def run_batch(
                     viz=viz,
                     segment_m=float(segment_m),
                     viz_connect=viz_connect,
+                    ingest=reading,
+                    mapping_sha256=mapping_sha256,
+                    thresholds=bands,
                 )
             )
-        _check_inputs(
-            out, tasks, [*(r.path for r in rides), *(u.path for u in unreadable)], model_path
-        )
+        inputs = [*(r.path for r in rides), *(u.path for u in unreadable)]
+        if reading.mapping is not None:
+            inputs.append(reading.mapping)
+        _check_inputs(out, tasks, inputs, model_path)
         with manifest.open(redo=planned):
             stat = {str(r.path): r for r in rides}
             results: list[RideResult] = [
@@ -555,6 +632,7 @@ def run_batch(
             skipped=tuple(skipped),
             notes=tuple(notes),
             error=None if failure is None else str(failure),
+            config=config,
         )
         try:
             write_html(report, out / REPORT_HTML_NAME)

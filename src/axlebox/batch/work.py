@@ -34,6 +34,7 @@ from typing import Any
 
 from axlebox.atomic import atomic_path
 from axlebox.errors import AxleboxError
+from axlebox.ingest.options import IngestOptions
 from axlebox.paths import output_path
 
 __all__ = [
@@ -57,8 +58,10 @@ class RideTask:
     """Everything :func:`process_ride` needs, small and picklable (paths as strings).
 
     ``name`` is the sanitised ``vehicle=<v>/date=<d>/<ride_id>`` (:class:`.RideFile`);
-    ``out_dir`` and ``model_path`` must be reachable from the worker (a shared filesystem on a
-    cluster).
+    ``out_dir``, ``model_path`` and the mapping file of ``ingest`` must be reachable from the
+    worker (a shared filesystem on a cluster); ``mapping_sha256`` is the mapping file's hash
+    when the batch started. ``thresholds``: ``(band, std_m, mean_to_peak_m)`` per band that
+    differs from the export's defaults.
     """
 
     source: str
@@ -75,6 +78,9 @@ class RideTask:
     viz: bool = False
     segment_m: float = 200.0
     viz_connect: str | None = None  # stream the recording to this Rerun gRPC URL too
+    ingest: IngestOptions = field(default_factory=IngestOptions)
+    mapping_sha256: str | None = None
+    thresholds: tuple[tuple[str, float | None, float | None], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -178,6 +184,38 @@ def _model(path: str, sha256: str) -> Any:
     return hit
 
 
+_MAPPINGS: dict[tuple[str, str], Any] = {}
+
+
+def _mapping(path: Path | None, sha256: str | None) -> Any:
+    """The mapping file's rules, loaded once per worker process and checked against its hash
+    (None: the built-in rules)."""
+    from axlebox.errors import ConfigError
+    from axlebox.ingest import file_sha256, load_mapping
+
+    if path is None:
+        return None
+    key = (str(path), sha256 or "")
+    hit = _MAPPINGS.get(key)
+    if hit is None:
+        if sha256 is not None and file_sha256(path) != sha256:
+            raise ConfigError(f"{path}: the mapping file changed during the batch; rerun the batch")
+        hit = _MAPPINGS[key] = load_mapping(path)
+    return hit
+
+
+def _thresholds(task: RideTask) -> Any:
+    """The export's thresholds: the defaults, with the task's bands replaced."""
+    if not task.thresholds:
+        return None
+    from axlebox.export.segments import DEFAULT_THRESHOLDS, Thresholds
+
+    th = dict(DEFAULT_THRESHOLDS)
+    for band, std_m, peak_m in task.thresholds:
+        th[band] = Thresholds(std_m=std_m, mean_to_peak_m=peak_m)
+    return th
+
+
 class _Clock:
     def __init__(self) -> None:
         self.timings: dict[str, float] = {}
@@ -235,7 +273,8 @@ def process_ride(task: RideTask) -> RideResult:
         try:
             model = _model(task.model_path, task.model_sha256)
             with clock.stage("ingest"):
-                table = read_ride(task.source)
+                rules = _mapping(task.ingest.mapping, task.mapping_sha256)
+                table = read_ride(task.source, **task.ingest.read_kwargs(mapping=rules))
             samples = len(table.time)
             channels = table.meta.get("ingest_report", {}).get("channels", {})
             messages = int(sum(c.get("samples", 0) for c in channels.values()))
@@ -263,6 +302,7 @@ def process_ride(task: RideTask) -> RideResult:
                         out / DATASETS_DIR,
                         segment_m=task.segment_m,
                         on_conflict="replace",
+                        thresholds=_thresholds(task),
                     )
                 outputs.extend(Path(p).resolve().relative_to(out).as_posix() for p in written)
             if task.viz:

@@ -7,6 +7,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 from axlebox.export.clash import Claim, claim_ride_id
 from axlebox.export.passes import update_passes
@@ -51,6 +52,17 @@ class ExportedRide:
     reconstructed: bool
     renamed_from: str | None = None
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "source": str(self.source),
+            "ride_id": self.ride_id,
+            "route_id": self.route_id,
+            "samples": self.samples,
+            "reconstructed": self.reconstructed,
+            "files": [str(f) for f in self.files],
+        }
+
 
 def export_files(
     paths: Sequence[str | PathLike[str]],
@@ -62,6 +74,7 @@ def export_files(
     passes: bool = True,
     progress: Callable[[str], None] | None = None,
     on_conflict: str = "error",
+    **ingest_options: Any,
 ) -> tuple[list[ExportedRide], list[Path]]:
     """Export every file in ``paths``; then rebuild the pass tables of the routes touched.
 
@@ -70,8 +83,9 @@ def export_files(
     ``on_conflict`` for every input before the first is written: a refused export writes
     nothing. (Each input is read twice for it: once to name it, once to export it.)
 
-    Inputs are reconstruction or ride tables (Parquet) or MCAP logs (ingested with the default
-    options). With ``model``, every ride is reconstructed with that model file first (measured
+    Inputs are reconstruction or ride tables (Parquet) or MCAP logs (ingested with
+    ``ingest_options``, the keywords of :func:`axlebox.ingest.read_ride`). With ``model``,
+    every ride is reconstructed with that model file first (measured
     forces derived from strain where possible), replacing reconstructions it already had. An
     input that is one of the files its ride would be exported to is refused
     (:func:`axlebox.paths.check_not_inputs`) before anything of that ride is written.
@@ -113,7 +127,7 @@ def export_files(
     for p in paths:  # name every ride first: a clash must stop the export before any write
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # read again below, where its warnings count
-            table = load_ride(p)
+            table = load_ride(p, **ingest_options)
         name = claim_ride_id(
             table, dataset_dir, on_conflict=on_conflict, source=str(p), claimed=claimed
         )
@@ -122,7 +136,7 @@ def export_files(
     done = []
     for p, name in zip(paths, names, strict=True):
         src = Path(p)
-        table = load_ride(src)
+        table = load_ride(src, **ingest_options)
         before = str(table.meta.get("ride_id", src.stem))
         table = renamed(table, name)
         if loaded is not None:

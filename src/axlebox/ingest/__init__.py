@@ -6,7 +6,9 @@ mcap or sqlite3, read as one ride), a rosbag2 ``.db3`` file or a ROS 1 ``.bag`` 
 Public functions
 ----------------
 - :func:`read_ride` — one ride log → :class:`RideTable` on a uniform grid.
-- :func:`ingest_file` — the same, written to ``out_dir/<stem>.parquet`` atomically.
+- :func:`ingest_file` — the same, written to ``out_dir/<stem>.parquet`` atomically
+  (:class:`IngestedFile`).
+- :class:`IngestOptions` — the reading options as one validated, picklable object.
 - :func:`load_ride` — a ride table from Parquet, or straight from a ride log.
 - :func:`decode_source`, :func:`source_sha256`, :func:`source_files`, :func:`ride_stem` — what a
   ride's source is made of, its digest and its outputs' name.
@@ -19,7 +21,7 @@ Encodings: ROS 2 CDR (vectorised for fixed-layout types, mcap-ros2-support other
 
 Modules: ``records`` and ``scan`` (MCAP records, streaming scan), ``ros2msg`` and ``cdr_fast``
 (schema parsing, vectorised CDR), ``decoders`` (per-message fallbacks), ``mapping``, ``align``,
-``table`` and ``write``, ``ride``, ``errors``, ``policy``; ``source`` (which reader),
+``table`` and ``write``, ``ride``, ``options``, ``errors``, ``policy``; ``source`` (which reader),
 ``bag`` (rosbag2 directories), ``rosbags_read`` (sqlite3 and ROS 1 through ``rosbags``),
 ``digest``.
 """
@@ -47,7 +49,8 @@ from axlebox.ingest.errors import (
 from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
 from axlebox.ingest.load import load_ride
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
-from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, ingest_file, read_ride
+from axlebox.ingest.options import IngestOptions
+from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, IngestedFile, ingest_file, read_ride
 from axlebox.ingest.source import (
     LOG_SUFFIXES,
     decode_source,
@@ -72,7 +75,9 @@ __all__ = [
     "EmptyFileError",
     "IndexMismatchError",
     "IngestError",
+    "IngestOptions",
     "IngestWarning",
+    "IngestedFile",
     "Mapping",
     "MissingTopicError",
     "NoSignalsError",

@@ -664,6 +664,7 @@ def decode_file(
     lenient: bool = False,
     verify_crc: bool = True,
     policy: Policy | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> DecodedFile:
     """Read one MCAP file and decode the fields of its mapped topics.
 
@@ -681,6 +682,8 @@ def decode_file(
         Check chunk CRCs.
     policy : Policy, optional
         Give one to collect problems across calls (then ``strict``/``lenient`` are ignored).
+    progress : callable, optional
+        ``progress(bytes_read, file_size)``, called after each chunk (and once at the end).
 
     Returns
     -------
@@ -694,6 +697,8 @@ def decode_file(
     try:
         for item in scanner:
             dec.feed(item)
+            if progress is not None and isinstance(item, MessageBatch):
+                progress(scanner.bytes_read, scanner.file_size)
     except FileNotFoundError as err:
         from axlebox.ingest.errors import IngestError
 
@@ -706,6 +711,8 @@ def decode_file(
         from axlebox.ingest.errors import IngestError
 
         raise IngestError(p, f"cannot read the file: {err.strerror or err}") from err
+    if progress is not None:
+        progress(scanner.file_size, scanner.file_size)
     if not scanner.chunks_skipped:
         for ch in dec.summary_only():
             pol.handle(

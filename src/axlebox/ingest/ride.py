@@ -6,8 +6,8 @@ A ride log is an MCAP file, a rosbag2 bag directory, a rosbag2 ``.db3`` file or 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import asdict, replace
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, replace
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
@@ -41,7 +41,7 @@ from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTab
 from axlebox.ingest.write import write_ride_table
 from axlebox.signals import SPEED
 
-__all__ = ["DEFAULT_MAX_GAP_S", "file_sha256", "ingest_file", "read_ride"]
+__all__ = ["DEFAULT_MAX_GAP_S", "IngestedFile", "file_sha256", "ingest_file", "read_ride"]
 
 #: Default gap limit (s): 7.5 samples at 150 Hz; see :mod:`axlebox.ingest.align`.
 DEFAULT_MAX_GAP_S = 0.05
@@ -70,6 +70,7 @@ def read_ride(
     fast: bool = True,
     verify_crc: bool = True,
     max_span_s: float = DEFAULT_MAX_SPAN_S,
+    progress: Callable[[int, int], None] | None = None,
 ) -> RideTable:
     """Read one ride log into a :class:`RideTable` on a uniform grid.
 
@@ -99,6 +100,8 @@ def read_ride(
         Check chunk CRCs.
     max_span_s : float
         Refuse grids longer than this (a wrong clock, not a long ride).
+    progress : callable, optional
+        ``progress(bytes_read, file_size)``, called as the scan goes, after each chunk.
 
     Returns
     -------
@@ -126,7 +129,9 @@ def read_ride(
     p = Path(path)
     rules = _mapping(mapping)
     policy = Policy(p, strict=strict, lenient=lenient)
-    decoded = decode_source(p, mapping=rules, fast=fast, verify_crc=verify_crc, policy=policy)
+    decoded = decode_source(
+        p, mapping=rules, fast=fast, verify_crc=verify_crc, policy=policy, progress=progress
+    )
     required = set(rules.require) | set(require)
     missing = sorted(t for t in required if t not in decoded.channels)
     if missing:
@@ -324,16 +329,62 @@ def _expand(specs: Iterable[SignalSpec], fields: Any) -> list[SignalSpec]:
     return out
 
 
+@dataclass(frozen=True)
+class IngestedFile:
+    """One log written as a ride table by :func:`ingest_file`.
+
+    Usable wherever a path is expected (``os.fspath`` gives ``output``).
+
+    Attributes
+    ----------
+    source, output : Path
+        The log read and the ride table written.
+    rows, signals : int
+        Grid samples and signals of the table.
+    problems : tuple of dict
+        The ingest report's problems (``kind``, ``message``).
+    unmapped_topics, unmapped_types : tuple of str
+        Topics no rule mapped to a signal, and their message types.
+    """
+
+    source: Path
+    output: Path
+    rows: int
+    signals: int
+    problems: tuple[dict[str, str], ...] = ()
+    unmapped_topics: tuple[str, ...] = ()
+    unmapped_types: tuple[str, ...] = ()
+
+    def __fspath__(self) -> str:
+        return str(self.output)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "source": str(self.source),
+            "output": str(self.output),
+            "rows": self.rows,
+            "signals": self.signals,
+            "problems": [dict(p) for p in self.problems],
+            "unmapped_topics": list(self.unmapped_topics),
+        }
+
+
 def ingest_file(
     src: str | PathLike[str],
     out_dir: str | PathLike[str],
     **options: Any,
-) -> Path:
-    """Read ``src`` with :func:`read_ride` (``options`` passed on) and write
-    ``out_dir/<src stem>.parquet`` atomically (a bag directory: ``<its name>.parquet``);
-    returns the path written.
+) -> IngestedFile:
+    """Read ``src`` with :func:`read_ride` (``options`` passed on, e.g.
+    ``**IngestOptions(...).read_kwargs()``) and write ``out_dir/<src stem>.parquet``
+    atomically (a bag directory: ``<its name>.parquet``).
 
     Nothing is written when reading fails.
+
+    Returns
+    -------
+    IngestedFile
+        What was written (a path-like of the table written).
     """
     src_p = Path(src)
     out = Path(out_dir)
@@ -342,4 +393,14 @@ def ingest_file(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise IngestError(out, f"cannot create the output directory: {err}") from err
-    return write_ride_table(table, out / f"{ride_stem(src_p)}.parquet")
+    written = write_ride_table(table, out / f"{ride_stem(src_p)}.parquet")
+    report = table.report
+    return IngestedFile(
+        src_p,
+        written,
+        len(table),
+        len(table.signals),
+        tuple(dict(p) for p in report["problems"]),
+        tuple(u["topic"] for u in report["unmapped_topics"]),
+        tuple(u["schema_name"] for u in report["unmapped_topics"]),
+    )

@@ -317,6 +317,8 @@ class McapScanner:
         self.truncated = False
         self.complete = False
         self.file_size = 0
+        #: Bytes of the file read so far, in file order (for progress reports)
+        self.bytes_read = 0
         self._sha = hashlib.sha256()
         self._zstd: Any = None  # one decompression context per scan, reused for every chunk
         self.sha256 = ""
@@ -419,6 +421,7 @@ class McapScanner:
         """Read ``n`` bytes in file order, feeding the SHA-256 of the whole file (and the data
         section CRC while one is being checked)."""
         data: bytes = f.read(n)
+        self.bytes_read += len(data)
         self._sha.update(data)
         if self._crc is not None:
             self._crc = zlib.crc32(data, self._crc)

@@ -13,6 +13,7 @@ directory: a rosbag2 bag (``metadata.yaml``  :mod:`axlebox.ingest.bag`, as one r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
 
@@ -73,8 +74,12 @@ def decode_source(
     fast: bool = True,
     verify_crc: bool = True,
     policy: Policy,
+    progress: Callable[[int, int], None] | None = None,
 ) -> DecodedFile:
     """Decode a ride's source (the table in the module docstring) into a :class:`DecodedFile`.
+
+    ``progress(bytes_read, file_size)`` is called as an MCAP file is scanned (after each
+    chunk); the other readers do not report progress.
 
     Raises
     ------
@@ -95,4 +100,6 @@ def decode_source(
         from axlebox.ingest.rosbags_read import decode_ros1_bag
 
         return decode_ros1_bag(p, mapping=mapping, fast=fast, policy=policy)
-    return decode_file(p, mapping=mapping, fast=fast, verify_crc=verify_crc, policy=policy)
+    return decode_file(
+        p, mapping=mapping, fast=fast, verify_crc=verify_crc, policy=policy, progress=progress
+    )

@@ -30,7 +30,7 @@ holds the selection across methods, the held-out reports and the uncertainty cal
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,7 +56,7 @@ from axlebox.process.reconstruct import reconstruct_targets, score_ride
 from axlebox.process.tables import filled, ride_name
 from axlebox.signals import SPEED, measured_name, recon_name
 
-__all__ = ["FitOptions", "default_channels", "fit_targets", "split_rides"]
+__all__ = ["FitOptions", "candidate_count", "default_channels", "fit_targets", "split_rides"]
 
 FloatArray = NDArray[np.float64]
 
@@ -209,6 +209,28 @@ def _rank(report: _Report, fit: Fitted) -> tuple[bool, float]:
     return False, fit.score if np.isfinite(fit.score) else -np.inf
 
 
+def candidate_count(options: FitOptions, targets: int) -> int:
+    """How many candidates :func:`fit_targets` scores for ``targets`` targets (each method's
+    ``candidates`` in :data:`~axlebox.process.methods.METHODS`: per multi-channel method one
+    per feature set, all targets at once; per SISO target one per structure searched)."""
+    return sum(METHODS[m].candidates(m, options, targets) for m in options.methods)
+
+
+def _ticker(
+    progress: Callable[[int, int, str], None] | None, total: int
+) -> Callable[[str], None]:
+    """``tick(what)``: one more candidate scored, reported to ``progress``."""
+    done = 0
+
+    def tick(what: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total, what)
+
+    return tick
+
+
 def fit_targets(
     tables: Sequence[RideTable],
     targets: Sequence[str],
@@ -217,6 +239,7 @@ def fit_targets(
     outputs: Sequence[str] | None = None,
     validation: Sequence[str] | None = None,
     options: FitOptions | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> ModelFile:
     """Fit a reconstruction of every target signal; select by cross-validated Pearson.
 
@@ -241,6 +264,10 @@ def fit_targets(
     options
         The search space (:class:`FitOptions`; default: ``miso``, ``fir`` and ``narx`` over
         their default lags, feature sets and ridge path).
+    progress
+        ``progress(done, total, what)``, called after each candidate of the search is scored
+        (``what`` names it); ``total`` is the number of candidates the options make
+        (:func:`candidate_count`).
 
     Returns
     -------
@@ -296,6 +323,7 @@ def fit_targets(
         ident,
         valid,
         opts,
+        _ticker(progress, candidate_count(opts, len(targets))),
     )
     log: list[Candidate] = []
     best: dict[str, tuple[_Report, Fitted]] = {}
@@ -306,6 +334,8 @@ def fit_targets(
             # a default method: left out where the channels cannot carry it
             for name in targets:
                 log.append(Candidate(name, method, f"skipped: no {', '.join(lacks)}", np.nan))
+            for _ in range(entry.candidates(method, opts, len(targets))):
+                ctx.tick(f"{method} skipped")
             continue
         found = entry.fit(targets, method, ctx, log)
         reports = _cv_report(found, tables, folds, highpass_hz=opts.highpass_hz)

@@ -46,6 +46,16 @@ __all__ = ["fit_multichannel", "narx_lacks"]
 FloatArray = NDArray[np.float64]
 
 
+def count_candidates(method: str, opts: FitOptions, targets: int) -> int:
+    """How many candidates :func:`fit_multichannel` scores (as :func:`_candidates` makes
+    them; each scores every target at once)."""
+    if method == "fir":
+        return len({max(opts.fir_lags // 2, 1), opts.fir_lags})
+    if method == "narx":
+        return len(opts.narx_lags) * len(opts.narx_kinds)
+    return len(opts.lags) * len(opts.kinds)
+
+
 def _candidates(
     method: str,
     channels: tuple[str, ...],
@@ -189,6 +199,7 @@ def fit_multichannel(
             score = fit.score if np.isfinite(fit.score) else -np.inf  # NaN: no fold scored
             if name not in ranks or score > ranks[name]:
                 best[name], ranks[name] = (fit, spec, cols), score
+        ctx.tick(f"{method} lags={spec.lags} features={'+'.join(spec.kinds)}")
     out = {}
     for name in names:
         fit, spec, cols = best[name]

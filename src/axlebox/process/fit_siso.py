@@ -4,7 +4,7 @@ stabilisation, then estimated again per fold and on every ride."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -114,6 +114,7 @@ def fit_siso(
     output: str,
     opts: FitOptions,
     log: list[Candidate],
+    tick: Callable[[str], None] = lambda what: None,
 ) -> Fitted:
     """Best inverted SISO model: structure and orders chosen on the speed split (the paper's
     setting) by the validation Pearson vs the band-limited truth, then estimated per fold
@@ -161,10 +162,12 @@ def fit_siso(
                 )
         except AxleboxError as err:
             log.append(Candidate(name, "siso", f"{structure}: failed ({err})", float("nan")))
+            tick(f"siso {name} {structure} failed")
             continue
         score = -res.best.value
         desc = f"{structure}({', '.join(f'{k}={v}' for k, v in res.best.orders.items())})"
         log.append(Candidate(name, "siso", desc, score))
+        tick(f"siso {name} {desc}")
         if np.isfinite(score) and (best is None or score > best[0]):
             best = (score, res.model, desc, structure, dict(res.best.orders))
     if best is None:
@@ -216,6 +219,12 @@ def fit_siso_targets(
             ctx.outputs.get(name) or siso_output(name),
             ctx.options,
             log,
+            ctx.tick,
         )
         for name in names
     }
+
+
+def count_siso_candidates(method: str, opts: FitOptions, targets: int) -> int:
+    """How many candidates :func:`fit_siso_targets` scores: one per structure per target."""
+    return targets * len(opts.structures)

@@ -4,7 +4,7 @@ one, irregularities inside EN 13848 D1)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -50,7 +50,8 @@ class FitContext:
     """What one ``fit_targets`` call gives every method: the rides, the folds by ride (the
     fixed split's validation rides as one fold), whether the final model is refitted on every
     ride, the multi-channel methods' channels, the SISO output per target, the speed split's
-    identification and validation rides (SISO's structure search) and the options."""
+    identification and validation rides (SISO's structure search) and the options;
+    ``tick(what)`` is called once per candidate scored (the progress of the search)."""
 
     tables: Sequence[RideTable]
     folds: Sequence[Sequence[int]]
@@ -60,6 +61,7 @@ class FitContext:
     ident: Sequence[RideTable]
     valid: Sequence[RideTable]
     options: FitOptions
+    tick: Callable[[str], None] = field(default=lambda what: None, compare=False)
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from axlebox.process.fit_multichannel import fit_multichannel, narx_lacks
-from axlebox.process.fit_siso import fit_siso_targets
+from axlebox.process.fit_multichannel import count_candidates, fit_multichannel, narx_lacks
+from axlebox.process.fit_siso import count_siso_candidates, fit_siso_targets
 from axlebox.process.fitbase import Candidate, FitContext, Fitted
 from axlebox.process.miso import MisoInverse
 from axlebox.process.siso import SisoInverse
@@ -33,13 +33,15 @@ class Method:
 
     ``lacks(channels, options)`` names the channels the method needs that a fit does not
     have (a default method is then skipped, with a log entry; None: it needs none beyond the
-    targets' own).
+    targets' own). ``candidates(name, options, n_targets)`` is how many candidates ``fit``
+    scores (the fitter calls ``context.tick`` once per candidate).
     """
 
     name: str
     summary: str
     fit: Fitter
     inverse: Any  # the Reconstructor class; ``inverse.from_dict`` reads the model file entry
+    candidates: Callable[[str, Any, int], int]
     lacks: Callable[[Sequence[str], Any], list[str]] | None = None
 
 
@@ -52,18 +54,21 @@ METHODS: Mapping[str, Method] = MappingProxyType(
                 "multi-channel ridge inverse of accelerations, their integrals and speed terms",
                 fit_multichannel,
                 MisoInverse,
+                count_candidates,
             ),
             Method(
                 "fir",
                 "two-sided FIR least squares of the accelerations (the floor)",
                 fit_multichannel,
                 MisoInverse,
+                count_candidates,
             ),
             Method(
                 "narx",
                 "miso plus physics-informed corner terms (relative motion, friction, stages)",
                 fit_multichannel,
                 MisoInverse,
+                count_candidates,
                 lacks=narx_lacks,
             ),
             Method(
@@ -71,6 +76,7 @@ METHODS: Mapping[str, Method] = MappingProxyType(
                 "the paper: a polynomial model to the own axle box, inverted",
                 fit_siso_targets,
                 SisoInverse,
+                count_siso_candidates,
             ),
         )
     }

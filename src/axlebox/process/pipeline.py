@@ -53,16 +53,27 @@ def fit_files(
     options: FitOptions | None = None,
     progress: Callable[[str], None] | None = None,
     vehicle: Vehicle | None = None,
+    search_progress: Callable[[int, int, str], None] | None = None,
+    **ingest_options: Any,
 ) -> ModelFile:
     """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file.
 
     ``vehicle`` (default: the one each ride names) gives the measured forces' axle and lever
-    arms and ``narx``'s axle-box positions."""
-    tables = load_rides(paths, progress=progress, vehicle=vehicle)
+    arms and ``narx``'s axle-box positions. ``progress(name)`` is called per ride loaded,
+    ``search_progress(done, total, what)`` per candidate scored
+    (:func:`axlebox.process.fit.fit_targets`); ``ingest_options`` go to the MCAP reader
+    (:func:`axlebox.ingest.read_ride`)."""
+    tables = load_rides(paths, progress=progress, vehicle=vehicle, **ingest_options)
     if vehicle is not None:
         options = dataclasses.replace(options or FitOptions(), vehicle=vehicle)
     model = fit_targets(
-        tables, targets, channels=channels, outputs=outputs, validation=validation, options=options
+        tables,
+        targets,
+        channels=channels,
+        outputs=outputs,
+        validation=validation,
+        options=options,
+        progress=search_progress,
     )
     save_model(model, out)
     return load_model(out)  # as a user will read it back (hash included)
@@ -77,6 +88,16 @@ class ReconstructedRide:
     ride_id: str
     scores: tuple[TargetScore, ...]
     observable: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "source": str(self.source),
+            "output": str(self.output),
+            "ride_id": self.ride_id,
+            "observable": self.observable,
+            "scores": [dataclasses.asdict(s) for s in self.scores],
+        }
 
 
 def reconstruct_files(
