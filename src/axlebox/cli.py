@@ -897,7 +897,7 @@ _BATCH_KEYS = {
 
 
 @cli.command()
-@click.argument("logs", nargs=-1)
+@click.argument("logs", nargs=-1, metavar="LOGS...")
 @click.option(
     "--config",
     "config_file",
@@ -1013,9 +1013,13 @@ def batch(
         sys.exit(2)
     for param, field in (("logs", "logs"), ("model_file", "model"), ("out_dir", "out")):
         if not getattr(config, field):
-            where = f" (nor in {config_file})" if config_file else ""
             hint = next(p for p in ctx.command.params if p.name == param)
-            raise click.MissingParameter(ctx=ctx, param=hint, message=where.strip() or None)
+            if config_file is None:
+                raise click.MissingParameter(ctx=ctx, param=hint)
+            what = "argument 'LOGS...'" if param == "logs" else f"option '--{field}'"
+            raise click.UsageError(
+                f"Missing {what}: give it here or as {field!r} in {config_file}", ctx=ctx
+            )
     assert config.model is not None and config.out is not None
     t_start = time.perf_counter()
 

@@ -1,5 +1,6 @@
 """End to end: simulate, ingest, fit, reconstruct — through the library and the CLI."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -165,3 +166,45 @@ def test_cli_errors_are_one_line(demo, tmp_path, args, message):
     assert "Traceback" not in res.output
     assert not (tmp_path / "m.json").exists()
     assert not (tmp_path / "o").exists()
+
+
+def test_fit_reports_every_candidate_it_scores(demo, tmp_path):
+    from axlebox.process.fit import FitOptions, candidate_count
+    from axlebox.process.pipeline import fit_files
+
+    opts = FitOptions(methods=("miso", "fir", "siso"), lags=(3, 5), structures=("arx",))
+    opts = dataclasses.replace(opts, max_order=3, max_delay=1)
+    targets = ["ws1_left.force.z", "ws1_left.force.y"]
+    seen = []
+    fit_files(
+        demo.tables[:4],
+        tmp_path / "m.json",
+        targets=targets,
+        options=opts,
+        search_progress=lambda done, total, what: seen.append((done, total, what)),
+    )
+    total = candidate_count(opts, len(targets))
+    assert total == 2 + 2 + 2  # miso: 2 lag sets, fir: 2 lengths, siso: 2 targets x arx
+    assert [(d, t) for d, t, _ in seen] == [(d, total) for d in range(1, total + 1)]
+    assert seen[0][2] == "miso lags=3 features=acc+vel+disp+vel_v"
+    assert seen[-1][2].startswith("siso ws1_left.force.y arx(na=")
+
+
+def test_cli_fit_progress_verbose_and_quiet(demo, tmp_path):
+    tables = [str(p) for p in demo.tables[:4]]
+    args = ["fit", *tables, "--input", "ws1_left.force.z", "--method", "fir"]
+    res = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "a.json")])
+    assert res.exit_code == 0, res.output
+    assert "loading 4/4 " in res.stderr  # plain lines off a terminal: rides, then candidates
+    assert "fitting 1/2 fir lags=20 features=acc\nfitting 2/2 fir lags=40" in res.stderr
+    assert "candidate 1/2" not in res.stderr
+    res = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "b.json"), "--verbose"])
+    assert res.exit_code == 0, res.output
+    assert "candidate 2/2 fir lags=40 features=acc: " in res.stderr
+    assert f"loaded {demo.tables[0].name} in " in res.stderr
+    res = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "c.json"), "-q"])
+    assert res.exit_code == 0, res.output
+    assert res.stdout == "" and res.stderr == ""
+    assert load_model(tmp_path / "c.json").targets[0].method == "fir"
+    res = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "d.json"), "-q", "-v"])
+    assert res.exit_code == 2 and "--quiet and --verbose exclude each other" in res.stderr
