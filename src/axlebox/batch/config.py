@@ -102,13 +102,13 @@ def thresholds_from_dict(
                     f"{where}: unknown key 'thresholds.{band}.{key}', expected some of "
                     f"{', '.join(_LIMITS)}"
                 )
-            if not (_is_number(v) and v > 0):
+            if v is not None and not (_is_number(v) and v > 0):  # None (from Python): no flag
                 raise ConfigError(
                     f"{where}: thresholds.{band}.{key} must be a positive number of metres, "
                     f"got {v!r}"
                 )
         out[band] = MappingProxyType(
-            {k: (float(limits[k]) if k in limits else None) for k in _LIMITS}
+            {k: (None if limits.get(k) is None else float(limits[k])) for k in _LIMITS}
         )
     return MappingProxyType(out)
 
