@@ -97,3 +97,37 @@ def test_the_fit_choices_are_the_librarys() -> None:
     assert FitOptions().methods == cli_module.DEFAULT_FIT_METHODS
     assert cli_module.SISO_STRUCTURES == STRUCTURES
     assert tuple(sorted(INVERT_METHODS)) == cli_module.INVERT_METHODS
+
+
+def test_python_dash_m_axlebox(tmp_path: Path) -> None:
+    """``python -m axlebox`` is the same command line, exit codes and one-line errors too."""
+    run = [sys.executable, "-m", "axlebox"]
+    res = subprocess.run([*run, "--help"], capture_output=True, text=True, check=False)
+    assert res.returncode == 0 and "Usage: axlebox [OPTIONS] COMMAND" in res.stdout
+    for verb in ("simulate", "ingest", "fit", "reconstruct", "export", "viz", "batch", "demo"):
+        assert f"  {verb}" in res.stdout
+    res = subprocess.run(
+        [*run, "ingest", str(tmp_path / "missing.mcap"), "--out", str(tmp_path / "t")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert res.returncode == 1
+    assert res.stderr == f"axlebox: error: {tmp_path / 'missing.mcap'}: file not found\n"
+
+
+@pytest.mark.parametrize(
+    "verb", ["simulate", "ingest", "fit", "reconstruct", "export", "viz", "batch", "demo"]
+)
+def test_every_verb_has_quiet_and_verbose(verb: str) -> None:
+    res = CliRunner().invoke(cli, [verb, "--help"])
+    assert res.exit_code == 0
+    assert "-q, --quiet" in res.stdout and "-v, --verbose" in res.stdout
+
+
+@pytest.mark.parametrize("verb", ["ingest", "fit", "reconstruct", "export", "viz", "batch"])
+def test_every_verb_reading_mcap_has_the_ingest_options(verb: str) -> None:
+    res = CliRunner().invoke(cli, [verb, "--help"])
+    for opt in ("--map", "--rate", "--time-source", "--max-gap", "--require", "--strict"):
+        assert opt in res.stdout, opt
+    assert "--lenient" in res.stdout

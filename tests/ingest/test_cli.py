@@ -172,3 +172,30 @@ def test_two_inputs_with_one_output_name(
     other.write_bytes(small_ride.read_bytes())
     res = runner.invoke(cli, ["ingest", str(small_ride), str(other), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "would both write" in res.stderr
+
+
+def test_quiet_and_verbose(runner: CliRunner, tmp_path: Path, small_ride: Path) -> None:
+    bad = tmp_path / "cut.mcap"
+    bad.write_bytes(truncate(small_ride.read_bytes()))
+    res = runner.invoke(cli, ["ingest", str(bad), "--out", str(tmp_path / "q"), "--quiet"])
+    assert res.exit_code == 0 and res.stdout == "" and res.stderr == ""  # no warning either
+    assert read_ride_table(tmp_path / "q" / "cut.parquet").report["truncated"]
+    res = runner.invoke(cli, ["ingest", str(small_ride), "--out", str(tmp_path / "v"), "-v"])
+    assert res.exit_code == 0, res.output
+    size = small_ride.stat().st_size
+    assert f"{small_ride}: {size / 1e6:.1f} MB in " in res.stderr and " MB/s), " in res.stderr
+    assert "ingesting 1/1 small.mcap" in res.stderr
+    res = runner.invoke(cli, ["ingest", str(bad), "--out", str(tmp_path / "e"), "-q", "--strict"])
+    assert res.exit_code == 1 and res.stderr.startswith(f"axlebox: error: {bad}: ")
+
+
+def test_ingest_options_on_ride_tables_warn(
+    runner: CliRunner, tmp_path: Path, small_ride: Path
+) -> None:
+    runner.invoke(cli, ["ingest", str(small_ride), "--out", str(tmp_path / "t")])
+    table = tmp_path / "t" / "small.parquet"
+    res = runner.invoke(cli, ["viz", str(table), "--out", str(tmp_path / "r"), "--rate", "100"])
+    assert res.stderr.startswith(
+        f"axlebox: warning: the ingest options apply to MCAP logs only; {table} are ride "
+        "tables, read as they were ingested\n"
+    )
