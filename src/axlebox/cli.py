@@ -974,6 +974,7 @@ def batch(
       viz_connect = "rerun+http://host:9876/proxy"  segment_m = 200.0
       [ingest] mapping, rate_hz, time_source, max_gap_s, strict, lenient, require
       [thresholds.D1] std_m = 0.002, mean_to_peak_m = 0.010  (also D2, D3)
+
     Relative paths in the file are relative to the file's directory. A flag given on the
     command line overrides the file's value; LOGS given replace the file's logs. The
     effective configuration is stored in report.json ("config").

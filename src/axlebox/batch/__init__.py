@@ -10,10 +10,13 @@ Public API
 - :class:`Manifest`, :class:`ManifestEntry`, :func:`ride_key` — resumability.
 - :class:`BatchReport` — what a run did (``report.json``; ``report.html`` by
   :func:`write_html`); :class:`BatchError` — the batch itself failed.
+- :func:`load_batch_config` → :class:`BatchConfig` — the configuration file.
 
-Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``html``, ``errors``.
+Modules: ``discover``, ``manifest``, ``work``, ``run``, ``report``, ``html``, ``config``,
+``errors``.
 """
 
+from axlebox.batch.config import BatchConfig, load_batch_config
 from axlebox.batch.discover import RideFile, discover, find_logs, ride_identity
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
@@ -25,6 +28,7 @@ __all__ = [
     "MANIFEST_NAME",
     "REPORT_HTML_NAME",
     "REPORT_NAME",
+    "BatchConfig",
     "BatchError",
     "BatchReport",
     "Manifest",
@@ -34,6 +38,7 @@ __all__ = [
     "RideTask",
     "discover",
     "find_logs",
+    "load_batch_config",
     "process_ride",
     "ride_identity",
     "ride_key",
