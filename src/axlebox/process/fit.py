@@ -216,9 +216,7 @@ def candidate_count(options: FitOptions, targets: int) -> int:
     return sum(METHODS[m].candidates(m, options, targets) for m in options.methods)
 
 
-def _ticker(
-    progress: Callable[[int, int, str], None] | None, total: int
-) -> Callable[[str], None]:
+def _ticker(progress: Callable[[int, int, str], None] | None, total: int) -> Callable[[str], None]:
     """``tick(what)``: one more candidate scored, reported to ``progress``."""
     done = 0
 
