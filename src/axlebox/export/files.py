@@ -108,6 +108,9 @@ def export_files(
         Called with each input's file name when it is done.
     on_conflict : {"error", "replace", "rename"}
         When a ride id is taken by another ride (:func:`axlebox.export.export_ride`).
+    **ingest_options
+        How MCAP inputs are read (:func:`axlebox.ingest.read_ride`'s keywords, e.g.
+        ``**IngestOptions(...).read_kwargs()``).
 
     Returns
     -------

@@ -375,11 +375,19 @@ def ingest_file(
     out_dir: str | PathLike[str],
     **options: Any,
 ) -> IngestedFile:
-    """Read ``src`` with :func:`read_ride` (``options`` passed on, e.g.
-    ``**IngestOptions(...).read_kwargs()``) and write ``out_dir/<src stem>.parquet``
-    atomically (a bag directory: ``<its name>.parquet``).
+    """Read ``src`` with :func:`read_ride` and write ``out_dir/<src stem>.parquet``
+    atomically (a bag directory: ``<its name>.parquet``). Nothing is written when reading
+    fails.
 
-    Nothing is written when reading fails.
+    Parameters
+    ----------
+    src : path-like
+        The ride log (an MCAP file, a bag directory, a .db3 or ROS 1 .bag file).
+    out_dir : path-like
+        Directory of the ride table (created if missing).
+    **options
+        :func:`read_ride`'s keywords, e.g. ``**IngestOptions(...).read_kwargs()``, and
+        ``progress``.
 
     Returns
     -------

@@ -58,11 +58,30 @@ def fit_files(
 ) -> ModelFile:
     """Fit reconstructions of ``targets`` on the rides in ``paths``; write the model file.
 
-    ``vehicle`` (default: the one each ride names) gives the measured forces' axle and lever
-    arms and ``narx``'s axle-box positions. ``progress(name)`` is called per ride loaded,
-    ``search_progress(done, total, what)`` per candidate scored
-    (:func:`axlebox.process.fit.fit_targets`); ``ingest_options`` go to the MCAP reader
-    (:func:`axlebox.ingest.read_ride`)."""
+    Parameters
+    ----------
+    paths : sequence of path-like
+        Ride tables (``.parquet``) or MCAP logs.
+    out : path-like
+        The model file to write (JSON).
+    targets, outputs, channels, validation, options
+        As :func:`axlebox.process.fit.fit_targets`.
+    progress : callable, optional
+        ``progress(name)``, called per ride loaded.
+    vehicle : Vehicle, optional
+        The measured forces' axle and lever arms and ``narx``'s axle-box positions (default:
+        the vehicle each ride names).
+    search_progress : callable, optional
+        ``search_progress(done, total, what)``, called per candidate scored
+        (:func:`axlebox.process.fit.fit_targets`'s ``progress``).
+    **ingest_options
+        How MCAP logs are read (:func:`axlebox.ingest.read_ride`'s keywords).
+
+    Returns
+    -------
+    ModelFile
+        The model file as written and read back (its hash included).
+    """
     tables = load_rides(paths, progress=progress, vehicle=vehicle, **ingest_options)
     if vehicle is not None:
         options = dataclasses.replace(options or FitOptions(), vehicle=vehicle)
