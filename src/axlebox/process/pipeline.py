@@ -32,8 +32,26 @@ def load_rides(
     vehicle: Vehicle | None = None,
     **ingest_options: Any,
 ) -> list[RideTable]:
-    """Ride tables of every path, with measured forces derived from strain where possible
-    (with ``vehicle``'s axle and lever arms; default: the vehicle each ride names)."""
+    """Ride tables of every path, with measured forces derived from strain where possible.
+
+    Parameters
+    ----------
+    paths
+        Ride tables or ride logs (:func:`axlebox.ingest.load_ride`).
+    progress
+        Called with each input's file name when it is loaded.
+    vehicle
+        The axle and lever arms that turn strain into forces (default: the vehicle each ride
+        names).
+    **ingest_options
+        Keywords of :func:`axlebox.ingest.read_ride` for the logs.
+
+    Returns
+    -------
+    list of RideTable
+        In the order of ``paths``, with ``ws1_{left,right}.force.{z,y}`` where the ride has
+        strain signals.
+    """
     tables = []
     for p in paths:
         tables.append(with_measured_forces(load_ride(p, **ingest_options), vehicle))
@@ -128,7 +146,41 @@ def reconstruct_files(
     vehicle: Vehicle | None = None,
     **ingest_options: Any,
 ) -> list[ReconstructedRide]:
-    """Reconstruct every ride with the model file; write ``<out_dir>/<stem>.parquet`` each."""
+    """Reconstruct every ride with the model file; write ``<out_dir>/<stem>.parquet`` each.
+
+    Each ride goes through :func:`~axlebox.process.reconstruct.reconstruct_ride` (measured
+    forces, every target, the domain check); the outputs are checked against the inputs
+    before anything is written (no two inputs may share a stem, none may be overwritten).
+
+    Parameters
+    ----------
+    paths
+        Ride tables or ride logs (:func:`axlebox.ingest.load_ride`).
+    model_path
+        Model file from ``axlebox fit``.
+    out_dir
+        Directory of the reconstruction tables (created).
+    progress
+        Called with each input's file name when it is done.
+    vehicle
+        The axle and lever arms that turn strain into forces (default: the vehicle each ride
+        names).
+    **ingest_options
+        Keywords of :func:`axlebox.ingest.read_ride` for the logs.
+
+    Returns
+    -------
+    list of ReconstructedRide
+        Where each ride was written, its id, scores (against the truth or the measured
+        signals, where the ride has them) and the observable band.
+
+    Raises
+    ------
+    InputError
+        Two inputs with one stem, or an output that would overwrite its input.
+    ConfigError
+        A missing or invalid model file.
+    """
     model = load_model(model_path)
     out = Path(out_dir)
     stems: dict[str, Path] = {}
