@@ -15,6 +15,7 @@ from axlebox.batch.manifest import ride_key
 from axlebox.cli import cli
 from axlebox.ingest import file_sha256
 from axlebox.process.modelfile import load_model
+from tests.batch.conftest import recorded_ride_id
 from tests.viz.rrd import read
 from tests.viz.server import free_port, read_saved, rerun_server
 
@@ -32,7 +33,7 @@ def test_batch_streams_every_ride_it_writes(fleet: dict[str, Path], tmp_path: Pa
     report = json.loads((out / "report.json").read_text())
     assert [r["streamed_to"] for r in report["results"]] == [server.url, server.url]
     got = read_saved(saved)
-    for ride in ("fals-01-r000", "fals-01-r001"):
+    for ride in map(recorded_ride_id, two):
         file = out / f"viz/vehicle=fals-01/date=2026-01-01/{ride}.rrd"
         info, expected = read(file)  # --viz-connect writes the files too
         assert info["recording_id"] == ride

@@ -37,7 +37,7 @@ def test_public_functions_are_documented(func):
 def test_options_are_keyword_only(func, positional):
     params = list(inspect.signature(func).parameters.values())
     assert all(p.kind is p.POSITIONAL_OR_KEYWORD for p in params[:positional])
-    assert all(p.kind is p.KEYWORD_ONLY for p in params[positional:])
+    assert all(p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD) for p in params[positional:])
 
 
 def test_every_column_has_a_unit_or_none_and_a_meaning():

@@ -61,6 +61,7 @@ class ExportedRide:
             "samples": self.samples,
             "reconstructed": self.reconstructed,
             "files": [str(f) for f in self.files],
+            "renamed_from": self.renamed_from,
         }
 
 
