@@ -276,9 +276,9 @@ def process_ride(task: RideTask) -> RideResult:
                 rules = _mapping(task.ingest.mapping, task.mapping_sha256)
                 table = read_ride(task.source, **task.ingest.read_kwargs(mapping=rules))
             samples = len(table.time)
-            channels = table.meta.get("ingest_report", {}).get("channels", {})
+            channels = table.report.get("channels", {})
             messages = int(sum(c.get("samples", 0) for c in channels.values()))
-            if table.meta.get("source", {}).get("sha256") != task.sha256:
+            if table.source.get("sha256") != task.sha256:
                 raise DataError(f"{task.source}: the file changed during the batch; rerun it")
             # the sanitised identity is the one every output uses (export partitions by it)
             meta = dict(table.meta)
@@ -286,7 +286,7 @@ def process_ride(task: RideTask) -> RideResult:
             table = replace(table, meta=MappingProxyType(meta))
             with clock.stage("reconstruct"):
                 table = reconstruct_ride(table, model)
-            domain = table.meta["reconstruction"].get("domain") or {}
+            domain = table.reconstruction.get("domain") or {}
             outside = tuple(name for name, d in domain.items() if not d["inside"])
             with clock.stage("write"):
                 rel, target = _output(out, RIDES_DIR, task.name, ".parquet")

@@ -48,7 +48,7 @@ class Claim:
 
 
 def _source_of(table: RideTable) -> Claim:
-    src = table.meta.get("source") or {}
+    src = table.source
     sha = src.get("sha256") or None
     return Claim(None if sha is None else str(sha), str(src.get("name") or "a table"))
 

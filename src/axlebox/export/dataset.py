@@ -120,10 +120,10 @@ UNKNOWN_VEHICLE = "unknown"
 
 def ride_id_of(table: RideTable) -> str:
     """The ride id of a table: its metadata's, else its source file's stem (may be empty)."""
-    ride = table.meta.get("ride_id")
+    ride = table.ride_id
     if ride:
         return str(ride)
-    return Path(str((table.meta.get("source") or {}).get("name", ""))).stem
+    return Path(str(table.source.get("name", ""))).stem
 
 
 def ride_keys(table: RideTable) -> tuple[str, str, str]:
@@ -142,14 +142,14 @@ def ride_keys(table: RideTable) -> tuple[str, str, str]:
     if not isinstance(table, RideTable):
         raise InputError(f"export needs a RideTable, got {type(table).__name__}")
     if len(table) == 0:
-        raise InputError(f"ride {table.meta.get('ride_id', '?')} has no samples to export")
+        raise InputError(f"ride {table.ride_id or '?'} has no samples to export")
     ride = ride_id_of(table)
     if not ride:
         raise InputError("ride has neither a ride_id in its metadata nor a source file name")
-    route = table.meta.get("route_id")
+    route = table.route_id
     if route is not None and not str(route).strip():
         raise InputError(f"ride {ride}: its route id is empty; give it a route id or none")
-    vehicle = table.meta.get("vehicle") or UNKNOWN_VEHICLE
+    vehicle = table.vehicle or UNKNOWN_VEHICLE
     date = date_of(int(np.min(table.time)))
     return (
         safe_name(vehicle, what="vehicle id"),

@@ -141,13 +141,13 @@ def export_files(
     for p, name in zip(paths, names, strict=True):
         src = Path(p)
         table = load_ride(src, **ingest_options)
-        before = str(table.meta.get("ride_id", src.stem))
+        before = table.ride_id or src.stem
         table = renamed(table, name)
         if loaded is not None:
             table = reconstruct_ride(table, loaded)
         files = export_ride(table, dataset_dir, segment_m=L, thresholds=th, on_conflict="replace")
-        route = table.meta.get("route_id")
-        ride_id = str(table.meta.get("ride_id", src.stem))
+        route = table.route_id
+        ride_id = table.ride_id or src.stem
         done.append(
             ExportedRide(
                 src,

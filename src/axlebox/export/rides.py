@@ -20,7 +20,7 @@ __all__ = ["observability", "ride_row"]
 
 def observability(table: RideTable) -> Mapping[str, Any] | None:
     """The reconstruction's observable band (``meta["reconstruction"]["observable"]``), if any."""
-    rec = table.meta.get("reconstruction") or {}
+    rec = table.reconstruction
     obs = rec.get("observable") if isinstance(rec, Mapping) else None
     return obs if isinstance(obs, Mapping) else None
 
@@ -77,16 +77,16 @@ def ride_row(table: RideTable) -> pa.Table:
     distance = _finite(float(dist[-1] - dist[0])) if n else None
     start = track_start(table)
     vmean, vmin, vmax = _speed_stats(table)
-    rec = table.meta.get("reconstruction") or {}
+    rec = table.reconstruction
     obs = observability(table) or {}
     cov = obs.get("coverage") or {}
     fractions = [float(np.mean(v)) for v in table.valid.values()] if n else []
     domain = rec.get("domain") or {}
-    source = table.meta.get("source") or {}
+    source = table.source
     row: dict[str, Any] = {
-        "ride_id": str(table.meta.get("ride_id", "")),
-        "vehicle_id": table.meta.get("vehicle"),
-        "route_id": table.meta.get("route_id"),
+        "ride_id": (table.ride_id or ""),
+        "vehicle_id": table.vehicle,
+        "route_id": table.route_id,
         "start_time": int(t[0]) if n else None,
         "end_time": int(t[-1]) if n else None,
         "duration_s": float(t[-1] - t[0]) / 1e9 if n else None,

@@ -29,7 +29,7 @@ def samples_table(table: RideTable) -> pa.Table:
     n = len(table)
     start = track_start(table)
     position = table.distance + start if start is not None else np.full(n, np.nan, dtype=np.float64)
-    ride_id = str(table.meta.get("ride_id", ""))
+    ride_id = table.ride_id or ""
     head: list[pa.Array] = [
         pa.array(np.asarray(table.time, np.int64), TIMESTAMP),
         pa.array(table.distance, pa.float64(), from_pandas=True),
@@ -47,11 +47,11 @@ def samples_table(table: RideTable) -> pa.Table:
         extra_fields=tuple(fields),
         about={
             "ride_id": ride_id,
-            "vehicle": table.meta.get("vehicle"),
-            "route_id": table.meta.get("route_id"),
+            "vehicle": table.vehicle,
+            "route_id": table.route_id,
             "rate_hz": table.rate_hz,
             "track_start_m": start,
-            "source_sha256": (table.meta.get("source") or {}).get("sha256"),
+            "source_sha256": table.source.get("sha256"),
         },
     )
     order = np.argsort(table.time, kind="stable")

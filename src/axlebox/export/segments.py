@@ -381,8 +381,8 @@ def ride_segments(
     source = "distance" if start is None else "track_start_m"
     obs = observability(table)
     cov = obs.get("coverage") if obs else None
-    ride_id = str(table.meta.get("ride_id", ""))
-    route = table.meta.get("route_id")
+    ride_id = table.ride_id or ""
+    route = table.route_id
     speed = None
     if SPEED in table.signals:
         speed = np.asarray(table.signals[SPEED], np.float64)
@@ -423,7 +423,7 @@ def ride_segments(
         SEGMENTS_COLUMNS,
         about={
             "ride_id": ride_id,
-            "vehicle": table.meta.get("vehicle"),
+            "vehicle": table.vehicle,
             "route_id": route,
             "segment_m": L,
             "dx_m": DX_M,

@@ -43,7 +43,7 @@ def ride_paths(table: RideTable, dataset_dir: str | PathLike[str]) -> list[Path]
 
 def with_ride_id(table: RideTable, ride_id: str) -> RideTable:
     """The table under another ride id (its rows are exported with it)."""
-    if table.meta.get("ride_id") == ride_id:
+    if table.ride_id == ride_id:
         return table
     return dataclasses.replace(table, meta=MappingProxyType({**table.meta, "ride_id": ride_id}))
 
@@ -102,7 +102,7 @@ def export_ride(
     th = check_thresholds(thresholds)
     table = renamed(table, claim_ride_id(table, dataset_dir, on_conflict=on_conflict))
     vehicle, date, ride = ride_keys(table)
-    if not table.meta.get("ride_id"):
+    if not table.ride_id:
         table = with_ride_id(table, ride_id_of(table))
     tables = {
         "samples": samples_table(table),
@@ -164,8 +164,8 @@ def export_rides(
         written += export_ride(
             table, dataset_dir, segment_m=segment_m, thresholds=thresholds, on_conflict="replace"
         )
-        if table.meta.get("route_id"):
-            routes.add(str(table.meta["route_id"]))
+        if table.route_id:
+            routes.add(str(table.route_id))
     if passes and routes:
         written += update_passes(dataset_dir, segment_m=segment_m, routes=sorted(routes))
     return written

@@ -105,6 +105,25 @@ class RideTable:
         v = self.meta.get("ride_id")
         return None if v is None else str(v)
 
+    @property
+    def route_id(self) -> str | None:
+        """Route id from the ride metadata, if any."""
+        v = self.meta.get("route_id")
+        return None if v is None else str(v)
+
+    @property
+    def source(self) -> Mapping[str, Any]:
+        """Where the ride came from: ``name``, ``sha256``, ``size`` … (empty: unknown)."""
+        v = self.meta.get("source")
+        return v if isinstance(v, Mapping) else {}
+
+    @property
+    def reconstruction(self) -> Mapping[str, Any]:
+        """What :func:`~axlebox.process.reconstruct.reconstruct_ride` recorded (empty: the
+        table holds no reconstruction)."""
+        v = self.meta.get("reconstruction")
+        return v if isinstance(v, Mapping) else {}
+
     def to_arrow(self) -> pa.Table:
         """The Arrow table (layout in the module docstring)."""
         fields = [

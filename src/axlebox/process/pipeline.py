@@ -203,12 +203,12 @@ def reconstruct_files(
         src = Path(p)
         table = reconstruct_ride(load_ride(src, **ingest_options), model, vehicle=vehicle)
         target = write_ride_table(table, out / f"{src.stem}.parquet")
-        obs = table.meta["reconstruction"]["observable"]
+        obs = table.reconstruction["observable"]
         done.append(
             ReconstructedRide(
                 src,
                 target,
-                str(table.meta.get("ride_id", src.stem)),
+                table.ride_id or src.stem,
                 tuple(score_ride(table)),
                 obs["text"] if obs else "",
             )

@@ -168,7 +168,7 @@ def reconstruct_ride(
             AxleboxWarning,
             stacklevel=2,
         )
-    rec = table.meta["reconstruction"]
+    rec = table.reconstruction
     meta = {
         "reconstruction": {
             "model_sha256": model.sha256,
@@ -222,9 +222,7 @@ def score_ride(
             continue
         if is_irregularity(target):
             dist = table.distance
-            coverage = ((table.meta.get("reconstruction") or {}).get("observable") or {}).get(
-                "coverage", {}
-            )
+            coverage = (table.reconstruction.get("observable") or {}).get("coverage", {})
             if not np.isfinite(dist).all() or coverage.get("D1", 0.0) < 0.95:
                 continue  # no distance, or D1 not observable at this speed: no number
             lo, hi = irregularity_band_m

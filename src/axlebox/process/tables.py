@@ -20,7 +20,7 @@ FloatArray = NDArray[np.float64]
 
 def ride_name(table: RideTable) -> str:
     """The ride's id from its metadata, else its source file name (for messages and keys)."""
-    return str(table.meta.get("ride_id") or table.meta.get("source", {}).get("name", "ride"))
+    return str(table.ride_id or table.source.get("name", "ride"))
 
 
 def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:

@@ -41,8 +41,7 @@ def observable_hz(table: RideTable) -> tuple[float, float] | None:
 
     ``None`` without the reconstruction's ``observable`` metadata or a valid speed.
     """
-    recon = table.meta.get("reconstruction")
-    obs = recon.get("observable") if isinstance(recon, Mapping) else None
+    obs = table.reconstruction.get("observable")
     if not isinstance(obs, Mapping) or SPEED not in table.signals:
         return None
     try:
