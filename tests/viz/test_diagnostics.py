@@ -43,7 +43,7 @@ def test_pole_zero_marks_the_reflected_zero(target):
 def test_bode_of_model_inverse_and_loop(target):
     bd = bode(target.inverse.model, target.inverse.filter, n=256)
     assert bd.frequency.shape == (256,) and bd.frequency[-1] == pytest.approx(75.0)
-    g = target.inverse.model.freqresp(2 * np.pi * bd.frequency).G[0]
+    g = target.inverse.model.frequency_response(2 * np.pi * bd.frequency).G[0]
     assert np.allclose(bd.magnitude_db["model"], 20 * np.log10(np.abs(g)))
     # reflection keeps the magnitude exactly: |G·G*| = 1 (0 dB) at every frequency
     assert np.allclose(bd.magnitude_db["loop"], 0.0, atol=1e-9)

@@ -73,7 +73,7 @@ def test_reference_filter_has_unit_dc_gain_and_the_papers_form(td: float, b: np.
     )
     inv = invert(b, A, method="direct", td=td)
     nk = inv.nk
-    loop = _g(b) * inv.frequency_response(W)  # G·G* with the preview advanced
+    loop = _g(b) * inv.frequency_response(W / inv.ts)  # G·G* with the preview advanced
     gr = ((1.0 - td) / (1.0 - td * np.exp(-1j * W))) ** nk  # G_r·q^{nk}
     assert loop[0] == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(loop, gr, atol=1e-10)
@@ -84,7 +84,7 @@ def test_reference_filter_has_unit_dc_gain_and_the_papers_form(td: float, b: np.
 def test_reflection_keeps_dc_gain_and_magnitude(name: str) -> None:
     b = MODELS[name]
     inv = invert(b, A, method="reflect")
-    loop = _g(b) * inv.frequency_response(W)
+    loop = _g(b) * inv.frequency_response(W / inv.ts)
     assert loop[0] == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(np.abs(loop), 1.0, atol=1e-10)  # reflection is an all-pass swap
     reflected = np.sort_complex(1.0 / np.conj(inv.handled))
@@ -107,7 +107,7 @@ def test_reflection_reconstructs_a_low_frequency_input() -> None:
 def test_zpetc_has_zero_phase_error(name: str) -> None:
     b = MODELS[name]
     inv = invert(b, A, method="zpetc")
-    loop = _g(b) * inv.frequency_response(W)
+    loop = _g(b) * inv.frequency_response(W / inv.ts)
     np.testing.assert_allclose(loop.imag, 0.0, atol=1e-9 * np.abs(loop).max())
     assert np.all(loop.real > 0.0)
     assert loop[0] == pytest.approx(1.0, abs=1e-12)
@@ -153,7 +153,7 @@ def test_higher_order_highpass_and_snapped_near_dc_zeros() -> None:
 
 def test_preview_inverse_is_the_identity_to_its_tolerance() -> None:
     inv = invert(B_NMP_CPLX, A, method="preview", preview_tol=1e-8)
-    loop = _g(B_NMP_CPLX) * inv.frequency_response(W)
+    loop = _g(B_NMP_CPLX) * inv.frequency_response(W / inv.ts)
     np.testing.assert_allclose(loop, 1.0, atol=1e-6)
     info = inv.summary()
     assert info["causal"] and info["fir_taps"] == inv.fir.size and info["unstable_zeros"] == 2
@@ -179,10 +179,10 @@ def test_nyquist_zero_is_dropped_or_mirrored() -> None:
     assert split.circle.size == 1 and split.circle[0] == pytest.approx(-1.0)
     for method in ("reflect", "noncausal", "direct"):
         inv = invert(b, A, method=method)
-        loop = _g(b) * inv.frequency_response(W)
+        loop = _g(b) * inv.frequency_response(W / inv.ts)
         assert inv.stable and loop[0] == pytest.approx(1.0)
     z = invert(b, A, method="zpetc")
-    loop = _g(b) * z.frequency_response(W)
+    loop = _g(b) * z.frequency_response(W / z.ts)
     np.testing.assert_allclose(loop.imag, 0.0, atol=1e-9)
 
 

@@ -64,10 +64,10 @@ def test_k_step_prediction_of_ar1_noise() -> None:
     np.testing.assert_allclose(yhat[3:], 0.9**3 * y[:-3], atol=1e-12)
 
 
-def test_freqresp_matches_scipy_freqz() -> None:
+def test_frequency_response_matches_scipy_freqz() -> None:
     m = _bj()
     w = np.linspace(0.1, np.pi / m.Ts, 50)
-    fr = m.freqresp(w)
+    fr = m.frequency_response(w)
     _, h = freqz(B, A, worN=w * m.Ts)
     np.testing.assert_allclose(fr.G[0], h, rtol=1e-10)
     _, hn = freqz([1.0, 0.3], [1.0, -0.6], worN=w * m.Ts)

@@ -416,15 +416,16 @@ class Inverse:
         )
         return out
 
-    def frequency_response(self, w: ArrayLike) -> ComplexArray:
-        """``Ĥ(e^{jω})`` of the whole inverse, preview and backward part included.
+    def frequency_response(self, omega: ArrayLike) -> ComplexArray:
+        """``Ĥ(e^{jωTs})`` of the whole inverse, preview and backward part included.
 
         Parameters
         ----------
-        w : array_like
-            Frequencies in rad/sample.
+        omega : array_like
+            Angular frequencies in rad/s (as :meth:`PolyModel.frequency_response
+            <axlebox.process.sysid.PolyModel.frequency_response>` and python-control).
         """
-        ww = np.asarray(w, dtype=np.float64)
+        ww = np.asarray(omega, dtype=np.float64) * self.ts
         _, hc = freqz(self.b_inv, self.a_inv, worN=ww)
         forward = np.exp(1j * np.outer(ww, np.arange(self.anti.size))) @ self.anti
         out: ComplexArray = hc * np.exp(1j * ww * self.preview) / forward

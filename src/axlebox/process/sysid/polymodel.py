@@ -482,7 +482,7 @@ class PolyModel:
             v -= bfilter(b, f, uu[:, i])
         return lfilter(self.D, self.C, v)
 
-    def freqresp(self, omega: ArrayLike | None = None, *, n: int = 512) -> FreqResponse:
+    def frequency_response(self, omega: ArrayLike | None = None, *, n: int = 512) -> FreqResponse:
         """Frequency response at angular frequencies ``omega`` (rad/s).
 
         Default: ``n`` points from 0 to the Nyquist frequency ``π/Ts``.
