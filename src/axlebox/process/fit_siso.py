@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from axlebox.errors import AxleboxError, InputError
+from axlebox.errors import AxleboxError, InputError, OrderError
 from axlebox.ingest import RideTable
 from axlebox.process.fitbase import Candidate, FitContext, Fitted, d1_band, reference
 from axlebox.process.invert import Inverse, bandpass, filter_like, invert, pearson
@@ -160,7 +160,8 @@ def fit_siso(
                 res = pem_search(
                     y_id, u_id, structure, grid, criterion=criterion, step=2, Ts=1.0 / fs
                 )
-        except AxleboxError as err:
+        except OrderError as err:  # no candidate of this structure could be estimated
+            # (input errors — a constant signal, too short a ride — are the user's: raised)
             log.append(Candidate(name, "siso", f"{structure}: failed ({err})", float("nan")))
             tick(f"siso {name} {structure} failed")
             continue
