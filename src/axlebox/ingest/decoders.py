@@ -43,36 +43,41 @@ def _mcap_schema(schema: SchemaRecord) -> Any:
     return Schema(id=schema.id, name=schema.name, encoding=schema.encoding, data=schema.data)
 
 
-class Ros2DecoderFactory:
+class _McapSupportFactory:
+    """One of mcap's ``*-support`` decoder factories, for one message encoding and one schema
+    encoding (imported on first use: only the encodings a file has cost their import)."""
+
+    module = ""
+    encoding = ""
+    schema_encoding = ""
+
+    def __init__(self) -> None:
+        from importlib import import_module
+
+        self._factory = import_module(self.module).DecoderFactory()
+
+    def decoder_for(self, message_encoding: str, schema: SchemaRecord | None) -> Decoder | None:
+        """A decoder for this encoding and schema encoding, or None."""
+        if (
+            message_encoding != self.encoding
+            or schema is None
+            or schema.encoding != self.schema_encoding
+        ):
+            return None
+        dec: Decoder | None = self._factory.decoder_for(self.encoding, _mcap_schema(schema))
+        return dec
+
+
+class Ros2DecoderFactory(_McapSupportFactory):
     """ROS 2 CDR messages with ``ros2msg`` schemas, through mcap-ros2-support."""
 
-    def __init__(self) -> None:
-        from mcap_ros2.decoder import DecoderFactory as _Factory
-
-        self._factory = _Factory()
-
-    def decoder_for(self, message_encoding: str, schema: SchemaRecord | None) -> Decoder | None:
-        """A decoder for ``cdr`` + ``ros2msg``, or None."""
-        if message_encoding != "cdr" or schema is None or schema.encoding != "ros2msg":
-            return None
-        dec: Decoder | None = self._factory.decoder_for("cdr", _mcap_schema(schema))
-        return dec
+    module, encoding, schema_encoding = "mcap_ros2.decoder", "cdr", "ros2msg"
 
 
-class ProtobufDecoderFactory:
+class ProtobufDecoderFactory(_McapSupportFactory):
     """Protobuf messages with a ``FileDescriptorSet`` schema, through mcap-protobuf-support."""
 
-    def __init__(self) -> None:
-        from mcap_protobuf.decoder import DecoderFactory as _Factory
-
-        self._factory = _Factory()
-
-    def decoder_for(self, message_encoding: str, schema: SchemaRecord | None) -> Decoder | None:
-        """A decoder for ``protobuf`` + ``protobuf``, or None."""
-        if message_encoding != "protobuf" or schema is None or schema.encoding != "protobuf":
-            return None
-        dec: Decoder | None = self._factory.decoder_for("protobuf", _mcap_schema(schema))
-        return dec
+    module, encoding, schema_encoding = "mcap_protobuf.decoder", "protobuf", "protobuf"
 
 
 class JsonDecoderFactory:
