@@ -118,10 +118,18 @@ def run_demo(
     model = fit_files(tables[:train_rides], model_path, targets=DEMO_TARGETS, options=options)
     say("reconstructing the test rides from accelerations alone ...")
     done = reconstruct_files(tables[train_rides:], model_path, out / "recon")
-    lines = [
-        f"Validation rides ({', '.join(model.validation_rides)}), fitted on "
-        f"{', '.join(model.identification_rides)}:"
-    ]
+    scheme = next(iter(model.targets)).validation.get("scheme", "cross-validation")
+    lines = (
+        [
+            f"Validation rides ({', '.join(model.validation_rides)}), fitted on "
+            f"{', '.join(model.identification_rides)}:"
+        ]
+        if model.validation_rides
+        else [
+            f"Held-out scores ({scheme} over {len(model.identification_rides)} rides, each "
+            f"scored by a model that never saw it); final models refitted on all of them:"
+        ]
+    )
     for t in model.targets:
         lines.append(f"  {t.name:24s} {t.method}: Pearson {100 * t.validation['pearson']:.1f} %")
     scores = [s for d in done for s in d.scores]
