@@ -999,7 +999,9 @@ def batch(
         given = {
             field: ctx.params[param]
             for param, field in _BATCH_KEYS.items()
-            if ctx.get_parameter_source(param)
+            # LOGS by its value: click < 8.3 marks an absent variadic argument as given
+            if param != "logs"
+            and ctx.get_parameter_source(param)
             not in (None, ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
         }
         if logs:
