@@ -23,7 +23,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import click
 from click.core import ParameterSource
@@ -896,6 +896,15 @@ _BATCH_KEYS = {
 }
 
 
+def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
+    """The batch failed as a whole (configuration, model, output directory …): one line on
+    stderr and exit code 2 — 1 means some rides failed; ``--debug`` raises instead."""
+    if debug:
+        raise err
+    click.echo(f"axlebox: error: {err}", err=True)
+    sys.exit(2)
+
+
 @cli.command()
 @click.argument("logs", nargs=-1, metavar="LOGS...")
 @click.option(
@@ -1010,10 +1019,7 @@ def batch(
             config, **given, ingest=config.ingest.replace(**ctx.meta[_INGEST_GIVEN])
         )
     except AxleboxError as err:
-        if debug:
-            raise
-        click.echo(f"axlebox: error: {err}", err=True)
-        sys.exit(2)
+        _batch_failed(err, debug=bool(debug))
     for param, field in (("logs", "logs"), ("model_file", "model"), ("out_dir", "out")):
         if not getattr(config, field):
             hint = next(p for p in ctx.command.params if p.name == param)
@@ -1049,10 +1055,7 @@ def batch(
             progress=progress,
         )
     except AxleboxError as err:
-        if debug:
-            raise
-        click.echo(f"axlebox: error: {err}", err=True)
-        sys.exit(2)
+        _batch_failed(err, debug=bool(debug))
     if as_json:
         _print_json(report.to_dict())
     else:

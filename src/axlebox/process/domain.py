@@ -17,7 +17,6 @@ twice (RMS) what the identification rides showed.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -25,9 +24,10 @@ import numpy as np
 
 from axlebox.errors import AxleboxError
 from axlebox.ingest import RideTable
+from axlebox.process.measured import recorded_vehicle
 from axlebox.process.tables import filled
 from axlebox.signals import SPEED
-from axlebox.vehicle import Vehicle, vehicle_from_dict
+from axlebox.vehicle import Vehicle
 
 __all__ = ["check_domain", "fitted_domain"]
 
@@ -40,11 +40,8 @@ PARAMETER_TOLERANCE = 0.01
 
 def _vehicle(table: RideTable) -> Vehicle | None:
     """The ride's vehicle, when its metadata carries the parameters (quietly None otherwise)."""
-    config = table.meta.get("vehicle_config") or {}
-    if not isinstance(config, Mapping) or not config.get("json"):
-        return None
     try:
-        return vehicle_from_dict(json.loads(str(config["json"])), source="ride")
+        return recorded_vehicle(table)
     except (AxleboxError, ValueError, TypeError):
         return None
 

@@ -20,12 +20,18 @@ from axlebox.process.tables import filled, ride_name, with_signals
 from axlebox.signals import axlebox_of
 from axlebox.vehicle import Vehicle, load_vehicle, vehicle_from_dict
 
-__all__ = ["vehicle_of", "with_measured_forces"]
+__all__ = ["recorded_vehicle", "vehicle_of", "with_measured_forces"]
 
 
-def vehicle_of(table: RideTable) -> Vehicle:
-    """The vehicle a ride was recorded on: the ``axlebox.vehicle`` MCAP metadata it carries
-    (``json`` — what the simulator writes — or ``toml`` key), else the built-in wagon."""
+def recorded_vehicle(table: RideTable) -> Vehicle | None:
+    """The vehicle parameters a ride carries in its ``axlebox.vehicle`` MCAP metadata
+    (``json`` — what the simulator writes — or ``toml`` key); None when it carries none.
+
+    Raises
+    ------
+    ConfigError
+        The recorded parameters are unreadable or not a valid vehicle.
+    """
     where = f"ride {ride_name(table)} metadata"
     config = table.meta.get("vehicle_config") or {}
     try:
@@ -35,6 +41,15 @@ def vehicle_of(table: RideTable) -> Vehicle:
             return vehicle_from_dict(tomllib.loads(str(table.meta["vehicle_toml"])), source=where)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
         raise ConfigError(f"{where}: unreadable vehicle parameters ({err})") from err
+    return None
+
+
+def vehicle_of(table: RideTable) -> Vehicle:
+    """The vehicle a ride was recorded on (:func:`recorded_vehicle`), else the built-in wagon
+    (with a warning)."""
+    vehicle = recorded_vehicle(table)
+    if vehicle is not None:
+        return vehicle
     warnings.warn(
         f"ride {ride_name(table)} names no vehicle (axlebox.vehicle metadata): measured forces "
         f"use the built-in Fals wagon's axle and lever arms; pass your vehicle file",
