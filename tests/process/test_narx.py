@@ -251,3 +251,46 @@ def test_spec_checks_its_geometry() -> None:
 def test_default_channels_carry_narx() -> None:
     assert _narx_lacks(CHANNELS, FitOptions()) == []
     assert "frame.gyro.x" in _narx_lacks(CHANNELS[:-3], FitOptions())
+
+
+def test_targets_sharing_a_ride_cache_get_what_each_computes_alone() -> None:
+    """One RideCache for every target of a ride: shared blocks (same channels, high-pass,
+    speed scaling) come from the cache, the rest is computed; each target's reconstruction
+    equals its own from the raw arrays, bit for bit — a cache key that forgot what a block
+    depends on (the high-pass, the speed scaling, the corners' kinds) would break this."""
+    from types import MappingProxyType
+
+    from axlebox.ingest import RideTable
+    from axlebox.process.tables import RideCache, filled
+
+    rng = np.random.default_rng(5)
+    n = 3000
+    signals = {c: rng.standard_normal(n).cumsum() * 0.01 for c in CHANNELS}
+    signals["vehicle.speed"] = 20 + 5 * np.sin(np.arange(n) / 400)
+    valid = {c: np.ones(n, bool) for c in signals}
+    valid[CHANNELS[0]][1000:1040] = False  # a gap: bridged once, for every target
+    table = RideTable(
+        np.arange(n, dtype=np.int64) * 6_666_667,
+        np.cumsum(signals["vehicle.speed"]) / FS,
+        MappingProxyType(signals),
+        MappingProxyType(valid),
+        MappingProxyType(dict.fromkeys(signals, "m/s^2")),
+        FS,
+        MappingProxyType({"ride_id": "cache"}),
+    )
+    specs = [
+        FeatureSpec(CHANNELS, lags=4),
+        FeatureSpec(CHANNELS, lags=2, highpass_hz=0.5),  # another integrator: not shared
+        FeatureSpec(CHANNELS, lags=3, speed_ref=10.0),  # another speed scaling
+        _spec(kinds=("acc", "vel", "rel_vel", "friction"), lags=2),
+        _spec(kinds=("vel_v", "rel_disp", "friction_disp", "stage", "creep"), lags=1),
+        _spec(kinds=("acc", "friction"), lags=1, widths=(0.002,)),  # other friction widths
+    ]
+    cache = RideCache(table)
+    chans = {c: filled(table, c)[0] for c in CHANNELS}
+    for i, spec in enumerate(specs):
+        coef = rng.standard_normal(spec.n_features)
+        inv = MisoInverse(spec, coef, np.ones_like(coef), 1.5, 1e-3, f"t{i}")
+        shared = inv.apply(table, cache)
+        alone = inv.apply_channels(chans, signals["vehicle.speed"], fs=FS)
+        np.testing.assert_array_equal(shared, alone)

@@ -61,8 +61,8 @@ per channel; the nonlinear ones are mean-removed per ride like the channels.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -71,7 +71,7 @@ from scipy import signal
 
 from axlebox.errors import InputError
 from axlebox.ingest import RideTable
-from axlebox.process.tables import filled, ride_speed
+from axlebox.process.tables import RideCache, ride_speed
 from axlebox.signals import AXLEBOXES
 
 __all__ = [
@@ -370,29 +370,94 @@ def base_features(
 ) -> FloatArray:
     """The (n, ``spec.base_width``) features before lagging: column block ``kinds[j]`` holds every
     channel's (or corner's) feature of that kind. :func:`feature_matrix` is this at every lag."""
+    x = _channel_matrix(channels, spec)
+    _check_length(x.shape[0], spec)
+    v = np.asarray(speed, dtype=np.float64)
+    if v.shape != (x.shape[0],):
+        raise InputError(f"speed must have shape ({x.shape[0]},), got {v.shape}")
+    memo: dict[Any, Any] = {}
+
+    def once(key: Any, make: Callable[[], Any]) -> Any:
+        if key not in memo:
+            memo[key] = make()
+        return memo[key]
+
+    return _stack(x, lambda: v, spec, fs, once)
+
+
+def ride_features(cache: RideCache, spec: FeatureSpec) -> FloatArray:
+    """:func:`base_features` of the cached ride (gaps bridged), every block computed once per
+    ride: targets that share channels and integrators share their features."""
+    table = cache.table
+    _check_length(len(table), spec)
+    x = cache.memo(
+        ("channels", spec.channels),
+        lambda: _channel_matrix({c: cache.filled(c)[0] for c in spec.channels}, spec),
+    )
+    return cache.memo(
+        ("base", _without_lags(spec), table.rate_hz),
+        lambda: _stack(x, lambda: ride_speed(table), spec, table.rate_hz, cache.memo),
+    )
+
+
+def _without_lags(spec: FeatureSpec) -> tuple[Any, ...]:
+    return tuple(getattr(spec, f.name) for f in fields(spec) if f.name != "lags")
+
+
+def _channel_matrix(channels: Mapping[str, ArrayLike], spec: FeatureSpec) -> FloatArray:
+    """The (n, channels) matrix of ``spec.channels``, checked, each channel's mean removed."""
     missing = [c for c in spec.channels if c not in channels]
     if missing:
         raise InputError(f"ride lacks the channels {', '.join(missing)} the inverse needs")
     x = np.column_stack([np.asarray(channels[c], dtype=np.float64) for c in spec.channels])
-    n = x.shape[0]
-    if n <= 2 * spec.lags + 2:
-        raise InputError(f"ride too short for {spec.lags} lags: {n} samples")
     if not np.isfinite(x).all():
         raise InputError("channels contain NaN or inf; fill gaps before building features")
-    v = np.asarray(speed, dtype=np.float64)
-    if v.shape != (n,):
-        raise InputError(f"speed must have shape ({n},), got {v.shape}")
-    x = x - x.mean(axis=0)
-    blocks: dict[str, FloatArray] = {"acc": x}
+    return np.asarray(x - x.mean(axis=0))
+
+
+def _check_length(n: int, spec: FeatureSpec) -> None:
+    if n <= 2 * spec.lags + 2:
+        raise InputError(f"ride too short for {spec.lags} lags: {n} samples")
+
+
+def _stack(
+    x: FloatArray,
+    speed: Callable[[], FloatArray],
+    spec: FeatureSpec,
+    fs: float,
+    once: Callable[[Any, Callable[[], Any]], Any],
+) -> FloatArray:
+    """Every kind's block of ``x`` (mean-removed channels) side by side; ``once(key, make)``
+    keeps each block by what it depends on, so specs that differ only elsewhere share it."""
+    kinds = set(spec.kinds)
     lo, hi = spec.speed_range
-    speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
-    ratio = spec.speed_ref / speed_abs
-    if {"vel", "disp", "vel_v"} & set(spec.kinds):
-        blocks["vel"] = _integrate(x, fs, spec.highpass_hz)
-        blocks["disp"] = _integrate(blocks["vel"], fs, spec.highpass_hz)
-        blocks["vel_v"] = blocks["vel"] * ratio[:, None]
+    line = ("lin", spec.channels, spec.highpass_hz, fs)
+    scaled = (spec.speed_ref, spec.speed_range)
+
+    def ratio() -> FloatArray:
+        v = speed()
+        speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
+        return np.asarray(spec.speed_ref / speed_abs)
+
+    def vel() -> FloatArray:
+        return once(("vel", *line), lambda: _integrate(x, fs, spec.highpass_hz))
+
+    blocks: dict[str, FloatArray] = {"acc": x}
+    if "vel" in kinds:
+        blocks["vel"] = vel()
+    if "disp" in kinds:
+        blocks["disp"] = once(("disp", *line), lambda: _integrate(vel(), fs, spec.highpass_hz))
+    if "vel_v" in kinds:
+        blocks["vel_v"] = once(
+            ("vel_v", *line, *scaled), lambda: vel() * once(("ratio", *scaled), ratio)[:, None]
+        )
     if spec.has_corner_kinds:
-        blocks |= _corner_blocks(x, ratio, spec, fs=fs)
+        blocks |= once(
+            ("corner", _without_lags(spec), fs),
+            lambda: _corner_blocks(
+                x, once(("ratio", *scaled), ratio) if "creep" in kinds else x[:, 0], spec, fs=fs
+            ),
+        )
     return np.hstack([blocks[k] for k in spec.kinds])
 
 
@@ -425,10 +490,10 @@ class MisoInverse:
         """Samples it looks ahead and back (its lags)."""
         return self.spec.lags
 
-    def apply(self, table: RideTable) -> FloatArray:
-        """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly)."""
-        chans = {c: filled(table, c)[0] for c in self.spec.channels}
-        return self.apply_channels(chans, speed_for(table, self.spec), fs=table.rate_hz)
+    def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
+        """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly);
+        ``cache``: the ride's, shared with the other targets (their common features once)."""
+        return self._combine(ride_features(cache or RideCache(table), self.spec))
 
     def describe(self) -> str:
         """Lags, ridge, channels and feature kinds in one line."""
@@ -446,7 +511,9 @@ class MisoInverse:
         summed — the same numbers as :meth:`apply_features` of the full lagged matrix, which
         would hold (n, channels × kinds × (2L+1)) (≈ 13 GB for an hour of 18 channels).
         """
-        base = base_features(channels, speed, self.spec, fs=fs)
+        return self._combine(base_features(channels, speed, self.spec, fs=fs))
+
+    def _combine(self, base: FloatArray) -> FloatArray:
         n, k = base.shape
         n_lags = 2 * self.spec.lags + 1
         weights = (self.coef / self.scale).reshape(n_lags, k).T  # (k, n_lags)

@@ -27,7 +27,14 @@ from axlebox.process.domain import check_domain
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile
-from axlebox.process.tables import filled, ride_name, ride_speed, with_signals, within_reach
+from axlebox.process.tables import (
+    RideCache,
+    filled,
+    ride_name,
+    ride_speed,
+    with_signals,
+    within_reach,
+)
 from axlebox.process.targets import Target
 from axlebox.signals import (
     RECON_PREFIX,
@@ -62,6 +69,7 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
     (cross-validation reconstructs held-out rides with fold models through it).
     """
     extra = {}
+    cache = RideCache(table)  # the targets share their bridged channels and features
     for target in targets:
         needs = target.needs
         missing = [n for n in needs if n not in table.signals]
@@ -83,8 +91,8 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
             for column in columns:
                 extra[column] = (np.full(len(table), np.nan), np.zeros(len(table), bool), unit)
             continue
-        ok = within_reach(np.logical_and.reduce([filled(table, n)[1] for n in needs]), target.reach)
-        values = target.reconstruct(table)
+        ok = within_reach(np.logical_and.reduce([cache.filled(n)[1] for n in needs]), target.reach)
+        values = target.reconstruct(table, cache)
         bad = ok & ~np.isfinite(values)
         if bad.any():  # never a NaN marked valid: an analyst would trust it
             raise DataError(
@@ -92,7 +100,7 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
                 f"finite at {int(bad.sum())} valid samples (an unstable inverse?)"
             )
         extra[recon_name(target.name)] = (values, ok, unit)
-        std = target.std(table)
+        std = target.std(table, cache)
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None

@@ -21,7 +21,7 @@ from axlebox.ingest import RideTable
 from axlebox.process.invert import Inverse
 from axlebox.process.invert import reconstruct as invert_reconstruct
 from axlebox.process.sysid import PolyModel
-from axlebox.process.tables import filled
+from axlebox.process.tables import RideCache
 
 __all__ = ["SisoInverse"]
 
@@ -52,9 +52,9 @@ class SisoInverse:
         """A causal or zero-phase filter over the whole ride: no window to keep clear."""
         return 0
 
-    def apply(self, table: RideTable) -> FloatArray:
+    def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """Reconstructed input over the ride's grid, shape (n,) (gaps bridged linearly)."""
-        y, _ = filled(table, self.output)
+        y, _ = (cache or RideCache(table)).filled(self.output)
         return np.asarray(invert_reconstruct(self.filter, y - y.mean())) + self.offset
 
     def describe(self) -> str:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Hashable
 from types import MappingProxyType
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,9 +14,10 @@ from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.signals import SPEED
 
-__all__ = ["filled", "ride_name", "ride_speed", "with_signals", "within_reach"]
+__all__ = ["RideCache", "filled", "ride_name", "ride_speed", "with_signals", "within_reach"]
 
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
 
 
 def ride_name(table: RideTable) -> str:
@@ -38,6 +40,29 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
         return x, ok
     idx = np.arange(x.size)
     return np.interp(idx, idx[ok], x[ok]), ok
+
+
+class RideCache:
+    """One ride's bridged signals and derived arrays, each computed once for every target.
+
+    A model's targets read the same channels through the same integrators: reconstructing
+    them one by one from the table would bridge every gap and filter every channel once per
+    target. Hold one cache per ride table (never across tables: keys name signals, not data).
+    """
+
+    def __init__(self, table: RideTable) -> None:
+        self.table = table
+        self._memo: dict[Hashable, Any] = {}
+
+    def filled(self, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """:func:`filled` of the table, once per signal."""
+        return self.memo(("filled", name), lambda: filled(self.table, name))
+
+    def memo(self, key: Hashable, make: Callable[[], T]) -> T:
+        """``make()``, computed the first time ``key`` is asked for, then kept."""
+        if key not in self._memo:
+            self._memo[key] = make()
+        return self._memo[key]
 
 
 def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:

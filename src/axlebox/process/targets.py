@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from axlebox.ingest import RideTable
-from axlebox.process.tables import filled
+from axlebox.process.tables import RideCache
 from axlebox.signals import SPEED
 
 __all__ = ["Reconstructor", "Target", "target_highpass"]
@@ -46,8 +46,9 @@ class Reconstructor(Protocol):
         weighs bridged samples and is marked invalid."""
         ...
 
-    def apply(self, table: RideTable) -> FloatArray:
-        """The reconstruction over the ride's grid, shape (n,)."""
+    def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
+        """The reconstruction over the ride's grid, shape (n,); ``cache``: the ride's
+        :class:`~axlebox.process.tables.RideCache`, shared by every target of one ride."""
         ...
 
     def describe(self) -> str:
@@ -91,11 +92,11 @@ class Target:
         """Samples the reconstruction looks ahead and back."""
         return self.inverse.reach
 
-    def reconstruct(self, table: RideTable) -> FloatArray:
-        """The reconstructed input over the ride's grid, shape (n,)."""
-        return self.inverse.apply(table)
+    def reconstruct(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
+        """The reconstructed input over the ride's grid, shape (n,) (``cache``: the ride's)."""
+        return self.inverse.apply(table, cache)
 
-    def std(self, table: RideTable) -> FloatArray | None:
+    def std(self, table: RideTable, cache: RideCache | None = None) -> FloatArray | None:
         """The standard deviation of the reconstruction error over the ride's grid, shape (n,):
         ``a + b·|v|`` at the ride's speed, clamped to the fitted speeds (None: unknown)."""
         if not self.uncertainty:
@@ -105,7 +106,7 @@ class Target:
         if b == 0.0 or SPEED not in table.signals:
             v = np.full(len(table), 0.5 * (lo + hi))
         else:
-            v = np.abs(filled(table, SPEED)[0])
+            v = np.abs((cache or RideCache(table)).filled(SPEED)[0])
         return np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
 
     def describe(self) -> str:
