@@ -171,11 +171,15 @@ def main() -> None:
     model = _model()
     rows = [run_case(c, model, args.workers, args.keep) for c in args.cases.split(",")]
     (OUT / "results.json").write_text(json.dumps(rows, indent=2))
-    print(f"\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.platform()}, "
-          f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}\n")
+    print(
+        f"\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.platform()}, "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}\n"
+    )
     stages = ("ingest", "reconstruct", "write", "export")
-    print("| case | rides × s | wall s | CPU s, all processes | **core-s / ride-hour** | "
-          "in stages | peak RSS, all processes | " + " | ".join(stages) + " |")
+    print(
+        "| case | rides × s | wall s | CPU s, all processes | **core-s / ride-hour** | "
+        "in stages | peak RSS, all processes | " + " | ".join(stages) + " |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(stages))
     for r in rows:
         per = [r["stage_s"].get(s, 0.0) / r["rides"] for s in stages]
