@@ -85,6 +85,7 @@ __all__ = [
     "base_features",
     "corner_motion",
     "corner_spec",
+    "feature_blocks",
     "feature_matrix",
     "fit_miso",
     "normal_equations",
@@ -100,6 +101,8 @@ FRAME_CHANNELS = ("frame.acc.z", "frame.gyro.y", "frame.gyro.x")
 #: Largest lever arm (m) and friction width (m/s) / stage offset (m) a spec may hold
 _MAX_ARM = 50.0
 _MAX_WIDTH = 1.0
+#: Rows per chunk of the inverse's matrix products (a few MB of features at a time)
+_ROWS = 8192
 
 
 @dataclass(frozen=True)
@@ -285,7 +288,7 @@ def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """The integrator's zero-phase high-pass alone, column-wise."""
     sos = signal.butter(2, highpass_hz, "highpass", fs=fs, output="sos")
     padlen = min(x.shape[0] - 1, 3 * int(fs / highpass_hz))
-    return np.asarray(signal.sosfiltfilt(sos, x, axis=0, padlen=padlen))
+    return np.ascontiguousarray(signal.sosfiltfilt(sos, x, axis=0, padlen=padlen))
 
 
 def corner_motion(x: FloatArray, spec: FeatureSpec, *, fs: float) -> tuple[FloatArray, FloatArray]:
@@ -370,6 +373,14 @@ def base_features(
 ) -> FloatArray:
     """The (n, ``spec.base_width``) features before lagging: column block ``kinds[j]`` holds every
     channel's (or corner's) feature of that kind. :func:`feature_matrix` is this at every lag."""
+    return np.hstack(feature_blocks(channels, speed, spec, fs=fs))
+
+
+def feature_blocks(
+    channels: Mapping[str, ArrayLike], speed: ArrayLike, spec: FeatureSpec, *, fs: float
+) -> list[FloatArray]:
+    """:func:`base_features` as one (n, ``spec.width(kind)``) block per kind (no copy into one
+    matrix: an hour of the narx features is 450 MB)."""
     x = _channel_matrix(channels, spec)
     _check_length(x.shape[0], spec)
     v = np.asarray(speed, dtype=np.float64)
@@ -382,11 +393,11 @@ def base_features(
             memo[key] = make()
         return memo[key]
 
-    return _stack(x, lambda: v, spec, fs, once)
+    return _blocks(x, lambda: v, spec, fs, once)
 
 
-def ride_features(cache: RideCache, spec: FeatureSpec) -> FloatArray:
-    """:func:`base_features` of the cached ride (gaps bridged), every block computed once per
+def ride_blocks(cache: RideCache, spec: FeatureSpec) -> list[FloatArray]:
+    """:func:`feature_blocks` of the cached ride (gaps bridged), each block computed once per
     ride: targets that share channels and integrators share their features."""
     table = cache.table
     _check_length(len(table), spec)
@@ -394,10 +405,7 @@ def ride_features(cache: RideCache, spec: FeatureSpec) -> FloatArray:
         ("channels", spec.channels),
         lambda: _channel_matrix({c: cache.filled(c)[0] for c in spec.channels}, spec),
     )
-    return cache.memo(
-        ("base", _without_lags(spec), table.rate_hz),
-        lambda: _stack(x, lambda: ride_speed(table), spec, table.rate_hz, cache.memo),
-    )
+    return _blocks(x, lambda: ride_speed(table), spec, table.rate_hz, cache.memo)
 
 
 def _without_lags(spec: FeatureSpec) -> tuple[Any, ...]:
@@ -420,15 +428,16 @@ def _check_length(n: int, spec: FeatureSpec) -> None:
         raise InputError(f"ride too short for {spec.lags} lags: {n} samples")
 
 
-def _stack(
+def _blocks(
     x: FloatArray,
     speed: Callable[[], FloatArray],
     spec: FeatureSpec,
     fs: float,
     once: Callable[[Any, Callable[[], Any]], Any],
-) -> FloatArray:
-    """Every kind's block of ``x`` (mean-removed channels) side by side; ``once(key, make)``
-    keeps each block by what it depends on, so specs that differ only elsewhere share it."""
+) -> list[FloatArray]:
+    """Every kind's block of ``x`` (mean-removed channels), in ``spec.kinds`` order;
+    ``once(key, make)`` keeps each block by what it depends on, so specs that differ only
+    elsewhere share it."""
     kinds = set(spec.kinds)
     lo, hi = spec.speed_range
     line = ("lin", spec.channels, spec.highpass_hz, fs)
@@ -458,7 +467,7 @@ def _stack(
                 x, once(("ratio", *scaled), ratio) if "creep" in kinds else x[:, 0], spec, fs=fs
             ),
         )
-    return np.hstack([blocks[k] for k in spec.kinds])
+    return [blocks[k] for k in spec.kinds]
 
 
 def speed_for(table: RideTable, spec: FeatureSpec) -> FloatArray:
@@ -493,7 +502,7 @@ class MisoInverse:
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly);
         ``cache``: the ride's, shared with the other targets (their common features once)."""
-        return self._combine(ride_features(cache or RideCache(table), self.spec))
+        return self._combine(ride_blocks(cache or RideCache(table), self.spec))
 
     def describe(self) -> str:
         """Lags, ridge, channels and feature kinds in one line."""
@@ -511,19 +520,26 @@ class MisoInverse:
         summed — the same numbers as :meth:`apply_features` of the full lagged matrix, which
         would hold (n, channels × kinds × (2L+1)) (≈ 13 GB for an hour of 18 channels).
         """
-        return self._combine(base_features(channels, speed, self.spec, fs=fs))
+        return self._combine(feature_blocks(channels, speed, self.spec, fs=fs))
 
-    def _combine(self, base: FloatArray) -> FloatArray:
-        n, k = base.shape
+    def _combine(self, blocks: Sequence[FloatArray]) -> FloatArray:
+        n, k = blocks[0].shape[0], self.spec.base_width
         n_lags = 2 * self.spec.lags + 1
         weights = (self.coef / self.scale).reshape(n_lags, k).T  # (k, n_lags)
-        z = base @ weights  # z[t, i]: lag i's contribution evaluated at time t + lag_i
+        weights = np.ascontiguousarray(weights)
+        z = np.empty((n_lags, n))  # z[i, t]: lag i's contribution evaluated at time t + lag_i
+        chunk = np.empty((min(n, _ROWS), k))
+        for start in range(0, n, _ROWS):  # row chunks of the features side by side, in cache
+            rows = slice(start, min(n, start + _ROWS))
+            m = rows.stop - rows.start
+            np.concatenate([block[rows] for block in blocks], axis=1, out=chunk[:m])
+            z[:, rows] = (chunk[:m] @ weights).T
         u = np.full(n, self.offset)
         for i, lag in enumerate(range(-self.spec.lags, self.spec.lags + 1)):
             if lag >= 0:
-                u[: n - lag] += z[lag:, i]
+                u[: n - lag] += z[i, lag:]
             else:
-                u[-lag:] += z[: n + lag, i]
+                u[-lag:] += z[i, : n + lag]
         return u
 
     def apply_features(self, features: FloatArray) -> FloatArray:
