@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from axlebox.ingest import RideTable
-from axlebox.process.invert import EN13848_BANDS
+from axlebox.process.invert import EN13848_BANDS, butter_sos
 from axlebox.process.tables import filled, ride_speed
 from axlebox.process.targets import Target, target_highpass
 from axlebox.signals import SPEED, is_irregularity, truth_name
@@ -113,5 +113,5 @@ def d1_band(table: RideTable) -> tuple[float, float] | None:
 
 def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
     """:func:`~axlebox.process.invert.bandpass` along the first axis (every column at once)."""
-    sos = signal.butter(4, band, btype="bandpass", fs=fs, output="sos")
+    sos = butter_sos(4, band, "bandpass", fs)
     return np.asarray(signal.sosfiltfilt(sos, x, axis=0))

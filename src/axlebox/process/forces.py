@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from axlebox.errors import DataError, InputError
+from axlebox.process.invert import butter_sos
 from axlebox.vehicle import Vehicle
 
 __all__ = [
@@ -320,6 +321,6 @@ def wheel_forces(
             raise InputError(
                 f"lowpass_hz must lie in (0, fs/2) with fs given, got {lowpass_hz} and fs={fs}"
             )
-        sos = signal.butter(4, lowpass_hz, fs=fs, output="sos")
+        sos = butter_sos(4, lowpass_hz, "lowpass", fs)
         q, y, p = (signal.sosfiltfilt(sos, s) for s in (q, y, p))
     return WheelForces(vertical=q, lateral=y, journal=p)

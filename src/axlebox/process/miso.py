@@ -71,6 +71,7 @@ from scipy import signal
 
 from axlebox.errors import InputError
 from axlebox.ingest import RideTable
+from axlebox.process.invert import butter_sos
 from axlebox.process.tables import RideCache, ride_speed
 from axlebox.signals import AXLEBOXES
 
@@ -286,7 +287,7 @@ def _integrate(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
 
 def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """The integrator's zero-phase high-pass alone, column-wise."""
-    sos = signal.butter(2, highpass_hz, "highpass", fs=fs, output="sos")
+    sos = butter_sos(2, highpass_hz, "highpass", fs)
     padlen = min(x.shape[0] - 1, 3 * int(fs / highpass_hz))
     return np.ascontiguousarray(signal.sosfiltfilt(sos, x, axis=0, padlen=padlen))
 

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from axlebox.ingest import RideTable
+from axlebox.process.invert import butter_sos
 from axlebox.process.tables import RideCache
 from axlebox.signals import SPEED
 
@@ -62,7 +63,7 @@ class Reconstructor(Protocol):
 
 def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArray:
     """Zero-phase high-pass of an irregularity: the long waves no accelerometer sees."""
-    sos = signal.butter(2, highpass_hz, "highpass", fs=fs, output="sos")
+    sos = butter_sos(2, highpass_hz, "highpass", fs)
     return np.asarray(signal.sosfiltfilt(sos, u, padlen=min(u.size - 1, int(3 * fs / highpass_hz))))
 
 

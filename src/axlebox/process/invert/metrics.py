@@ -13,6 +13,7 @@ r"""Scores of a reconstructed input against the true/measured one (the paper's T
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,6 +27,7 @@ __all__ = [
     "Score",
     "Spectra",
     "bandpass",
+    "butter_sos",
     "fit_percent",
     "pearson",
     "score",
@@ -68,6 +70,22 @@ def wavelength_band(speed: float, wavelengths: tuple[float, float]) -> tuple[flo
     return v / hi, v / lo
 
 
+def butter_sos(
+    order: int, cutoff: float | tuple[float, float], btype: str, fs: float
+) -> FloatArray:
+    """``scipy.signal.butter(..., output="sos")``, designed once per set of arguments (a design
+    costs more than filtering a 10 s ride; the rides of a night share a handful); a fresh copy
+    each call."""
+    return _butter_sos(order, cutoff, btype, fs).copy()
+
+
+@lru_cache(maxsize=256)
+def _butter_sos(
+    order: int, cutoff: float | tuple[float, float], btype: str, fs: float
+) -> FloatArray:
+    return np.asarray(butter(order, cutoff, btype=btype, fs=fs, output="sos"))
+
+
 def bandpass(x: ArrayLike, *, fs: float, band: tuple[float, float], order: int = 4) -> FloatArray:
     """Zero-phase Butterworth band-pass (``sosfiltfilt``) of ``x`` to ``band`` in Hz.
 
@@ -92,11 +110,11 @@ def bandpass(x: ArrayLike, *, fs: float, band: tuple[float, float], order: int =
     if lo == 0.0 and hi >= nyq:
         return arr
     if lo == 0.0:
-        sos = butter(order, hi, btype="lowpass", fs=rate, output="sos")
+        sos = butter_sos(order, hi, "lowpass", rate)
     elif hi >= nyq:
-        sos = butter(order, lo, btype="highpass", fs=rate, output="sos")
+        sos = butter_sos(order, lo, "highpass", rate)
     else:
-        sos = butter(order, (lo, hi), btype="bandpass", fs=rate, output="sos")
+        sos = butter_sos(order, (lo, hi), "bandpass", rate)
     out: FloatArray = sosfiltfilt(sos, arr)
     return out
 
