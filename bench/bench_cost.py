@@ -20,6 +20,11 @@ rides):
 
 Also prints, from ``report.json``, the worker seconds per stage. The command's exit code must be
 0. Prints Markdown for ``bench/RESULTS.md`` and writes ``bench/out/cost/results.json``.
+
+``--startup``: ``axlebox ingest`` of a 1-hour single-IMU log (540 000 Imu messages, the
+ingest benchmark's generator with one topic) as a whole process (median of 5, wall and CPU)
+against ``ingest_file`` of the same file in a warm process (imports done, median of 5);
+and ``axlebox --help``.
 """
 
 from __future__ import annotations
@@ -103,11 +108,11 @@ def _rss(pids: list[int]) -> int:
     return total
 
 
-def measure(cmd: list[str]) -> dict[str, float]:
+def measure(cmd: list[str], *, quiet: bool = False) -> dict[str, float]:
     """Run ``cmd``; CPU of it and every descendant, its wall time and the peak summed RSS."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL if quiet else None)
     peak = 0
     me = os.getpid()
     while proc.poll() is None:
@@ -158,16 +163,89 @@ def run_case(name: str, model: Path, workers: int, keep: bool) -> dict[str, Any]
     return got
 
 
+def _single_imu_log(n: int = 540_000) -> Path:
+    """One Imu topic at 150 Hz for ``n`` messages (the ingest benchmark's payloads)."""
+    import numpy as np
+    from mcap.writer import CompressionType, Writer
+
+    from bench.bench_ingest import FRAME_IDS, IMU_DEF, N_FLOATS, T0, _payloads
+
+    path = OUT / f"imu1_{n}.mcap"
+    if path.exists():
+        return path
+    rng = np.random.default_rng(0)
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "wb") as f:
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.ZSTD)
+        w.start("ros2", "axlebox-bench")
+        sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU_DEF.encode())
+        cid = w.register_channel("/axlebox_fl/imu", "cdr", sid)
+        for b0 in range(0, n, 15_000):
+            k = np.arange(b0, min(n, b0 + 15_000))
+            stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(np.int64)
+            vals = np.zeros((k.size, N_FLOATS))
+            vals[:, 3] = 1.0
+            vals[:, 4] = vals[:, 16] = -1.0
+            vals[:, 25:28] = rng.normal(0, 1, (k.size, 3)) + np.array([0.0, 0.0, 9.81])
+            vals[:, [28, 32, 36]] = 1e-4
+            for t, payload in zip(stamps, _payloads(stamps, FRAME_IDS[0], vals), strict=True):
+                w.add_message(cid, int(t) + 1_000_000, payload, int(t) + 1_000_000)
+        w.finish()
+    os.replace(tmp, path)
+    return path
+
+
+def startup() -> list[str]:
+    """Whole-process ``axlebox ingest`` vs in-process ``ingest_file``, and ``--help``."""
+    import statistics
+
+    log = _single_imu_log()
+    out = OUT / "startup"
+    whole = [measure(_axlebox("ingest", str(log), "--out", str(out), "-q")) for _ in range(5)]
+    helps = [measure(_axlebox("--help"), quiet=True) for _ in range(5)]
+    code = (
+        "import time, statistics, sys\n"
+        "from axlebox.ingest import ingest_file\n"
+        f"ingest_file({str(log)!r}, {str(out)!r})\n"
+        "ts = []\n"
+        "for _ in range(5):\n"
+        "    t0 = time.perf_counter()\n"
+        f"    ingest_file({str(log)!r}, {str(out)!r})\n"
+        "    ts.append(time.perf_counter() - t0)\n"
+        "print(statistics.median(ts))\n"
+    )
+    inproc = float(
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout.split()[-1]
+    )
+    wall = statistics.median(r["wall_s"] for r in whole)
+    cpu = statistics.median(r["cpu_s"] for r in whole)
+    return [
+        "| what | median of 5 |",
+        "|---|---:|",
+        f"| `axlebox --help`, wall | {statistics.median(r['wall_s'] for r in helps):.3f} s |",
+        f"| `axlebox ingest` 1 h single-IMU log, whole process, wall | {wall:.2f} s |",
+        f"| the same, CPU of the process | {cpu:.2f} s |",
+        f"| `ingest_file` in a warm process | {inproc:.2f} s |",
+        f"| **whole process / in-process** | **{wall / inproc:.2f}×** |",
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default="10s,10min,1h")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--keep", action="store_true", help="keep the batch outputs")
+    parser.add_argument("--startup", action="store_true", help="the start-up case only")
     args = parser.parse_args()
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) != 0:
         raise SystemExit("prctl(PR_SET_CHILD_SUBREAPER) failed: CPU of orphans would be lost")
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.startup:
+        print("\n".join(startup()))
+        return
     model = _model()
     rows = [run_case(c, model, args.workers, args.keep) for c in args.cases.split(",")]
     (OUT / "results.json").write_text(json.dumps(rows, indent=2))

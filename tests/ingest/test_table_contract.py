@@ -154,3 +154,26 @@ def test_every_stage_refuses_a_reversed_table(verb: list[str], tmp_path: Path) -
         "at row 1, expected 6666667 ns\n"
     )
     assert [p.name for p in tmp_path.iterdir()] == ["bad.parquet"]
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1001])
+def test_arrow_column_is_pa_array_without_pandas(n):
+    """The zero-copy column builder gives what ``pa.array(values, mask=~valid)`` gives —
+    values, nulls (bit order at every length modulo 8), NaN kept as a value where valid."""
+    import pyarrow as pa
+
+    from axlebox.ingest.table import arrow_column
+
+    rng = np.random.default_rng(n)
+    values = rng.standard_normal(n)
+    values[::5] = np.nan
+    valid = rng.random(n) > 0.3
+    got = arrow_column(values, pa.float64(), valid)
+    got.validate(full=True)
+    want = pa.array(values, pa.float64(), mask=~valid)
+    assert got.is_null().equals(want.is_null()) and got.null_count == n - valid.sum()
+    np.testing.assert_array_equal(got.fill_null(0.5).to_numpy(), want.fill_null(0.5).to_numpy())
+    stamps = rng.integers(0, 2**62, n)
+    want = pa.array(stamps, pa.timestamp("ns", "UTC"))
+    assert arrow_column(stamps, pa.timestamp("ns", "UTC")).equals(want)
+    assert arrow_column(values, pa.float64()).null_count == 0

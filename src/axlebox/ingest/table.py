@@ -41,12 +41,32 @@ import pyarrow as pa
 
 from axlebox.ingest.errors import IngestError
 
-__all__ = ["METADATA_KEY", "SCHEMA_NAME", "SCHEMA_VERSION", "RideTable"]
+__all__ = ["METADATA_KEY", "SCHEMA_NAME", "SCHEMA_VERSION", "RideTable", "arrow_column"]
 
 METADATA_KEY = b"axlebox"
 SCHEMA_NAME = "axlebox.ride_table"
 SCHEMA_VERSION = 1
 TIME_UNIT = "ns since the Unix epoch, UTC"
+
+
+def arrow_column(
+    values: np.ndarray, dtype: pa.DataType, valid: np.ndarray | None = None
+) -> pa.Array:
+    """A numpy column as an Arrow array without a copy: ``valid`` False → null.
+
+    ``pa.array(ndarray)`` would import pandas on its first call when it is installed (a
+    pandas check in pyarrow): 0.15 s of every one-file command's start-up.
+    """
+    width = {pa.float64(): np.float64}.get(dtype, np.int64)
+    data = np.ascontiguousarray(values, dtype=width)
+    bits = None
+    nulls = 0
+    if valid is not None:
+        ok = np.asarray(valid, dtype=bool)
+        nulls = int(ok.size - np.count_nonzero(ok))
+        if nulls:
+            bits = pa.py_buffer(np.packbits(ok, bitorder="little"))
+    return pa.Array.from_buffers(dtype, data.size, [bits, pa.py_buffer(data)], null_count=nulls)
 
 
 @dataclass(frozen=True)
@@ -133,12 +153,12 @@ class RideTable:
             pa.field("distance", pa.float64(), metadata={"unit": "m"}),
         ]
         arrays: list[pa.Array] = [
-            pa.array(self.time, pa.timestamp("ns", "UTC")),
-            pa.array(self.distance, pa.float64()),
+            arrow_column(self.time, pa.timestamp("ns", "UTC")),
+            arrow_column(self.distance, pa.float64()),
         ]
         for name, values in self.signals.items():
             fields.append(pa.field(name, pa.float64(), metadata={"unit": self.units[name]}))
-            arrays.append(pa.array(values, pa.float64(), mask=~self.valid[name]))
+            arrays.append(arrow_column(values, pa.float64(), self.valid[name]))
         meta = {METADATA_KEY: json.dumps(dict(self.meta), separators=(",", ":")).encode()}
         return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
 
