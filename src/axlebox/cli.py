@@ -915,7 +915,7 @@ def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
 )
 @_model("Model file from `axlebox fit`.")
 @_out_dir(
-    "Output directory: rides/, datasets/, viz/, manifest.jsonl, report.json, report.html.",
+    "Output directory: datasets/, viz/, manifest.jsonl, report.json, report.html.",
     required=False,
 )
 @click.option(

@@ -154,8 +154,8 @@ def test_a_fleet_with_other_topic_names_runs_with_a_mapping(
     assert code == 0, stderr
     code, _, stderr = _run(one, "--model", model, "--out", tmp_path / "a")
     assert code == 0, stderr
-    (a,) = (tmp_path / "a" / "rides").rglob("*.parquet")
-    (b,) = (tmp_path / "b" / "rides").rglob("*.parquet")
+    (a,) = (tmp_path / "a" / "datasets" / "samples").rglob("*.parquet")
+    (b,) = (tmp_path / "b" / "datasets" / "samples").rglob("*.parquet")
     assert a.relative_to(tmp_path / "a") == b.relative_to(tmp_path / "b")  # same ride, same name
     ta, tb = read_ride_table(a), read_ride_table(b)
     assert ta.signals.keys() == tb.signals.keys()

@@ -39,9 +39,11 @@ def test_corrupt_rides_are_reported_and_the_rest_done(
     assert errors["junk.mcap"].startswith("NotMcapError: ")
     assert errors["overwritten.mcap"].startswith(("CrcMismatchError: ", "CorruptRecordError: "))
     assert all("\n" not in e for e in errors.values())
+    assert not (out / "rides").exists()  # the samples file is the reconstruction table
     for r in report.ok:
-        assert set(r.timings) >= {"ingest", "reconstruct", "write"}
+        assert set(r.timings) >= {"ingest", "reconstruct", "export"}
         assert r.samples > 0 and r.messages > r.samples
+        assert r.outputs[0].startswith("datasets/samples/")
         table = read_ride_table(out / r.outputs[0])
         assert any(n.startswith("recon.") for n in table.signals)
         assert table.meta["reconstruction"]["model_sha256"] == report.model_sha256
@@ -98,7 +100,8 @@ def test_kill_then_rerun_equals_a_clean_run(
     )
     try:
         deadline = time.monotonic() + 60
-        while not list((out / "rides").rglob("*.parquet")) and time.monotonic() < deadline:
+        samples = out / "datasets" / "samples"
+        while not list(samples.rglob("*.parquet")) and time.monotonic() < deadline:
             time.sleep(0.02)
         assert proc.poll() is None, "the batch ended before it could be killed"
     finally:
@@ -107,7 +110,7 @@ def test_kill_then_rerun_equals_a_clean_run(
     done_at_kill = sum(1 for e in _manifest_lines(out) if e["status"] == "ok")
     assert done_at_kill < RIDES
     # as a kill during an atomic write leaves it (and a torn manifest line)
-    stray = next((out / "rides").rglob("*.parquet")).parent / ".x.parquet.0123abcd.tmp"
+    stray = next(samples.rglob("*.parquet")).parent / ".x.parquet.0123abcd.tmp"
     stray.write_bytes(b"PAR1 partial")
     with open(out / MANIFEST_NAME, "a") as f:
         f.write('{"key": "torn')
@@ -169,7 +172,7 @@ def test_identifiers_from_files_cannot_escape(fleet: dict[str, Path], tmp_path: 
     assert written and all(out.resolve() in p.resolve().parents for p in written)
     v, r = safe_name(vehicle, what="v"), safe_name(recorded_ride_id(path), what="r")
     assert v.startswith("ev_il-") and r.startswith("ev_il-") and "-r000-" in r
-    assert report.ok[0].outputs[0] == f"rides/vehicle={v}/date=2026-01-01/{r}.parquet"
+    assert report.ok[0].outputs[0] == f"datasets/samples/vehicle={v}/date=2026-01-01/{r}.parquet"
     meta = read_ride_table(out / report.ok[0].outputs[0]).meta
     assert (meta["vehicle"], meta["ride_id"]) == (v, r)
 
@@ -609,3 +612,34 @@ def test_the_report_counts_rides_outside_the_models_domain(
     (heavy,) = [r for r in report.ok if r.source == str(loaded)]
     assert set(heavy.outside_domain) == {"ws1_left.force.z", "ws1_left.force.y"}
     assert "1 rides outside the model's identification domain" in report.summary()
+
+
+def test_the_samples_file_is_the_reconstruction_table_and_no_stale_copy_stays(
+    fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    """The batch writes each ride once: its samples file reads back as the reconstruction
+    table ``reconstruct_ride`` gives (values, validity, units, metadata); a ``rides/`` table
+    an earlier version left for the ride is removed, not left stale beside it; without the
+    export the table is written to ``rides/``."""
+    from axlebox.ingest import read_ride
+    from axlebox.process.reconstruct import reconstruct_ride
+
+    one = sorted(fleet["rides"].glob("*.mcap"))[:1]
+    out = tmp_path / "out"
+    first = run_batch(one, fleet["model"], out, workers=1, export=False)
+    (rel,) = [o for o in first.ok[0].outputs if o.startswith("rides/")]
+    old = out / rel
+    assert read_ride_table(old).signals
+    report = run_batch(one, fleet["model"], out, workers=1)  # export: other options, redone
+    (done,) = report.ok
+    assert not old.exists()
+    got = read_ride_table(out / done.outputs[0])
+    want = reconstruct_ride(read_ride(one[0]), load_model(fleet["model"]))
+    assert sorted(got.signals) == sorted(want.signals)
+    for name in want.signals:
+        assert (got.valid[name] == want.valid[name]).all(), name
+        assert got.units[name] == want.units[name]
+        ok = want.valid[name]
+        assert (got.signals[name][ok] == want.signals[name][ok]).all(), name
+    assert got.meta["reconstruction"]["model_sha256"] == want.meta["reconstruction"]["model_sha256"]
+    assert got.meta["ingest_report"]["samples"] == want.meta["ingest_report"]["samples"]

@@ -99,7 +99,8 @@ def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], mo
     the datasets' files are checked by the export, per ride)."""
     outputs = [out / MANIFEST_NAME, out / REPORT_NAME, out / REPORT_HTML_NAME]
     for t in tasks:
-        outputs.append(out / RIDES_DIR / f"{t.name}.parquet")
+        if not t.export:
+            outputs.append(out / RIDES_DIR / f"{t.name}.parquet")
         if t.viz:
             outputs.append(out / VIZ_DIR / f"{t.name}.rrd")
     try:
@@ -399,8 +400,9 @@ def run_batch(
     model : path-like
         Model file from ``axlebox fit``.
     out_dir : path-like
-        Output directory (created): ``rides/``, ``datasets/``, ``viz/``, ``manifest.jsonl``,
-        ``report.json`` and ``report.html`` (:mod:`axlebox.batch.work`,
+        Output directory (created): ``datasets/``, ``viz/``, ``manifest.jsonl``,
+        ``report.json`` and ``report.html``; ``rides/`` only with ``export=False``
+        (:mod:`axlebox.batch.work`,
         :mod:`axlebox.batch.html`).
     workers : int, optional
         Worker processes of the local pool (default: the CPU count). Ignored with ``scheduler``.

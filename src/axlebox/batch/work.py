@@ -6,10 +6,12 @@ Dask cluster alike. It never raises for a bad ride: any exception becomes a fail
 
 Outputs (relative to the batch output directory)
 ------------------------------------------------
-- ``rides/vehicle=<v>/date=<d>/<ride_id>.parquet`` — the reconstruction table (the ride table
-  with ``recon.*`` columns), written atomically.
 - ``datasets/…`` — the analysts' datasets, by :func:`axlebox.export.export_ride` (atomic,
-  replacing earlier rows of the same ride).
+  replacing earlier rows of the same ride). The ride's file in ``datasets/samples/`` is also its
+  reconstruction table (the ride table with ``recon.*`` columns): :func:`axlebox.load_ride`,
+  ``axlebox viz`` and ``axlebox reconstruct`` read it as one.
+- ``rides/vehicle=<v>/date=<d>/<ride_id>.parquet`` — only without the export
+  (``run_batch(export=False)``): the reconstruction table, written atomically.
 - ``viz/vehicle=<v>/date=<d>/<ride_id>.rrd`` — with ``viz``, a Rerun recording; with
   ``viz_connect`` also streamed live to that Rerun viewer or server, by the worker that made
   it (a viewer that fails is a warning of the ride, not a failure: the file is written).
@@ -232,11 +234,16 @@ class _Clock:
 def _output(out: Path, top: str, name: str, suffix: str) -> tuple[str, Path]:
     """``(relative path, path)`` of ``<top>/<name><suffix>``, its directory created; no
     symbolic link below ``out`` (:func:`axlebox.paths.output_path`)."""
+    rel, target = _path(out, top, name, suffix)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return rel, target
+
+
+def _path(out: Path, top: str, name: str, suffix: str) -> tuple[str, Path]:
+    """:func:`_output` without creating anything."""
     parts = [top, *name.split("/")]
     parts[-1] += suffix
-    target = output_path(out, *parts)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    return "/".join(parts), target
+    return "/".join(parts), output_path(out, *parts)
 
 
 def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
@@ -288,13 +295,16 @@ def process_ride(task: RideTask) -> RideResult:
                 table = reconstruct_ride(table, model)
             domain = table.reconstruction.get("domain") or {}
             outside = tuple(name for name, d in domain.items() if not d["inside"])
-            with clock.stage("write"):
-                rel, target = _output(out, RIDES_DIR, task.name, ".parquet")
-                write_ride_table(table, target)
-                outputs.append(rel)
-            if task.export:
+            if not task.export:  # else the samples file is the reconstruction table
+                with clock.stage("write"):
+                    rel, target = _output(out, RIDES_DIR, task.name, ".parquet")
+                    write_ride_table(table, target)
+                    outputs.append(rel)
+            else:
                 from axlebox.export import export_ride
 
+                # an earlier version's table of this ride would be stale beside the new one
+                _path(out, RIDES_DIR, task.name, ".parquet")[1].unlink(missing_ok=True)
                 with clock.stage("export"):
                     # the batch names clashes itself (run._names): a ride's name is its own
                     written = export_ride(

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pyarrow as pa
 
 from axlebox.export.schema import SAMPLES_HEAD, TIMESTAMP, arrow_schema
 from axlebox.ingest import RideTable
+from axlebox.ingest.table import RIDE_METADATA_KEY
 
 __all__ = ["samples_table", "track_start"]
 
@@ -24,7 +27,9 @@ def track_start(table: RideTable) -> float | None:
 def samples_table(table: RideTable) -> pa.Table:
     """One row per grid sample: the :data:`~axlebox.export.schema.SAMPLES_HEAD`, then the signals.
 
-    Signals keep their names and SI units (field metadata); an invalid sample is null.
+    Signals keep their names and SI units (field metadata); an invalid sample is null. The
+    ride table's metadata rides along (``axlebox.ride``): a samples file reads back as the
+    ride table (:func:`axlebox.load_ride`), so the batch keeps no second copy of it.
     """
     n = len(table)
     start = track_start(table)
@@ -54,6 +59,9 @@ def samples_table(table: RideTable) -> pa.Table:
             "source_sha256": table.source.get("sha256"),
         },
     )
+    inner = {"meta": dict(table.meta), "extra_columns": [c.name for c in SAMPLES_HEAD]}
+    ride = json.dumps(inner, separators=(",", ":")).encode()  # loadable as the ride table
+    schema = schema.with_metadata({**(schema.metadata or {}), RIDE_METADATA_KEY: ride})
     order = np.argsort(table.time, kind="stable")
     out = pa.Table.from_arrays(head + arrays, schema=schema)
     if np.any(np.diff(order) != 1):

@@ -26,6 +26,11 @@ Arrow / Parquet layout (the contract with the process stage)
   ``unmapped_topics`` (``topic``, ``schema_name``, ``message_encoding``, ``messages``);
   ``problems`` (``kind``, ``message``: what lenient/default mode worked around, and notes such
   as ``NoSpeed``, ``DuplicateSignal``, ``NoSignals``).
+
+A file of the export's ``samples`` dataset is a ride table too: its schema metadata key
+``axlebox.ride`` (:data:`RIDE_METADATA_KEY`) holds ``{"meta": <the JSON above>,
+"extra_columns": [...]}``, the dataset's own head columns (``track_position``, ``ride_id``)
+that are not signals; :meth:`RideTable.from_arrow` reads either form.
 """
 
 from __future__ import annotations
@@ -41,9 +46,18 @@ import pyarrow as pa
 
 from axlebox.ingest.errors import IngestError
 
-__all__ = ["METADATA_KEY", "SCHEMA_NAME", "SCHEMA_VERSION", "RideTable", "arrow_column"]
+__all__ = [
+    "METADATA_KEY",
+    "RIDE_METADATA_KEY",
+    "SCHEMA_NAME",
+    "SCHEMA_VERSION",
+    "RideTable",
+    "arrow_column",
+]
 
 METADATA_KEY = b"axlebox"
+#: The ride table's metadata inside a file of another layout (the export's samples)
+RIDE_METADATA_KEY = b"axlebox.ride"
 SCHEMA_NAME = "axlebox.ride_table"
 SCHEMA_VERSION = 1
 TIME_UNIT = "ns since the Unix epoch, UTC"
@@ -171,12 +185,18 @@ class RideTable:
         IngestError
             If the table lacks the ``axlebox`` metadata, ``time`` or ``distance``.
         """
-        raw = (table.schema.metadata or {}).get(METADATA_KEY)
+        schema_meta = table.schema.metadata or {}
+        raw = schema_meta.get(METADATA_KEY)
         if raw is None:
             raise IngestError(source, f"not a ride table: no {METADATA_KEY.decode()!r} metadata")
+        extra: set[str] = set()
         try:
             meta = json.loads(raw)
-        except (ValueError, RecursionError) as err:
+            if RIDE_METADATA_KEY in schema_meta:  # a samples file: the ride table inside it
+                inner = json.loads(schema_meta[RIDE_METADATA_KEY])
+                meta = inner["meta"]
+                extra = {str(c) for c in inner["extra_columns"]} - {"time", "distance"}
+        except (ValueError, RecursionError, TypeError, KeyError) as err:
             raise IngestError(source, f"ride table metadata is not JSON: {err}") from err
         if not isinstance(meta, dict):
             raise IngestError(
@@ -196,7 +216,7 @@ class RideTable:
         valid: dict[str, np.ndarray] = {}
         units: dict[str, str] = {}
         for f in table.schema:
-            if f.name in ("time", "distance"):
+            if f.name in ("time", "distance") or f.name in extra:
                 continue
             col = table.column(f.name)
             valid[f.name] = ~np.asarray(col.is_null().to_numpy(zero_copy_only=False), bool)
