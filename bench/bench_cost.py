@@ -44,7 +44,23 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent
 OUT = ROOT / "out" / "cost"
-CASES = {"10s": (100, 10.0), "10min": (1, 600.0), "1h": (1, 3600.0), "8h": (1, 28800.0)}
+#: case → (rides, seconds each, simulator seed); one ride at 60 km/h, several at 60..90 km/h
+CASES = {
+    "10s": (100, 10.0, 3),
+    "10min": (1, 600.0, 3),
+    "1h": (1, 3600.0, 3),
+    "8h": (1, 28800.0, 3),
+    "200x10s": (200, 10.0, 3),
+    "4x1h": (4, 3600.0, 4),
+}
+#: A Dask LocalCluster of 2 worker processes × 1 thread around one batch (``--scaling``)
+DASK_DRIVER = """
+import subprocess, sys
+from distributed import LocalCluster
+with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+    sys.exit(subprocess.call([sys.executable, "-m", "axlebox", "batch", *sys.argv[1:],
+                              "--scheduler", c.scheduler_address]))
+"""
 PR_SET_CHILD_SUBREAPER = 36
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -54,12 +70,13 @@ def _axlebox(*args: str) -> list[str]:
 
 
 def _logs(name: str) -> Path:
-    rides, duration = CASES[name]
+    rides, duration, seed = CASES[name]
     logs = OUT / f"logs-{name}"
     if len(list(logs.glob("*.mcap"))) != rides:
         shutil.rmtree(logs, ignore_errors=True)
         cmd = ["simulate", "--out", str(logs), "--rides", str(rides), "--duration", f"{duration:g}"]
-        subprocess.run(_axlebox(*cmd, "--speed-kmh", "60", "--seed", "3", "-q"), check=True)
+        speed = "60" if rides == 1 else "60..90"
+        subprocess.run(_axlebox(*cmd, "--speed-kmh", speed, "--seed", str(seed), "-q"), check=True)
     return logs
 
 
@@ -138,13 +155,17 @@ def measure(cmd: list[str], *, quiet: bool = False) -> dict[str, float]:
     }
 
 
-def run_case(name: str, model: Path, workers: int, keep: bool) -> dict[str, Any]:
-    rides, duration = CASES[name]
+def run_case(name: str, model: Path, workers: int | str, keep: bool) -> dict[str, Any]:
+    """One batch over case ``name``'s logs; ``workers`` a count or ``"dask"``."""
+    rides, duration, _ = CASES[name]
     logs = _logs(name)
     out = OUT / f"run-{name}"
     shutil.rmtree(out, ignore_errors=True)
-    cmd = ["batch", str(logs), "--model", str(model), "--out", str(out)]
-    got = measure(_axlebox(*cmd, "--workers", str(workers), "-q"))
+    cmd = ["batch", str(logs), "--model", str(model), "--out", str(out), "-q"]
+    if workers == "dask":
+        got: dict[str, Any] = dict(measure([sys.executable, "-c", DASK_DRIVER, *cmd[1:]]))
+    else:
+        got = dict(measure(_axlebox(*cmd, "--workers", str(workers))))
     report = json.loads((out / "report.json").read_text())
     ride_h = rides * duration / 3600
     got.update(
@@ -232,12 +253,58 @@ def startup() -> list[str]:
     ]
 
 
+def scaling(model: Path) -> list[str]:
+    """Wall and CPU of the same batch on each engine, and a fleet-night projection."""
+    engines: list[int | str] = [1, 2, "dask"]
+    lines = [
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.platform()}, "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",
+        "",
+        "| rides | engine | wall s | CPU s, all processes | core-s / ride-hour | "
+        "speed-up vs 1 worker | peak RSS, all processes |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    rows = {}
+    for case in ("200x10s", "4x1h"):
+        for engine in engines:
+            r = rows[case, engine] = run_case(case, model, engine, keep=False)
+            name = (
+                "Dask LocalCluster, 2 processes × 1 thread"
+                if engine == "dask"
+                else (f"pool, {engine} worker{'s' * (engine != 1)}")
+            )
+            lines.append(
+                f"| {r['rides']} × {r['duration_s']:g} s | {name} | {r['wall_s']:.1f} | "
+                f"{r['cpu_s']:.1f} | {r['core_s_per_ride_hour']:.1f} | "
+                f"{rows[case, 1]['wall_s'] / r['wall_s']:.2f}× | {r['peak_rss_mb']:.0f} MB |"
+            )
+    per_h = rows["4x1h", 1]["core_s_per_ride_hour"]
+    eff = rows["4x1h", 1]["wall_s"] / (2 * rows["4x1h", 2]["wall_s"])
+    night = 100 * 8 * per_h / 3600  # core-hours for 100 vehicles × 8 h
+    lines += [
+        "",
+        f"Projection, 100 vehicles × 8 h = 800 ride-hours at the 1 h rides' measured "
+        f"{per_h:.1f} core-s per ride-hour (every process counted; assumes 8 h logs cost what "
+        f"1 h logs cost per hour, which memory does not yet allow on one worker, and "
+        f"{100 * eff:.0f} % parallel efficiency as measured here on 2 shared cores): "
+        f"**{night:.1f} core-hours**, "
+        + ", ".join(f"{c} cores {night / (c * eff):.1f} h" for c in (8, 16, 32, 64))
+        + " of wall time.",
+    ]
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default="10s,10min,1h")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--keep", action="store_true", help="keep the batch outputs")
     parser.add_argument("--startup", action="store_true", help="the start-up case only")
+    parser.add_argument(
+        "--scaling",
+        action="store_true",
+        help="200 × 10 s and 4 × 1 h rides on 1 and 2 workers and a Dask LocalCluster",
+    )
     args = parser.parse_args()
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) != 0:
@@ -247,6 +314,9 @@ def main() -> None:
         print("\n".join(startup()))
         return
     model = _model()
+    if args.scaling:
+        print("\n".join(scaling(model)))
+        return
     rows = [run_case(c, model, args.workers, args.keep) for c in args.cases.split(",")]
     (OUT / "results.json").write_text(json.dumps(rows, indent=2))
     print(
