@@ -1,67 +1,75 @@
-"""How well the ±1.96 σ band is calibrated on in-domain test rides, for several calibrations
-of the same cross-validated errors (issue 14).
+"""How well the ±1.96 σ band is calibrated on in-domain test rides, per target, and whether its
+coverage depends on how long the rides are (issue 14, item 4).
 
-One default fit on the mismatch protocol's identification rides (``bench_generalise``), test
-rides of the three in-domain shifts (same line, other line, sensors re-installed); per target
-and calibration, the share of true samples inside ±1.96 σ:
+One default fit on the mismatch protocol's identification rides (``bench_generalise``: six
+20 s rides), test rides of the three in-domain shifts (same line, other line, sensors
+re-installed: three 30 s rides each); per target and calibration, the share of true samples
+inside ±1.96 σ — the truth as the model is trained and calibrated on it (irregularities
+high-passed at the target's ``highpass_hz`` by :func:`~axlebox.process.targets.target_highpass`,
+over the ride), on the samples where ``recon.<input>`` is valid:
 
-- ``pooled (now)``: what ``fit`` does — the 95 % quantile of |error| / σ(v) over every
-  held-out sample of every fold;
-- ``median of rides`` / ``mean of rides``: the median / mean over held-out rides of each
-  ride's own 95 % quantile;
-- ``pooled 0.93``: the pooled 93 % quantile (a narrower band, for comparison).
+- ``edge zones (now)``: the ``recon.<input>.std`` column the fit writes — σ(v, d) =
+  (a + b·v)·g(d), widened towards the ends of the valid run (``fit._uncertainty``);
+- ``one width (before)``: the calibration before the edge zones, σ(v) = a + b·v over the whole
+  ride, from the same held-out errors (``fit._uncertainty`` without ``highpass_hz``).
 
-The calibrations are computed from the same held-out errors (``fit._uncertainty`` is wrapped
-to see them), so the comparison costs one fit.
+Each is counted on the whole test rides, on their first second (``< 1 s`` from an end of the
+valid run) and inside (``> 3 s``), and on the same rides cut into 20 s and 10 s pieces (each
+piece reconstructed and its truth high-passed on its own, as a shorter ride would be).
 
 Run: ``.venv/bin/python -m bench.bench_band_calibration``
 """
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 import time
 import warnings
 from collections import defaultdict
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 import axlebox.process.fit as fit_module
+from axlebox.ingest import RideTable
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reconstruct import reconstruct_ride
-from axlebox.process.tables import filled
-from axlebox.process.targets import target_highpass
-from axlebox.signals import SPEED, is_irregularity, recon_name, truth_name
+from axlebox.process.tables import edge_distance, filled
+from axlebox.process.targets import Target, target_highpass
+from axlebox.signals import is_irregularity, recon_name, std_name, truth_name
 from bench.bench_generalise import LABELS, TARGETS, _simulate
 
 _calibrate = fit_module._uncertainty
 
 
-def variants(report: Any) -> dict[str, tuple[float, float, list[float]]]:
-    """``name → (a, b, speed range)`` of σ(v) = a + b·v for each calibration."""
-    base = _calibrate(report)
-    if not base:
-        return {}
-    a0, b0 = base["a"] / base["calibration"], base["b"] / base["calibration"]
-    ratios = [np.abs(e) / (a0 + b0 * v) for e, v in zip(report.errors, report.speeds, strict=True)]
-    per_ride = np.array([np.quantile(r, 0.95) for r in ratios])
-    scales = {
-        "pooled (now)": base["calibration"],
-        "median of rides": float(np.median(per_ride)) / 1.96,
-        "mean of rides": float(np.mean(per_ride)) / 1.96,
-        "pooled 0.93": float(np.quantile(np.concatenate(ratios), 0.93)) / 1.96,
-    }
-    return {k: (a0 * c, b0 * c, base["speed_range_mps"]) for k, c in scales.items()}
+def _piece(table: RideTable, start: int, stop: int) -> RideTable:
+    """Samples ``start:stop`` of a ride, as a ride of its own."""
+    s = slice(start, stop)
+    return dataclasses.replace(
+        table,
+        time=table.time[s],
+        distance=table.distance[s],
+        signals=MappingProxyType({k: v[s] for k, v in table.signals.items()}),
+        valid=MappingProxyType({k: v[s] for k, v in table.valid.items()}),
+    )
+
+
+def _pieces(table: RideTable, seconds: float | None) -> list[RideTable]:
+    if seconds is None:
+        return [table]
+    n = round(seconds * table.rate_hz)
+    return [_piece(table, i, i + n) for i in range(0, len(table) - n + 1, n)]
 
 
 def main() -> None:
     seen: list[Any] = []
 
-    def spy(report: Any) -> dict[str, Any]:
+    def spy(report: Any, **kw: Any) -> dict[str, Any]:
         seen.append(report)
-        return _calibrate(report)
+        return _calibrate(report, **kw)
 
     fit_module._uncertainty = spy
     with tempfile.TemporaryDirectory() as tmp:
@@ -77,36 +85,72 @@ def main() -> None:
             ),
         }
         model = fit_module.fit_targets(fit_rides, TARGETS)
+        fit_module._uncertainty = _calibrate
         print(f"fitted in {time.perf_counter() - t0:.0f} s")
         reports = dict(zip(TARGETS, seen[-len(TARGETS) :], strict=True))
-        inside: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0])
-        per_ride: dict[tuple[str, str], list[float]] = defaultdict(list)
-        for paths in tests.values():
-            for table in load_rides(paths):
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    recon = reconstruct_ride(table, model)
-                v = np.abs(filled(recon, SPEED)[0])
-                for name in TARGETS:
-                    u, ok = filled(recon, truth_name(name))
-                    if is_irregularity(name):
-                        u = target_highpass(u, fs=recon.rate_hz, highpass_hz=0.3)
-                    ok = ok & recon.valid[recon_name(name)]
-                    err = np.abs(u - recon.signals[recon_name(name)])[ok]
-                    for label, (a, b, (lo, hi)) in variants(reports[name]).items():
-                        hit = err <= 1.96 * (a + b * np.clip(v[ok], lo, hi))
-                        inside[name, label][0] += int(hit.sum())
-                        inside[name, label][1] += int(hit.size)
-                        per_ride[name, label].append(float(hit.mean()))
-    print()
-    print("| target | calibration | ±1.96σ coverage (9 test rides) | per ride, min–max |")
-    print("|---|---|---:|---:|")
-    for (name, label), (hit, n) in inside.items():
-        r = per_ride[name, label]
-        print(
-            f"| {LABELS[name]} | {label} | {100 * hit / n:.1f} % | "
-            f"{100 * min(r):.1f}–{100 * max(r):.1f} % |"
+        before = dataclasses.replace(
+            model,
+            targets=tuple(
+                dataclasses.replace(t, uncertainty=_calibrate(reports[t.name]))
+                for t in model.targets
+            ),
         )
+        for t in model.targets:
+            unc = t.uncertainty
+            print(
+                f"{LABELS[t.name]}: edge_s {np.round(unc['edge_s'], 3).tolist()}, "
+                f"edge_factor {np.round(unc['edge_factor'], 2).tolist()}"
+            )
+        # (target, calibration, where) -> [inside, samples]; per ride shares for the whole rides
+        inside: dict[tuple[str, str, str], list[int]] = defaultdict(lambda: [0, 0])
+        per_ride: dict[tuple[str, str], list[float]] = defaultdict(list)
+        tables = [t for paths in tests.values() for t in load_rides(paths)]
+        for label, m in (("edge zones (now)", model), ("one width (before)", before)):
+            targets: dict[str, Target] = {t.name: t for t in m.targets}
+            for length, where in (
+                (None, "30 s rides"),
+                (20.0, "20 s pieces"),
+                (10.0, "10 s pieces"),
+            ):
+                for table in (p for t in tables for p in _pieces(t, length)):
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")  # short pieces: domain, observability
+                        recon = reconstruct_ride(table, m)
+                    for name in TARGETS:
+                        u, ok = filled(recon, truth_name(name))
+                        hp = targets[name].highpass_hz
+                        if is_irregularity(name) and hp:
+                            u = target_highpass(u, fs=recon.rate_hz, highpass_hz=hp)
+                        column = recon_name(name)
+                        ok = ok & recon.valid[column]
+                        d = edge_distance(recon.valid[column]) / recon.rate_hz
+                        hit = (
+                            np.abs(u - recon.signals[column])
+                            <= 1.96 * recon.signals[std_name(name)]
+                        )
+                        zones = {where: ok}
+                        if length is None:
+                            zones |= {"< 1 s from an end": ok & (d < 1.0), "> 3 s": ok & (d > 3.0)}
+                            per_ride[name, label].append(float(hit[ok].mean()))
+                        for z, mask in zones.items():
+                            inside[name, label, z][0] += int(hit[mask].sum())
+                            inside[name, label, z][1] += int(mask.sum())
+    print()
+    columns = ("30 s rides", "< 1 s from an end", "> 3 s", "20 s pieces", "10 s pieces")
+    print(
+        "| target | calibration | 9 test rides (30 s) | per ride, min–max | < 1 s from an end | "
+        "> 3 s from an end | cut into 20 s | cut into 10 s |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for name in TARGETS:
+        for label in ("one width (before)", "edge zones (now)"):
+            cells = []
+            for z in columns:
+                hit, n = inside[name, label, z]
+                cells.append(f"{100 * hit / n:.1f} %" if n else "—")
+            r = per_ride[name, label]
+            cells.insert(1, f"{100 * min(r):.1f}–{100 * max(r):.1f} %")
+            print(f"| {LABELS[name]} | {label} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

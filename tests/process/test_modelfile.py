@@ -131,6 +131,16 @@ MUTANTS = [
     ("rate zero", _set("rate_hz", 0), r"rate_hz must be a number in \(0, 10000\]"),
     ("rate a string", _set("rate_hz", "150"), "rate_hz must be a number"),
     ("highpass above Nyquist", _set("targets.0.highpass_hz", 100.0), "highpass_hz must be in"),
+    (
+        "band edge factor negative",
+        _set("targets.0.uncertainty.edge_factor.0", -1.0),
+        "edge_factor as many positive",
+    ),
+    (
+        "band edge zones unordered",
+        _set("targets.1.uncertainty.edge_s", [2.0, 1.0, 3.0, 4.0]),
+        "edge_s",
+    ),
     ("targets empty", _set("targets", []), "targets must be a non-empty list"),
     ("target a number", _set("targets.0", 7), "a targets entry must be an object"),
 ]

@@ -53,7 +53,7 @@ from axlebox.process.methods import METHODS
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.options import FitOptions
 from axlebox.process.reconstruct import reconstruct_targets, score_ride
-from axlebox.process.tables import filled, ride_name
+from axlebox.process.tables import edge_distance, filled, ride_name
 from axlebox.signals import SPEED, measured_name, recon_name
 
 __all__ = ["FitOptions", "candidate_count", "default_channels", "fit_targets", "split_rides"]
@@ -104,11 +104,13 @@ def default_channels(table: RideTable) -> tuple[str, ...]:
 @dataclass(frozen=True)
 class _Report:
     """Held-out scores as ``axlebox reconstruct`` reports them, per fold (mean over its
-    rides), and per held-out ride its mean speed and the RMS of the reconstruction error."""
+    rides), and per held-out ride its mean speed, the reconstruction error and, per error
+    sample, its distance in seconds to the end of its valid run (:func:`edge_distance`)."""
 
     folds: tuple[float, ...]
     speeds: tuple[float, ...]
     errors: tuple[FloatArray, ...]  # reconstruction − reference on the valid samples
+    edges: tuple[FloatArray, ...] = ()  # seconds from the valid run's end; () not known
 
     @property
     def rms(self) -> tuple[float, ...]:
@@ -130,6 +132,7 @@ def _cv_report(
     per_fold: dict[str, list[float]] = {n: [] for n in fitted}
     speeds: dict[str, list[float]] = {n: [] for n in fitted}
     errors: dict[str, list[FloatArray]] = {n: [] for n in fitted}
+    edges: dict[str, list[FloatArray]] = {n: [] for n in fitted}
     for f, held in enumerate(folds):
         for name, fit in fitted.items():
             if fit.folds[f] is None:  # the fold's refit failed (SISO): its worst score
@@ -155,19 +158,70 @@ def _cv_report(
                 if ok.sum() > 1:
                     speeds[t.name].append(mean_speed(tables[r]))
                     errors[t.name].append(rec[ok] - ref[ok])
+                    # counted from the column's validity, as reconstruct_targets counts it
+                    edge = edge_distance(table.valid[column]) / table.rate_hz
+                    edges[t.name].append(edge[ok])
         for t in targets:
             got = scores.get(measured_name(t.name))
             if got:
                 per_fold[t.name].append(float(np.mean(got)))
-    return {n: _Report(tuple(per_fold[n]), tuple(speeds[n]), tuple(errors[n])) for n in fitted}
+    return {
+        n: _Report(tuple(per_fold[n]), tuple(speeds[n]), tuple(errors[n]), tuple(edges[n]))
+        for n in fitted
+    }
 
 
-def _uncertainty(report: _Report) -> dict[str, Any]:
-    """The standard deviation of a reconstruction as a function of speed, σ(v) = a + b·v.
+#: The zones towards a valid run's end where the band may widen, as multiples of the decay time
+#: τ = √2 / (2π f) of the integrators' and the irregularity reference's zero-phase high-pass
+#: at ``highpass_hz`` = f (0.75 s at 0.3 Hz): the start-up transients of both die out there.
+EDGE_ZONES_TAU = (0.5, 1.0, 2.0, 4.0)
+#: Held-out error samples a zone needs for a quantile of its own.
+_ZONE_SAMPLES = 50
 
-    Fitted to the held-out rides' error RMS against their mean speeds (constant when the
-    speeds do not spread), then scaled so that ±1.96 σ holds 95 % of the held-out errors (a
-    split-conformal calibration: the errors are neither Gaussian nor stationary within a ride).
+
+def _edge_zones(highpass_hz: float) -> list[float]:
+    """Upper bounds in seconds of the edge zones (:data:`EDGE_ZONES_TAU`)."""
+    tau = np.sqrt(2.0) / (2.0 * np.pi * highpass_hz)
+    return [float(k * tau) for k in EDGE_ZONES_TAU]
+
+
+def _edge_factors(ratios: FloatArray, edges: FloatArray, zones: Sequence[float]) -> FloatArray:
+    """Per edge zone (and the interior last, factor 1), how much wider the band must be there:
+    the zone's 95 % quantile of ``ratios`` over the interior's, never below 1 and never
+    narrower towards the end than further in. A zone with too few samples borrows from the
+    next one inward; with no interior, the innermost zone that has samples is the reference."""
+    zone = np.searchsorted(np.asarray(zones), edges, side="right")
+    q = np.full(len(zones) + 1, np.nan)
+    for i in range(q.size):
+        r = ratios[zone == i]
+        if r.size >= _ZONE_SAMPLES:
+            q[i] = np.quantile(r, 0.95)
+    known = np.flatnonzero(np.isfinite(q) & (q > 0))
+    if known.size == 0:
+        return np.ones(q.size)
+    g = np.ones(q.size)
+    g[: known[-1] + 1] = q[: known[-1] + 1] / q[known[-1]]
+    for i in range(known[-1] - 1, -1, -1):  # borrow inward, then widen monotonically outward
+        if not np.isfinite(g[i]):
+            g[i] = g[i + 1]
+        g[i] = max(g[i], g[i + 1], 1.0)
+    return g
+
+
+def _uncertainty(report: _Report, *, highpass_hz: float | None = None) -> dict[str, Any]:
+    """The standard deviation of a reconstruction as a function of speed and of the distance
+    to the end of the valid run, σ(v, d) = (a + b·v)·g(d).
+
+    ``a + b·v`` is fitted to the held-out rides' error RMS away from their ends (all of each
+    ride where a ride has no such interior) against their mean speeds (constant when the speeds
+    do not spread). ``g`` widens the band in the edge zones (:data:`EDGE_ZONES_TAU`, from
+    ``highpass_hz``; none without it or without the errors' ``edges``): near a ride's end or a
+    gap the integrators' zero-phase high-pass, and for an irregularity the high-passed
+    reference, start up and the errors are several times the interior's, so a band of one
+    width would be too narrow there and too wide inside — and its coverage would depend on
+    how long the rides are. Last, everything is scaled so that ±1.96 σ holds 95 % of the
+    held-out errors (a split-conformal calibration: the errors are neither Gaussian nor
+    stationary within a ride).
     """
     v, e = np.asarray(report.speeds), np.asarray(report.rms)
     if e.size == 0 or not e.max() > 0:
@@ -175,6 +229,14 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
     errors = list(report.errors)
     if not np.isfinite(v).all():  # rides without speed: a constant σ
         v = np.zeros_like(e)
+    zones = _edge_zones(highpass_hz) if highpass_hz and len(report.edges) == len(errors) else []
+    interior = False
+    if zones:
+        inner = [err[d >= zones[-1]] for err, d in zip(errors, report.edges, strict=True)]
+        if all(x.size >= _ZONE_SAMPLES for x in inner):
+            e_fit = np.array([np.sqrt(np.mean(x**2)) for x in inner])
+            if e_fit.max() > 0:
+                e, interior = e_fit, True
     lo, hi = float(v.min()), float(v.max())
     if e.size >= 3 and hi - lo > 0.1 * max(hi, 1.0):
         b, a = np.polyfit(v, e, 1)
@@ -187,18 +249,29 @@ def _uncertainty(report: _Report) -> dict[str, Any]:
     ratios = np.concatenate(
         [np.abs(err) / (a + b * speed) for err, speed in zip(errors, v, strict=True)]
     )
+    factors = np.ones(1)
+    if zones:
+        edges = np.concatenate(report.edges)
+        factors = _edge_factors(ratios, edges, zones)
+        ratios = ratios / factors[np.searchsorted(np.asarray(zones), edges, side="right")]
     scale = float(np.quantile(ratios, 0.95)) / 1.96 if ratios.size else 1.0
     if not (np.isfinite(scale) and scale > 0 and np.isfinite([a, b]).all()):
         return {}
-    return {
-        "model": "a + b*speed",
+    out: dict[str, Any] = {
+        "model": "(a + b*speed) * edge_factor" if zones else "a + b*speed",
         "a": float(a * scale),
         "b": float(b * scale),
         "speed_range_mps": [lo, hi],
         "calibration": scale,
-        "rides_rms": [float(x) for x in e],
+        "rides_rms": [float(x) for x in report.rms],
         "rides_speed_mps": [float(x) for x in v],
     }
+    if zones:
+        out["edge_s"] = zones
+        out["edge_factor"] = [float(x) for x in factors[:-1]]
+    if interior:
+        out["rides_rms_interior"] = [float(x) for x in e]
+    return out
 
 
 def _rank(report: _Report, fit: Fitted) -> tuple[bool, float]:
@@ -363,7 +436,7 @@ def fit_targets(
                     "refit_on_all_rides": refit,
                     "rides": [ride_name(t) for t in (valid if validation else tables)],
                 },
-                uncertainty=_uncertainty(rep),
+                uncertainty=_uncertainty(rep, highpass_hz=opts.highpass_hz),
             )
         )
     trained = ident if validation else tables

@@ -8,12 +8,15 @@ Layout (``schema = "axlebox.model"``, ``schema_version = 2``)::
      "targets": [ {"name": "ws1_left.force.z", "method": "miso" | "fir" | "narx" | "siso",
                    "inverse": {…the method's inverse, its to_dict()…},
                    "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]},
-                   "uncertainty": {"model": "a + b*speed", "a": …, "b": …, …}} ],
+                   "uncertainty": {"model": "(a + b*speed) * edge_factor", "a": …, "b": …,
+                                   "edge_s": […], "edge_factor": […], …}} ],
      "candidates": [ {"target": …, "method": …, "description": …, "pearson": …} ]}
 
 A ``siso`` target's ``inverse`` is ``{"filter": {…Inverse…}, "model": {…PolyModel…},
 "output": "axlebox_fl.acc.z", "offset": …, "structure": "arx(na=…)"}``. Version 1 files (the
-SISO parts at the target's top level) are read too.
+SISO parts at the target's top level) are read too, and so are files whose ``uncertainty``
+has no edge zones (``edge_s``, ``edge_factor``: written before them; the band is then one
+width up to the ends).
 
 Never pickle: every number is plain JSON, so the file is portable and diffable.
 """
@@ -241,6 +244,27 @@ def _uncertainty(d: Any, where: Path, name: str) -> dict[str, Any]:
         raise ConfigError(
             f"{where}: uncertainty of target {name!r} must be finite and positive on its speeds"
         )
+    if "edge_s" in d or "edge_factor" in d:  # absent in files before the edge zones: factor 1
+        zones, factors = d.get("edge_s"), d.get("edge_factor")
+        try:
+            z = np.asarray(zones, dtype=np.float64)
+            g = np.asarray(factors, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ConfigError(
+                f"{where}: invalid uncertainty edge zones of target {name!r} ({err!r})"
+            ) from err
+        ok = (
+            z.ndim == g.ndim == 1
+            and z.shape == g.shape
+            and 0 < z.size <= 100
+            and bool(np.isfinite(z).all() and np.isfinite(g).all())
+            and bool((z > 0).all() and (np.diff(z) > 0).all() and (g > 0).all())
+        )
+        if not ok:
+            raise ConfigError(
+                f"{where}: uncertainty of target {name!r}: edge_s must be increasing positive "
+                f"seconds and edge_factor as many positive factors"
+            )
     return dict(d)
 
 

@@ -100,7 +100,7 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
                 f"finite at {int(bad.sum())} valid samples (an unstable inverse?)"
             )
         extra[recon_name(target.name)] = (values, ok, unit)
-        std = target.std(table, cache)
+        std = target.std(table, cache, valid=ok)
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None

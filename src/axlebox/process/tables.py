@@ -14,7 +14,15 @@ from axlebox.errors import DataError, InputError
 from axlebox.ingest import RideTable
 from axlebox.signals import SPEED
 
-__all__ = ["RideCache", "filled", "ride_name", "ride_speed", "with_signals", "within_reach"]
+__all__ = [
+    "RideCache",
+    "edge_distance",
+    "filled",
+    "ride_name",
+    "ride_speed",
+    "with_signals",
+    "within_reach",
+]
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
@@ -77,6 +85,22 @@ def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:
     c = np.concatenate([[0], np.cumsum(bad)])
     window = c[2 * reach + 1 :] - c[: -(2 * reach + 1)]
     return np.asarray(window == 0)
+
+
+def edge_distance(ok: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Per sample, how many samples it lies inside its run of ``ok`` samples: 1 at a run's
+    first and last sample (next to a gap or a ride's end), more inward; 0 where not ``ok``.
+
+    A zero-phase filter's start-up transient (the integrators, a high-passed reference) decays
+    with this distance, so the reconstruction error does too.
+    """
+    ok = np.asarray(ok, dtype=bool)
+    n = ok.size
+    idx = np.arange(n)
+    bad = np.concatenate([[-1], np.flatnonzero(~ok), [n]])
+    j = np.searchsorted(bad, idx)
+    out = np.minimum(idx - bad[j - 1], bad[j] - idx)
+    return np.where(ok, out, 0).astype(np.int64)
 
 
 def ride_speed(table: RideTable) -> FloatArray:

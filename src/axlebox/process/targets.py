@@ -21,7 +21,7 @@ from scipy import signal
 
 from axlebox.ingest import RideTable
 from axlebox.process.invert import butter_sos
-from axlebox.process.tables import RideCache
+from axlebox.process.tables import RideCache, edge_distance
 from axlebox.signals import SPEED
 
 __all__ = ["Reconstructor", "Target", "target_highpass"]
@@ -72,8 +72,9 @@ class Target:
     """How one input signal is reconstructed, with its validation scores.
 
     ``method`` names the registry entry (:data:`axlebox.process.methods.METHODS`) that fitted
-    ``inverse``; ``uncertainty`` is σ(v) = a + b·|v| of the reconstruction error, from
-    cross-validation (empty: unknown).
+    ``inverse``; ``uncertainty`` is σ(v, d) = (a + b·|v|)·g(d) of the reconstruction error,
+    from cross-validation (empty: unknown): ``g`` widens it in the zones ``edge_s`` (seconds
+    from the end of a valid run) by ``edge_factor``, 1 elsewhere and where the entry has none.
     """
 
     name: str
@@ -97,9 +98,17 @@ class Target:
         """The reconstructed input over the ride's grid, shape (n,) (``cache``: the ride's)."""
         return self.inverse.apply(table, cache)
 
-    def std(self, table: RideTable, cache: RideCache | None = None) -> FloatArray | None:
+    def std(
+        self,
+        table: RideTable,
+        cache: RideCache | None = None,
+        *,
+        valid: NDArray[np.bool_] | None = None,
+    ) -> FloatArray | None:
         """The standard deviation of the reconstruction error over the ride's grid, shape (n,):
-        ``a + b·|v|`` at the ride's speed, clamped to the fitted speeds (None: unknown)."""
+        ``a + b·|v|`` at the ride's speed, clamped to the fitted speeds, times the edge factor
+        of the sample's distance to the end of its run of ``valid`` samples (default: the whole
+        ride is one run) where the uncertainty has edge zones (None: unknown)."""
         if not self.uncertainty:
             return None
         a, b = float(self.uncertainty["a"]), float(self.uncertainty["b"])
@@ -108,7 +117,14 @@ class Target:
             v = np.full(len(table), 0.5 * (lo + hi))
         else:
             v = np.abs((cache or RideCache(table)).filled(SPEED)[0])
-        return np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
+        sigma = np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
+        zones, factors = self.uncertainty.get("edge_s"), self.uncertainty.get("edge_factor")
+        if zones and factors:  # model files before the edge zones have none: factor 1
+            ok = np.ones(len(table), bool) if valid is None else np.asarray(valid, dtype=bool)
+            d = edge_distance(ok) / table.rate_hz
+            g = np.append(np.asarray(factors, dtype=np.float64), 1.0)
+            sigma = sigma * g[np.searchsorted(np.asarray(zones, dtype=np.float64), d, side="right")]
+        return sigma
 
     def describe(self) -> str:
         """Method, structure and settings in one line, e.g. ``siso arx(na=3, nb=10, nk=0),
