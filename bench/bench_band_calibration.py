@@ -17,11 +17,17 @@ Each is counted on the whole test rides, on their first second (``< 1 s`` from a
 valid run) and inside (``> 3 s``), and on the same rides cut into 20 s and 10 s pieces (each
 piece reconstructed and its truth high-passed on its own, as a shorter ride would be).
 
-Run: ``.venv/bin/python -m bench.bench_band_calibration``
+Run: ``.venv/bin/python -m bench.bench_band_calibration [--fit-seed 21] [--test-seed 33]``
+(the seeds of the identification and of the test rides: other draws of the same protocol)
+``[--repeat-passes]`` (the "same line" and "sensors re-installed" rides over the
+identification rides' own stretch of their line, as the cross-validation's held-out rides are;
+by default, as in ``bench_generalise``, they run 6 km further on the line of the test seed —
+another line than the identification rides', so every test ride is on track the fit never saw).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import tempfile
 import time
@@ -65,6 +71,20 @@ def _pieces(table: RideTable, seconds: float | None) -> list[RideTable]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--fit-seed", type=int, default=21, help="seed of the identification rides")
+    ap.add_argument("--test-seed", type=int, default=33, help="seed of the test rides")
+    ap.add_argument(
+        "--repeat-passes",
+        action="store_true",
+        help="same line / sensors re-installed over the identification rides' stretch",
+    )
+    args = ap.parse_args()
+    line: dict[str, Any] = (
+        {"track_seed": args.fit_seed, "track_offset_m": 0.0}
+        if args.repeat_passes
+        else {"track_offset_m": 6000.0}
+    )
     seen: list[Any] = []
 
     def spy(report: Any, **kw: Any) -> dict[str, Any]:
@@ -75,13 +95,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t0 = time.perf_counter()
-        fit_rides = load_rides(_simulate(out, "fit", rides=6, duration_s=20.0))
-        common: dict[str, Any] = {"rides": 3, "duration_s": 30.0, "seed": 33}
+        fit_rides = load_rides(_simulate(out, "fit", rides=6, duration_s=20.0, seed=args.fit_seed))
+        common: dict[str, Any] = {"rides": 3, "duration_s": 30.0, "seed": args.test_seed}
         tests = {
-            "same line": _simulate(out, "same", track_offset_m=6000.0, **common),
+            "same line": _simulate(out, "same", **line, **common),
             "other line": _simulate(out, "other", track_seed=77, **common),
             "sensors re-installed": _simulate(
-                out, "sensors", vehicle_id="fals-y25-b", track_offset_m=6000.0, **common
+                out,
+                "sensors",
+                vehicle_id="fals-y25-b",
+                **line,
+                **common,
             ),
         }
         model = fit_module.fit_targets(fit_rides, TARGETS)
