@@ -217,6 +217,8 @@ def test_a_non_finite_reconstruction_is_refused_not_stored(tables, monkeypatch):
 
     tabs, demo = tables
     model = load_model(demo.model)
-    monkeypatch.setattr(Target, "reconstruct", lambda self, table: np.full(len(table), np.inf))
+    monkeypatch.setattr(
+        Target, "reconstruct", lambda self, table, cache=None: np.full(len(table), np.inf)
+    )
     with pytest.raises(DataError, match=r"reconstruction is not finite at \d+ valid samples"):
         reconstruct_ride(tabs[-1], model)
