@@ -288,7 +288,7 @@ def scaling(model: Path) -> list[str]:
         f"1 h logs cost per hour, which memory does not yet allow on one worker, and "
         f"{100 * eff:.0f} % parallel efficiency as measured here on 2 shared cores): "
         f"**{night:.1f} core-hours**, "
-        + ", ".join(f"{c} cores {night / (c * eff):.1f} h" for c in (8, 16, 32, 64))
+        + ", ".join(f"{c} cores {night / (c * eff):.2f} h" for c in (8, 16, 32, 64))
         + " of wall time.",
     ]
     return lines
