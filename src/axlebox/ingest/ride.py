@@ -143,20 +143,22 @@ def read_ride(
             + f"; mapped topics in the file: {', '.join(have[:8]) or 'none'}"
             + (" ..." if len(have) > 8 else ""),
         )
-    return _assemble(decoded, policy, rate_hz, time_source, max_gap_s, max_span_s)
+    prepared, channel_reports = _prepare(decoded, time_source, max_gap_s)
+    grid = _grid(prepared, decoded, policy, rate_hz, max_span_s)
+    head = replace(decoded, channels=MappingProxyType({}))  # the file's facts, not its samples
+    del decoded  # the decoded samples live on in `prepared` only, released topic by topic
+    return _assemble(head, prepared, channel_reports, grid, policy, rate_hz, time_source, max_gap_s)
 
 
-def _assemble(
-    decoded: DecodedFile,
-    policy: Policy,
-    rate_hz: float,
-    time_source: str,
-    max_gap_s: float,
-    max_span_s: float,
-) -> RideTable:
-    p = decoded.path
-    # 1. per channel: times, order, timing; per signal: scaled values
-    prepared: list[tuple[str, Any, np.ndarray, float, list[tuple[Any, np.ndarray]]]] = []
+#: Per topic: its timing, sorted times, gap threshold (ns) and (signal spec, values) pairs.
+_Prepared = list[tuple[str, Any, np.ndarray, float, list[tuple[Any, np.ndarray]]]]
+
+
+def _prepare(
+    decoded: DecodedFile, time_source: str, max_gap_s: float
+) -> tuple[_Prepared, dict[str, dict[str, Any]]]:
+    """Per channel: times, order, timing; per signal: scaled values (and the channel reports)."""
+    prepared: _Prepared = []
     channel_reports: dict[str, dict[str, Any]] = {}
     for topic, ch in decoded.channels.items():
         t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
@@ -183,26 +185,50 @@ def _assemble(
             "failed_messages": ch.failed_messages,
             "signals": [s.name for s, _ in specs],
         }
-    # 2. grid over every channel that yields signals
+    return prepared, channel_reports
+
+
+def _grid(
+    prepared: _Prepared, decoded: DecodedFile, policy: Policy, rate_hz: float, max_span_s: float
+) -> np.ndarray:
+    """The grid over every channel that yields signals."""
+    p = decoded.path
     spans = [(ts[0], ts[-1]) for _, _, ts, _, specs in prepared if specs and ts.size]
-    if spans:
-        start = int(min(s for s, _ in spans))
-        stop = int(max(e for _, e in spans))
-        if (stop - start) * 1e-9 > max_span_s:
-            raise TimeBaseError(
-                p,
-                f"the mapped channels span {(stop - start) * 1e-9:.0f} s "
-                f"(limit {max_span_s:.0f} s): a clock is wrong; try time_source='log_time'",
-            )
-        grid = make_grid(start, stop, rate_hz, max_samples=int(max_span_s * rate_hz) + 2).time
-    else:
+    if not spans:
         raise NoSignalsError(p, _nothing_mapped(decoded, policy))
+    start = int(min(s for s, _ in spans))
+    stop = int(max(e for _, e in spans))
+    if (stop - start) * 1e-9 > max_span_s:
+        raise TimeBaseError(
+            p,
+            f"the mapped channels span {(stop - start) * 1e-9:.0f} s "
+            f"(limit {max_span_s:.0f} s): a clock is wrong; try time_source='log_time'",
+        )
+    return make_grid(start, stop, rate_hz, max_samples=int(max_span_s * rate_hz) + 2).time
+
+
+def _assemble(
+    decoded: DecodedFile,
+    prepared: _Prepared,
+    channel_reports: dict[str, dict[str, Any]],
+    grid: np.ndarray,
+    policy: Policy,
+    rate_hz: float,
+    time_source: str,
+    max_gap_s: float,
+) -> RideTable:
+    """The ride table: ``prepared`` interpolated onto ``grid`` and emptied as it goes (each
+    topic's samples are released once on the grid: the peak is not samples + grid), then
+    distance and metadata (``decoded``: the file's facts; its channels are not read)."""
+    p = decoded.path
     # 3. interpolate
     signals: dict[str, np.ndarray] = {}
     valid: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     sig_meta: dict[str, dict[str, Any]] = {}
-    for topic, _tim, ts, gap_ns, specs in prepared:
+    prepared.reverse()  # pop() from the end, in file order
+    while prepared:
+        topic, _tim, ts, gap_ns, specs = prepared.pop()
         fresh: list[tuple[Any, np.ndarray]] = []
         for spec, values in specs:
             if spec.name in signals or any(spec.name == f.name for f, _ in fresh):
@@ -228,6 +254,7 @@ def _assemble(
                 "interp": spec.interp,
                 "valid_fraction": float(ok.mean()) if ok.size else 0.0,
             }
+        del ts, specs, fresh, aligned  # this topic's samples: only the grid's copy stays
     order_names = sorted(signals)
     # 4. distance
     if SPEED in signals:
