@@ -282,14 +282,25 @@ def corner_spec(
 
 def _integrate(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """High-passed running integral (zero phase), column-wise."""
-    return _highpass(np.cumsum(x, axis=0) / fs, fs, highpass_hz)
+    return _by_column(x, lambda c: np.cumsum(c) / fs, fs, highpass_hz)
 
 
 def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """The integrator's zero-phase high-pass alone, column-wise."""
+    return _by_column(x, lambda c: c, fs, highpass_hz)
+
+
+def _by_column(
+    x: FloatArray, first: Callable[[FloatArray], FloatArray], fs: float, highpass_hz: float
+) -> FloatArray:
+    """``first`` then the zero-phase high-pass of each column, into one C-ordered array: the
+    filter's padded copies are one column's (4 MB for an hour), not the whole matrix's."""
     sos = butter_sos(2, highpass_hz, "highpass", fs)
     padlen = min(x.shape[0] - 1, 3 * int(fs / highpass_hz))
-    return np.ascontiguousarray(signal.sosfiltfilt(sos, x, axis=0, padlen=padlen))
+    out = np.empty(x.shape)
+    for j in range(x.shape[1]):
+        out[:, j] = signal.sosfiltfilt(sos, first(x[:, j]), padlen=padlen)
+    return out
 
 
 def corner_motion(x: FloatArray, spec: FeatureSpec, *, fs: float) -> tuple[FloatArray, FloatArray]:
@@ -315,7 +326,7 @@ def _trapezoid(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """:func:`_integrate` by the trapezoidal rule: no half-sample lead over the gyro's rates
     it is combined with (the rectangle rule's lead is 0.17 rad at 8 Hz and 150 Hz, which
     lags absorb in a linear fit but ``tanh(Δv/ε)`` would not)."""
-    return _highpass(np.cumsum(x, axis=0) / fs - x / (2 * fs), fs, highpass_hz)
+    return _by_column(x, lambda c: np.cumsum(c) / fs - c / (2 * fs), fs, highpass_hz)
 
 
 def _corner_blocks(
