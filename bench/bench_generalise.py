@@ -85,10 +85,16 @@ def _simulate(out: Path, name: str, **kw: Any) -> list[Path]:
 def shifts(out: Path, *, rides: int, duration_s: float) -> dict[str, list[Path]]:
     """The shifted test rides (module docstring), ``rides`` of each."""
     y25 = builtin_vehicle("y25")
-    common: dict[str, Any] = {"rides": rides, "duration_s": duration_s, "seed": 33}
+    # the identification line (its track is drawn from seed 21), other noise and speeds (33)
+    common: dict[str, Any] = {
+        "rides": rides,
+        "duration_s": duration_s,
+        "seed": 33,
+        "track_seed": 21,
+    }
     return {
         "same line": _simulate(out, "same", track_offset_m=6000.0, **common),
-        "other line": _simulate(out, "other", track_seed=77, **common),
+        "other line": _simulate(out, "other", **{**common, "track_seed": 77}),
         "faster": _simulate(
             out, "faster", speed_kmh=(90.0, 120.0), track_offset_m=6000.0, **common
         ),
