@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from axlebox.batch import MANIFEST_NAME, BatchError, Manifest, RideTask, run_batch
@@ -640,6 +641,10 @@ def test_the_samples_file_is_the_reconstruction_table_and_no_stale_copy_stays(
         assert (got.valid[name] == want.valid[name]).all(), name
         assert got.units[name] == want.units[name]
         ok = want.valid[name]
-        assert (got.signals[name][ok] == want.signals[name][ok]).all(), name
+        # the worker's BLAS runs on one thread, this process's on several: last bits differ
+        scale = float(np.max(np.abs(want.signals[name][ok]), initial=0.0))
+        np.testing.assert_allclose(
+            got.signals[name][ok], want.signals[name][ok], rtol=1e-12, atol=1e-12 * scale
+        )
     assert got.meta["reconstruction"]["model_sha256"] == want.meta["reconstruction"]["model_sha256"]
     assert got.meta["ingest_report"]["samples"] == want.meta["ingest_report"]["samples"]
