@@ -3,6 +3,8 @@
 Usage::
 
     .venv/bin/python -m bench.bench_cost [--cases 10s,10min,1h] [--workers 1] [--keep]
+    .venv/bin/python -m bench.bench_cost --scaling
+    .venv/bin/python -m bench.bench_cost --startup
 
 Each case runs ``python -m axlebox batch LOGS --model M --out <fresh> --workers N -q`` as a
 child of this process, which is made a *child subreaper* (``prctl(PR_SET_CHILD_SUBREAPER)``):
@@ -11,12 +13,16 @@ the forkserver and the pool workers, even once orphaned, are reaped here, so
 batch started. Memory: the summed resident set (``/proc/<pid>/statm``) of all descendants, polled
 every 20 ms; its peak is reported (a sampled peak: a spike shorter than 20 ms can be missed).
 
-Cases (simulated with ``axlebox simulate``, kept in ``bench/out/cost/``; the six-target model of
-the demo, forces and both rails' vertical and lateral irregularities, fitted once on four 20 s
+Cases (simulated with ``axlebox simulate``, kept in ``bench/out/cost/``; the demo's eight
+targets, forces and both rails' vertical and lateral irregularities, fitted once on four 20 s
 rides):
 
 - ``10s``: 100 rides of 10 s (fixed per-ride costs dominate);
 - ``10min``: one ride of 600 s; ``1h``: one ride of 3600 s; ``8h`` (only when asked): 28 800 s.
+
+``--scaling``: 200 × 10 s and 4 × 1 h rides on a pool of 1 and of 2 workers and on a Dask
+``LocalCluster`` (2 worker processes × 1 thread, started by a driver around ``axlebox batch
+--scheduler``, so its scheduler and nannies are counted too), and a fleet-night projection.
 
 Also prints, from ``report.json``, the worker seconds per stage. The command's exit code must be
 0. Prints Markdown for ``bench/RESULTS.md`` and writes ``bench/out/cost/results.json``.
