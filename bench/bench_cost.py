@@ -190,43 +190,13 @@ def run_case(name: str, model: Path, workers: int | str, keep: bool) -> dict[str
     return got
 
 
-def _single_imu_log(n: int = 540_000) -> Path:
-    """One Imu topic at 150 Hz for ``n`` messages (the ingest benchmark's payloads)."""
-    import numpy as np
-    from mcap.writer import CompressionType, Writer
-
-    from bench.bench_ingest import FRAME_IDS, IMU_DEF, N_FLOATS, T0, _payloads
-
-    path = OUT / f"imu1_{n}.mcap"
-    if path.exists():
-        return path
-    rng = np.random.default_rng(0)
-    tmp = path.with_suffix(".tmp")
-    with open(tmp, "wb") as f:
-        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.ZSTD)
-        w.start("ros2", "axlebox-bench")
-        sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU_DEF.encode())
-        cid = w.register_channel("/axlebox_fl/imu", "cdr", sid)
-        for b0 in range(0, n, 15_000):
-            k = np.arange(b0, min(n, b0 + 15_000))
-            stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(np.int64)
-            vals = np.zeros((k.size, N_FLOATS))
-            vals[:, 3] = 1.0
-            vals[:, 4] = vals[:, 16] = -1.0
-            vals[:, 25:28] = rng.normal(0, 1, (k.size, 3)) + np.array([0.0, 0.0, 9.81])
-            vals[:, [28, 32, 36]] = 1e-4
-            for t, payload in zip(stamps, _payloads(stamps, FRAME_IDS[0], vals), strict=True):
-                w.add_message(cid, int(t) + 1_000_000, payload, int(t) + 1_000_000)
-        w.finish()
-    os.replace(tmp, path)
-    return path
-
-
 def startup() -> list[str]:
     """Whole-process ``axlebox ingest`` vs in-process ``ingest_file``, and ``--help``."""
     import statistics
 
-    log = _single_imu_log()
+    from bench.bench_ingest import make_file
+
+    log = make_file(540_000, topics=1, out=OUT)  # an hour of one Imu topic at 150 Hz
     out = OUT / "startup"
     whole = [measure(_axlebox("ingest", str(log), "--out", str(out), "-q")) for _ in range(5)]
     helps = [measure(_axlebox("--help"), quiet=True) for _ in range(5)]

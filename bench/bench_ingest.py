@@ -74,27 +74,28 @@ def _payloads(stamps: np.ndarray, frame_id: str, values: np.ndarray) -> list[byt
     return [flat[i * size : (i + 1) * size] for i in range(n)]
 
 
-def make_file(n: int) -> Path:
-    """``n`` Imu messages over 4 topics (written once, then reused)."""
+def make_file(n: int, topics: int = len(TOPICS), out: Path = OUT) -> Path:
+    """``n`` Imu messages over the first ``topics`` of :data:`TOPICS` (written once to ``out``,
+    then reused)."""
     from mcap.writer import CompressionType, Writer
 
-    path = OUT / f"imu37_{n}.mcap"
+    path = out / (f"imu37_{n}.mcap" if topics == len(TOPICS) else f"imu{topics}_{n}.mcap")
     if path.exists():
         return path
-    OUT.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
-    per = n // len(TOPICS)
+    per = n // topics
     tmp = path.with_suffix(".tmp")
     with open(tmp, "wb") as f:
         w = Writer(f, chunk_size=1 << 20, compression=CompressionType.ZSTD)
         w.start("ros2", "axlebox-bench")
         sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU_DEF.encode())
-        cids = [w.register_channel(t, "cdr", sid) for t in TOPICS]
+        cids = [w.register_channel(t, "cdr", sid) for t in TOPICS[:topics]]
         block = 15_000
         for b0 in range(0, per, block):
             k = np.arange(b0, min(per, b0 + block))
             batches = []
-            for j, _ in enumerate(TOPICS):
+            for j in range(topics):
                 stamps = T0 + np.rint(k * (1e9 / 150) + rng.normal(0, 2e5, k.size)).astype(np.int64)
                 vals = np.zeros((k.size, N_FLOATS))
                 vals[:, 3] = 1.0

@@ -71,8 +71,7 @@ def arrow_column(
     ``pa.array(ndarray)`` would import pandas on its first call when it is installed (a
     pandas check in pyarrow): 0.15 s of every one-file command's start-up.
     """
-    width = {pa.float64(): np.float64}.get(dtype, np.int64)
-    data = np.ascontiguousarray(values, dtype=width)
+    data = np.ascontiguousarray(values, dtype=np.float64 if dtype == pa.float64() else np.int64)
     bits = None
     nulls = 0
     if valid is not None:

@@ -72,7 +72,7 @@ from scipy import signal
 from axlebox.errors import InputError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import butter_sos
-from axlebox.process.tables import RideCache, ride_speed
+from axlebox.process.tables import Memo, RideCache, ride_speed
 from axlebox.signals import AXLEBOXES
 
 __all__ = [
@@ -330,7 +330,7 @@ def _trapezoid(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
 
 
 def _corner_blocks(
-    x: FloatArray, ratio: FloatArray, spec: FeatureSpec, *, fs: float
+    x: FloatArray, ratio: Callable[[], FloatArray], spec: FeatureSpec, *, fs: float
 ) -> dict[str, FloatArray]:
     """The corner kinds' blocks (module docstring), nonlinear ones mean-removed."""
     dv, dd = corner_motion(x, spec, fs=fs)
@@ -347,7 +347,7 @@ def _corner_blocks(
     if "creep" in kinds:
         col = {c: i for i, c in enumerate(spec.channels)}
         lateral = _integrate(x[:, [col[f"{c}.acc.y"] for c in spec.corners]], fs, spec.highpass_hz)
-        blocks["creep"] = lateral * ratio[:, None] * dd
+        blocks["creep"] = lateral * ratio()[:, None] * dd
     for k in ("friction", "friction_disp", "stage", "creep"):
         if k in blocks:
             blocks[k] = blocks[k] - blocks[k].mean(axis=0)
@@ -398,14 +398,7 @@ def feature_blocks(
     v = np.asarray(speed, dtype=np.float64)
     if v.shape != (x.shape[0],):
         raise InputError(f"speed must have shape ({x.shape[0]},), got {v.shape}")
-    memo: dict[Any, Any] = {}
-
-    def once(key: Any, make: Callable[[], Any]) -> Any:
-        if key not in memo:
-            memo[key] = make()
-        return memo[key]
-
-    return _blocks(x, lambda: v, spec, fs, once)
+    return _blocks(x, lambda: v, spec, fs, Memo())
 
 
 def ride_blocks(cache: RideCache, spec: FeatureSpec) -> list[FloatArray]:
@@ -445,7 +438,7 @@ def _blocks(
     speed: Callable[[], FloatArray],
     spec: FeatureSpec,
     fs: float,
-    once: Callable[[Any, Callable[[], Any]], Any],
+    once: Memo,
 ) -> list[FloatArray]:
     """Every kind's block of ``x`` (mean-removed channels), in ``spec.kinds`` order;
     ``once(key, make)`` keeps each block by what it depends on, so specs that differ only
@@ -455,10 +448,13 @@ def _blocks(
     line = ("lin", spec.channels, spec.highpass_hz, fs)
     scaled = (spec.speed_ref, spec.speed_range)
 
-    def ratio() -> FloatArray:
-        v = speed()
-        speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
-        return np.asarray(spec.speed_ref / speed_abs)
+    def ratio() -> FloatArray:  # once per ride and speed scaling, and only where used
+        def make() -> FloatArray:
+            v = speed()
+            speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
+            return np.asarray(spec.speed_ref / speed_abs)
+
+        return once(("ratio", *scaled), make)
 
     def vel() -> FloatArray:
         return once(("vel", *line), lambda: _integrate(x, fs, spec.highpass_hz))
@@ -469,15 +465,11 @@ def _blocks(
     if "disp" in kinds:
         blocks["disp"] = once(("disp", *line), lambda: _integrate(vel(), fs, spec.highpass_hz))
     if "vel_v" in kinds:
-        blocks["vel_v"] = once(
-            ("vel_v", *line, *scaled), lambda: vel() * once(("ratio", *scaled), ratio)[:, None]
-        )
+        blocks["vel_v"] = once(("vel_v", *line, *scaled), lambda: vel() * ratio()[:, None])
     if spec.has_corner_kinds:
         blocks |= once(
             ("corner", _without_lags(spec), fs),
-            lambda: _corner_blocks(
-                x, once(("ratio", *scaled), ratio) if "creep" in kinds else x[:, 0], spec, fs=fs
-            ),
+            lambda: _corner_blocks(x, ratio, spec, fs=fs),
         )
     return [blocks[k] for k in spec.kinds]
 
@@ -537,8 +529,7 @@ class MisoInverse:
     def _combine(self, blocks: Sequence[FloatArray]) -> FloatArray:
         n, k = blocks[0].shape[0], self.spec.base_width
         n_lags = 2 * self.spec.lags + 1
-        weights = (self.coef / self.scale).reshape(n_lags, k).T  # (k, n_lags)
-        weights = np.ascontiguousarray(weights)
+        weights = np.ascontiguousarray((self.coef / self.scale).reshape(n_lags, k).T)  # (k, lags)
         z = np.empty((n_lags, n))  # z[i, t]: lag i's contribution evaluated at time t + lag_i
         chunk = np.empty((min(n, _ROWS), k))
         for start in range(0, n, _ROWS):  # row chunks of the features side by side, in cache

@@ -15,6 +15,7 @@ from axlebox.ingest import RideTable
 from axlebox.signals import SPEED
 
 __all__ = [
+    "Memo",
     "RideCache",
     "edge_distance",
     "filled",
@@ -50,27 +51,34 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
     return np.interp(idx, idx[ok], x[ok]), ok
 
 
+class Memo:
+    """``memo(key, make)``: ``make()`` computed the first time ``key`` is asked for, then kept."""
+
+    def __init__(self) -> None:
+        self._values: dict[Hashable, Any] = {}
+
+    def __call__(self, key: Hashable, make: Callable[[], T]) -> T:
+        if key not in self._values:
+            self._values[key] = make()
+        return self._values[key]
+
+
 class RideCache:
     """One ride's bridged signals and derived arrays, each computed once for every target.
 
     A model's targets read the same channels through the same integrators: reconstructing
     them one by one from the table would bridge every gap and filter every channel once per
-    target. Hold one cache per ride table (never across tables: keys name signals, not data).
+    target. Hold one cache per ride table (never across tables: keys name signals, not data);
+    ``memo(key, make)`` keeps anything derived from the ride (:class:`Memo`).
     """
 
     def __init__(self, table: RideTable) -> None:
         self.table = table
-        self._memo: dict[Hashable, Any] = {}
+        self.memo = Memo()
 
     def filled(self, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
         """:func:`filled` of the table, once per signal."""
         return self.memo(("filled", name), lambda: filled(self.table, name))
-
-    def memo(self, key: Hashable, make: Callable[[], T]) -> T:
-        """``make()``, computed the first time ``key`` is asked for, then kept."""
-        if key not in self._memo:
-            self._memo[key] = make()
-        return self._memo[key]
 
 
 def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:
