@@ -8,14 +8,16 @@ inside ±1.96 σ — the truth as the model is trained and calibrated on it (irr
 high-passed at the target's ``highpass_hz`` by :func:`~axlebox.process.targets.target_highpass`,
 over the ride), on the samples where ``recon.<input>`` is valid:
 
-- ``edge zones (now)``: the ``recon.<input>.std`` column the fit writes — σ(v, d) =
-  (a + b·v)·g(d), widened towards the ends of the valid run (``fit._uncertainty``);
-- ``one width (before)``: the calibration before the edge zones, σ(v) = a + b·v over the whole
-  ride, from the same held-out errors (``fit._uncertainty`` without ``highpass_hz``).
+- ``re-installed sensors (now)``: the ``recon.<input>.std`` column the default fit writes —
+  σ(v, d) = (a + b·v)·g(d) calibrated on held-out rides read through four re-installations of
+  their accelerometers each (``FitOptions.sensor_tolerance``, 2 %, 1 %, 0.01 rad);
+- ``own sensors (before)``: the same fit with ``sensor_tolerance`` 0 — the band calibrated on
+  the held-out rides as recorded (the edge-zone calibration of the previous section).
 
-Each is counted on the whole test rides, on their first second (``< 1 s`` from an end of the
-valid run) and inside (``> 3 s``), and on the same rides cut into 20 s and 10 s pieces (each
-piece reconstructed and its truth high-passed on its own, as a shorter ride would be).
+Each is counted on the whole test rides, per shift, on their first second (``< 1 s`` from an
+end of the valid run) and inside (``> 3 s``), and on the same rides cut into 20 s and 10 s
+pieces (each piece reconstructed and its truth high-passed on its own, as a shorter ride would
+be).
 
 Run: ``.venv/bin/python -m bench.bench_band_calibration [--fit-seed 21] [--test-seed 33]``
 (the seeds of the identification and of the test rides: other draws of the same protocol)
@@ -41,14 +43,20 @@ import numpy as np
 
 import axlebox.process.fit as fit_module
 from axlebox.ingest import RideTable
+from axlebox.process.options import FitOptions
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reconstruct import reconstruct_ride
+from axlebox.process.reinstall import SensorTolerance
 from axlebox.process.tables import edge_distance, filled
 from axlebox.process.targets import Target, target_highpass
 from axlebox.signals import is_irregularity, recon_name, std_name, truth_name
 from bench.bench_generalise import LABELS, TARGETS, _simulate
 
-_calibrate = fit_module._uncertainty
+#: calibration → the fit's sensor tolerance
+CALIBRATIONS = {
+    "own sensors (before)": SensorTolerance(0.0, 0.0, 0.0),
+    "re-installed sensors (now)": SensorTolerance(),
+}
 
 
 def _piece(table: RideTable, start: int, stop: int) -> RideTable:
@@ -85,16 +93,8 @@ def main() -> None:
         if args.repeat_passes
         else {"track_offset_m": 6000.0}
     )
-    seen: list[Any] = []
-
-    def spy(report: Any, **kw: Any) -> dict[str, Any]:
-        seen.append(report)
-        return _calibrate(report, **kw)
-
-    fit_module._uncertainty = spy
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        t0 = time.perf_counter()
         fit_rides = load_rides(_simulate(out, "fit", rides=6, duration_s=20.0, seed=args.fit_seed))
         common: dict[str, Any] = {"rides": 3, "duration_s": 30.0, "seed": args.test_seed}
         tests = {
@@ -108,35 +108,30 @@ def main() -> None:
                 **common,
             ),
         }
-        model = fit_module.fit_targets(fit_rides, TARGETS)
-        fit_module._uncertainty = _calibrate
-        print(f"fitted in {time.perf_counter() - t0:.0f} s")
-        reports = dict(zip(TARGETS, seen[-len(TARGETS) :], strict=True))
-        before = dataclasses.replace(
-            model,
-            targets=tuple(
-                dataclasses.replace(t, uncertainty=_calibrate(reports[t.name]))
-                for t in model.targets
-            ),
-        )
-        for t in model.targets:
-            unc = t.uncertainty
-            print(
-                f"{LABELS[t.name]}: edge_s {np.round(unc['edge_s'], 3).tolist()}, "
-                f"edge_factor {np.round(unc['edge_factor'], 2).tolist()}"
-            )
+        models = {}
+        for label, tolerance in CALIBRATIONS.items():
+            t0 = time.perf_counter()
+            opts = dataclasses.replace(FitOptions(), sensor_tolerance=tolerance)
+            models[label] = fit_module.fit_targets(fit_rides, TARGETS, options=opts)
+            print(f"{label}: fitted in {time.perf_counter() - t0:.0f} s")
+            for t in models[label].targets:
+                unc = t.uncertainty
+                print(
+                    f"  {LABELS[t.name]}: a {unc['a']:.3g}, b {unc['b']:.3g}, "
+                    f"edge_factor {np.round(unc['edge_factor'], 2).tolist()}"
+                )
         # (target, calibration, where) -> [inside, samples]; per ride shares for the whole rides
         inside: dict[tuple[str, str, str], list[int]] = defaultdict(lambda: [0, 0])
         per_ride: dict[tuple[str, str], list[float]] = defaultdict(list)
-        tables = [t for paths in tests.values() for t in load_rides(paths)]
-        for label, m in (("edge zones (now)", model), ("one width (before)", before)):
+        tables = [(shift, t) for shift, paths in tests.items() for t in load_rides(paths)]
+        for label, m in models.items():
             targets: dict[str, Target] = {t.name: t for t in m.targets}
             for length, where in (
                 (None, "30 s rides"),
                 (20.0, "20 s pieces"),
                 (10.0, "10 s pieces"),
             ):
-                for table in (p for t in tables for p in _pieces(t, length)):
+                for shift, table in ((s, p) for s, t in tables for p in _pieces(t, length)):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")  # short pieces: domain, observability
                         recon = reconstruct_ride(table, m)
@@ -154,20 +149,32 @@ def main() -> None:
                         )
                         zones = {where: ok}
                         if length is None:
-                            zones |= {"< 1 s from an end": ok & (d < 1.0), "> 3 s": ok & (d > 3.0)}
+                            zones |= {
+                                shift: ok,
+                                "< 1 s from an end": ok & (d < 1.0),
+                                "> 3 s": ok & (d > 3.0),
+                            }
                             per_ride[name, label].append(float(hit[ok].mean()))
                         for z, mask in zones.items():
                             inside[name, label, z][0] += int(hit[mask].sum())
                             inside[name, label, z][1] += int(mask.sum())
     print()
-    columns = ("30 s rides", "< 1 s from an end", "> 3 s", "20 s pieces", "10 s pieces")
-    print(
-        "| target | calibration | 9 test rides (30 s) | per ride, min–max | < 1 s from an end | "
-        "> 3 s from an end | cut into 20 s | cut into 10 s |"
+    columns = (
+        "30 s rides",
+        *tests,
+        "< 1 s from an end",
+        "> 3 s",
+        "20 s pieces",
+        "10 s pieces",
     )
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print(
+        "| target | calibration | 9 test rides (30 s) | per ride, min–max | same line | other line "
+        "| sensors re-installed | < 1 s from an end | > 3 s from an end | cut into 20 s "
+        "| cut into 10 s |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name in TARGETS:
-        for label in ("one width (before)", "edge zones (now)"):
+        for label in CALIBRATIONS:
             cells = []
             for z in columns:
                 hit, n = inside[name, label, z]

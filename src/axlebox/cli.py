@@ -34,6 +34,7 @@ from axlebox.paths import check_not_inputs
 
 if TYPE_CHECKING:
     from axlebox.ingest.options import IngestOptions
+    from axlebox.process.reinstall import SensorTolerance
     from axlebox.vehicle import Vehicle
 
 #: ``fit`` choices: the method registry's names and defaults (axlebox.process.methods), the
@@ -630,6 +631,24 @@ _STATICS_VEHICLE = click.option(
 )
 
 
+def _sensor_tolerance(text: str) -> SensorTolerance:
+    """``--sensor-tolerance SCALE,CROSS,ROTATION`` as a checked tolerance."""
+    from axlebox.errors import InputError
+    from axlebox.process.reinstall import SensorTolerance
+
+    try:
+        scale, cross, rotation = (float(x) for x in text.split(","))
+    except ValueError:
+        raise click.BadParameter(
+            f"expected three numbers SCALE,CROSS,ROTATION, got {text!r}",
+            param_hint="'--sensor-tolerance'",
+        ) from None
+    try:
+        return SensorTolerance(scale=scale, cross_axis=cross, misalignment=rotation)
+    except InputError as err:
+        raise click.BadParameter(str(err), param_hint="'--sensor-tolerance'") from None
+
+
 def _statics_vehicle(path: Path | None) -> Vehicle | None:
     """The ``--vehicle`` file, loaded (None: each ride's own vehicle)."""
     from axlebox.vehicle import load_vehicle
@@ -693,6 +712,16 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     metavar="RIDE_ID[,…]",
     help="Rides to validate on: a fixed split instead of cross-validation by whole rides.",
 )
+@click.option(
+    "--sensor-tolerance",
+    "sensor_tolerance",
+    default="0.02,0.01,0.01",
+    show_default=True,
+    metavar="SCALE,CROSS,ROTATION",
+    help="Accelerometer tolerances the ±1.96 σ band allows for a re-installed sensor set: "
+    "standard deviations of the scale error, the cross-axis sensitivity and the mounting "
+    "rotation (rad); 0,0,0 for a band valid only for the identification rides' sensors.",
+)
 @_STATICS_VEHICLE
 @ingest_options
 @_json()
@@ -706,6 +735,7 @@ def fit(
     structures: tuple[str, ...],
     invert_method: str,
     validation: tuple[str, ...],
+    sensor_tolerance: str,
     vehicle_file: Path | None,
     ingest: IngestOptions,
     as_json: bool,
@@ -734,6 +764,7 @@ def fit(
         methods=tuple(chosen),
         structures=tuple(structures or ("arx", "oe")),
         invert_method=invert_method,
+        sensor_tolerance=_sensor_tolerance(sensor_tolerance),
     )
     read = _read_options(rides, ingest)
     with contextlib.ExitStack() as stack:

@@ -53,6 +53,7 @@ from axlebox.process.methods import METHODS
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.options import FitOptions
 from axlebox.process.reconstruct import reconstruct_targets, score_ride
+from axlebox.process.reinstall import SensorTolerance, reinstalled
 from axlebox.process.tables import edge_distance, filled, ride_name
 from axlebox.signals import SPEED, measured_name, recon_name
 
@@ -127,8 +128,14 @@ def _cv_report(
     folds: Sequence[Sequence[int]],
     *,
     highpass_hz: float,
+    tolerance: SensorTolerance | None = None,
 ) -> dict[str, _Report]:
-    """Reconstruct every held-out ride with its fold's targets and score it like ``reconstruct``."""
+    """Reconstruct every held-out ride with its fold's targets and score it like ``reconstruct``.
+
+    With ``tolerance``, each held-out ride is read instead through ``tolerance.draws``
+    re-installations of its sensors (:func:`~axlebox.process.reinstall.reinstalled`, seeded by
+    fold, ride and draw) and its errors are those of all of them, for the band; no scores.
+    """
     per_fold: dict[str, list[float]] = {n: [] for n in fitted}
     speeds: dict[str, list[float]] = {n: [] for n in fitted}
     errors: dict[str, list[FloatArray]] = {n: [] for n in fitted}
@@ -142,25 +149,39 @@ def _cv_report(
             continue
         scores: dict[str, list[float]] = {}
         for r in held:
-            table = reconstruct_targets(tables[r], targets)
-            try:
-                for sc in score_ride(table):
-                    scores.setdefault(sc.target, []).append(sc.pearson)
-            except AxleboxError:  # e.g. a constant reference: this ride gives no score
-                pass
-            for t in targets:
-                column = recon_name(t.name)
-                if not table.valid[column].any():
-                    continue
-                ref, ok_ref = reference(tables[r], scored_name(tables[r], t.name), highpass_hz)
-                rec, ok_rec = filled(table, column)
-                ok = ok_ref & ok_rec
-                if ok.sum() > 1:
-                    speeds[t.name].append(mean_speed(tables[r]))
-                    errors[t.name].append(rec[ok] - ref[ok])
-                    # counted from the column's validity, as reconstruct_targets counts it
-                    edge = edge_distance(table.valid[column]) / table.rate_hz
-                    edges[t.name].append(edge[ok])
+            if tolerance is None:
+                reads = [tables[r]]
+            else:
+                reads = [
+                    reinstalled(tables[r], tolerance, np.random.default_rng([f, r, k]))
+                    for k in range(tolerance.draws)
+                ]
+            err: dict[str, list[FloatArray]] = {}
+            edge: dict[str, list[FloatArray]] = {}
+            for read in reads:
+                table = reconstruct_targets(read, targets)
+                if tolerance is None:
+                    try:
+                        for sc in score_ride(table):
+                            scores.setdefault(sc.target, []).append(sc.pearson)
+                    except AxleboxError:  # e.g. a constant reference: this ride gives no score
+                        pass
+                for t in targets:
+                    column = recon_name(t.name)
+                    if not table.valid[column].any():
+                        continue
+                    ref, ok_ref = reference(read, scored_name(read, t.name), highpass_hz)
+                    rec, ok_rec = filled(table, column)
+                    ok = ok_ref & ok_rec
+                    if ok.sum() > 1:
+                        err.setdefault(t.name, []).append(rec[ok] - ref[ok])
+                        # counted from the column's validity, as reconstruct_targets counts it
+                        d = edge_distance(table.valid[column]) / table.rate_hz
+                        edge.setdefault(t.name, []).append(d[ok])
+            for name, e in err.items():
+                speeds[name].append(mean_speed(tables[r]))
+                errors[name].append(np.concatenate(e))
+                edges[name].append(np.concatenate(edge[name]))
         for t in targets:
             got = scores.get(measured_name(t.name))
             if got:
@@ -271,6 +292,29 @@ def _uncertainty(report: _Report, *, highpass_hz: float | None = None) -> dict[s
         out["edge_factor"] = [float(x) for x in factors[:-1]]
     if interior:
         out["rides_rms_interior"] = [float(x) for x in e]
+    return out
+
+
+def _band(
+    best: Mapping[str, tuple[_Report, Fitted]],
+    tables: Sequence[RideTable],
+    folds: Sequence[Sequence[int]],
+    opts: FitOptions,
+) -> dict[str, dict[str, Any]]:
+    """Per target its ``uncertainty`` entry (:func:`_uncertainty`), from the kept candidates'
+    held-out errors — read through re-installed sensors (``opts.sensor_tolerance``) unless
+    that tolerance is off."""
+    tol = opts.sensor_tolerance
+    reports = {name: rep for name, (rep, _) in best.items()}
+    if not tol.off:
+        fits = {name: fit for name, (_, fit) in best.items()}
+        reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz, tolerance=tol)
+    out = {}
+    for name, rep in reports.items():
+        unc = _uncertainty(rep, highpass_hz=opts.highpass_hz)
+        if unc:
+            unc["sensor_tolerance"] = tol.to_dict()
+        out[name] = unc
     return out
 
 
@@ -419,6 +463,7 @@ def fit_targets(
             )
             if name not in best or _rank(rep, fit) > _rank(*best[name]):
                 best[name] = (rep, fit)
+    uncertainty = _band(best, tables, folds, opts)
     fitted = []
     for name in targets:
         rep, fit = best[name]
@@ -436,7 +481,7 @@ def fit_targets(
                     "refit_on_all_rides": refit,
                     "rides": [ride_name(t) for t in (valid if validation else tables)],
                 },
-                uncertainty=_uncertainty(rep, highpass_hz=opts.highpass_hz),
+                uncertainty=uncertainty[name],
             )
         )
     trained = ident if validation else tables

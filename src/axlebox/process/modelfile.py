@@ -9,14 +9,18 @@ Layout (``schema = "axlebox.model"``, ``schema_version = 2``)::
                    "inverse": {…the method's inverse, its to_dict()…},
                    "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]},
                    "uncertainty": {"model": "(a + b*speed) * edge_factor", "a": …, "b": …,
-                                   "edge_s": […], "edge_factor": […], …}} ],
+                                   "edge_s": […], "edge_factor": […],
+                                   "sensor_tolerance": {"scale": …, "cross_axis": …,
+                                                        "misalignment_rad": …, "draws": …},
+                                   …}} ],
      "candidates": [ {"target": …, "method": …, "description": …, "pearson": …} ]}
 
 A ``siso`` target's ``inverse`` is ``{"filter": {…Inverse…}, "model": {…PolyModel…},
 "output": "axlebox_fl.acc.z", "offset": …, "structure": "arx(na=…)"}``. Version 1 files (the
 SISO parts at the target's top level) are read too, and so are files whose ``uncertainty``
 has no edge zones (``edge_s``, ``edge_factor``: written before them; the band is then one
-width up to the ends).
+width up to the ends), or no ``sensor_tolerance`` (calibrated on the held-out rides as
+recorded: for the identification rides' own sensors; recorded, not read back).
 
 Never pickle: every number is plain JSON, so the file is portable and diffable.
 """

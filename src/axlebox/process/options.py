@@ -14,6 +14,7 @@ from axlebox.process.fit_siso import STRUCTURES
 from axlebox.process.invert import METHODS as INVERT_METHODS
 from axlebox.process.methods import DEFAULT_METHODS, METHODS
 from axlebox.process.miso import ALL_FEATURES, CORNER_FEATURES, FEATURES
+from axlebox.process.reinstall import SensorTolerance
 
 __all__ = ["NARX_KINDS", "FitOptions"]
 
@@ -34,7 +35,8 @@ class FitOptions:
     arms from ``vehicle``, default the vehicle the first ride names); ``ridges`` is the
     regularisation path every
     candidate is cross-validated along; ``folds`` the most folds (leave-one-ride-out up to
-    that many rides).
+    that many rides); ``sensor_tolerance`` the re-installations of the accelerometers the
+    band is calibrated for (:class:`~axlebox.process.reinstall.SensorTolerance`).
     """
 
     methods: tuple[str, ...] = DEFAULT_METHODS
@@ -53,6 +55,7 @@ class FitOptions:
     max_delay: int = 2
     invert_method: str = "reflect"
     folds: int = 5
+    sensor_tolerance: SensorTolerance = field(default_factory=SensorTolerance)
 
     def __post_init__(self) -> None:
         def among(name: str, values: Sequence[str], valid: Sequence[str]) -> None:

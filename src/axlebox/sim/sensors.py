@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from axlebox.errors import InputError
+from axlebox.installation import DRAWS, installation_matrix
 
 __all__ = [
     "ACCELEROMETERS",
@@ -169,16 +170,6 @@ class SensorErrors:
         }
 
 
-def _rotation(theta: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation matrix of the rotation vector ``theta`` (Rodrigues' formula)."""
-    angle = float(np.linalg.norm(theta))
-    if angle == 0.0:
-        return np.eye(3)
-    k = theta / angle
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)
-
-
 def draw_sensor_errors(options: SensorOptions, vehicle_id: str) -> SensorErrors:
     """The calibration errors of the sensors installed on ``vehicle_id``.
 
@@ -195,14 +186,13 @@ def draw_sensor_errors(options: SensorOptions, vehicle_id: str) -> SensorErrors:
     )
     acc: dict[str, NDArray[np.float64]] = {}
     rot: dict[str, NDArray[np.float64]] = {}
-    off = ~np.eye(3, dtype=bool)
     for place in ACCELEROMETERS:
-        z = rng.standard_normal(12)
-        scale = np.diag(1.0 + options.acc_scale_error * z[0:3])
-        cross = np.eye(3)
-        cross[off] = options.acc_cross_axis * z[3:9]
-        r = _rotation(options.acc_misalignment * z[9:12])
-        acc[place] = scale @ cross @ r
+        acc[place], r = installation_matrix(
+            rng.standard_normal(DRAWS),
+            scale=options.acc_scale_error,
+            cross_axis=options.acc_cross_axis,
+            misalignment=options.acc_misalignment,
+        )
         rot[place] = r
         acc[place].flags.writeable = False
         r.flags.writeable = False
