@@ -148,3 +148,25 @@ def test_speed_scaling_is_clamped_to_the_identification_speeds():
     np.testing.assert_allclose(at[10.0], 2 * at[20.0])
     again = FeatureSpec.from_dict(spec.to_dict())
     assert again.speed_range == (10.0, 20.0)
+
+
+@pytest.mark.parametrize("per_call", [1, 3 * 700, 1 << 22])
+def test_integrators_filter_a_few_columns_per_call_with_the_numbers_of_one_column_each(
+    per_call, monkeypatch
+):
+    """The integrated features go through the zero-phase high-pass a few columns per call
+    (short rides in one call); each column must be what filtering it alone gives, bit for bit,
+    whatever the grouping (one column, groups of three with a short last one, all at once)."""
+    import axlebox.process.miso as miso
+
+    monkeypatch.setattr(miso, "_FILTER_SAMPLES", per_call)
+    x = np.random.default_rng(4).standard_normal((700, 8))
+    fs, hp = 150.0, 0.3
+    sos = signal.butter(2, hp, "highpass", fs=fs, output="sos")
+    pad = min(x.shape[0] - 1, 3 * int(fs / hp))
+    alone = np.column_stack(
+        [signal.sosfiltfilt(sos, np.cumsum(x[:, j]) / fs, padlen=pad) for j in range(8)]
+    )
+    got = miso._integrate(x, fs, hp)
+    assert got.flags.c_contiguous
+    np.testing.assert_array_equal(got, alone)

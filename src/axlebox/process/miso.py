@@ -282,7 +282,7 @@ def corner_spec(
 
 def _integrate(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """High-passed running integral (zero phase), column-wise."""
-    return _by_column(x, lambda c: np.cumsum(c) / fs, fs, highpass_hz)
+    return _by_column(x, lambda c: np.cumsum(c, axis=0) / fs, fs, highpass_hz)
 
 
 def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
@@ -290,16 +290,24 @@ def _highpass(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     return _by_column(x, lambda c: c, fs, highpass_hz)
 
 
+#: Samples per zero-phase filter call of :func:`_by_column` (32 MB): its padded copies stay
+#: small on long rides, and a short ride's columns go through in one call
+_FILTER_SAMPLES = 1 << 22
+
+
 def _by_column(
     x: FloatArray, first: Callable[[FloatArray], FloatArray], fs: float, highpass_hz: float
 ) -> FloatArray:
-    """``first`` then the zero-phase high-pass of each column, into one C-ordered array: the
-    filter's padded copies are one column's (4 MB for an hour), not the whole matrix's."""
+    """``first`` (on a block of columns, down axis 0) then the zero-phase high-pass of each
+    column, into one C-ordered array, a few columns per filter call (:data:`_FILTER_SAMPLES`:
+    seven for an hour; the numbers are those of one call per column)."""
     sos = butter_sos(2, highpass_hz, "highpass", fs)
     padlen = min(x.shape[0] - 1, 3 * int(fs / highpass_hz))
     out = np.empty(x.shape)
-    for j in range(x.shape[1]):
-        out[:, j] = signal.sosfiltfilt(sos, first(x[:, j]), padlen=padlen)
+    step = max(1, _FILTER_SAMPLES // max(x.shape[0], 1))
+    for j in range(0, x.shape[1], step):
+        cols = slice(j, j + step)
+        out[:, cols] = signal.sosfiltfilt(sos, first(x[:, cols]), axis=0, padlen=padlen)
     return out
 
 
@@ -326,7 +334,7 @@ def _trapezoid(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     """:func:`_integrate` by the trapezoidal rule: no half-sample lead over the gyro's rates
     it is combined with (the rectangle rule's lead is 0.17 rad at 8 Hz and 150 Hz, which
     lags absorb in a linear fit but ``tanh(Δv/ε)`` would not)."""
-    return _by_column(x, lambda c: np.cumsum(c) / fs - c / (2 * fs), fs, highpass_hz)
+    return _by_column(x, lambda c: np.cumsum(c, axis=0) / fs - c / (2 * fs), fs, highpass_hz)
 
 
 def _corner_blocks(
