@@ -14,7 +14,9 @@ loaded to 22.5 t per axle).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -406,11 +408,17 @@ def load_vehicle(path: Path | str | None = None) -> Vehicle:
     return vehicle_from_dict(user, source=where)
 
 
+@functools.lru_cache(maxsize=1)
+def _builtin_values() -> dict[str, Any]:
+    """The built-in vehicle file, parsed once (every ride's recorded vehicle starts from it)."""
+    return tomllib.loads(default_vehicle_toml())
+
+
 def vehicle_from_dict(values: dict[str, Any], *, source: str) -> Vehicle:
     """Build a :class:`Vehicle` from a nested dict (the TOML layout, e.g. ``Vehicle.to_dict()``
     as stored in a ride's ``axlebox.vehicle`` metadata); unset keys keep the built-in values.
     """
-    base = tomllib.loads(default_vehicle_toml())
+    base = copy.deepcopy(_builtin_values())
     where = source
     values = dict(values)
     calibration = _calibration(values.pop("calibration", {}), where)
