@@ -52,9 +52,7 @@ class _McapSupportFactory:
     schema_encoding = ""
 
     def __init__(self) -> None:
-        from importlib import import_module
-
-        self._factory = import_module(self.module).DecoderFactory()
+        self._factory: Any = None
 
     def decoder_for(self, message_encoding: str, schema: SchemaRecord | None) -> Decoder | None:
         """A decoder for this encoding and schema encoding, or None."""
@@ -64,6 +62,10 @@ class _McapSupportFactory:
             or schema.encoding != self.schema_encoding
         ):
             return None
+        if self._factory is None:
+            from importlib import import_module
+
+            self._factory = import_module(self.module).DecoderFactory()
         dec: Decoder | None = self._factory.decoder_for(self.encoding, _mcap_schema(schema))
         return dec
 
