@@ -37,13 +37,10 @@ Stages: ``axlebox.sim`` (simulated rides), ``axlebox.ingest``, ``axlebox.process
 """
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-try:
-    __version__ = version("axlebox")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+#: The package version (hatch reads it from here; no importlib.metadata at start-up, ~40 ms).
+__version__ = "0.1.0"
 
 #: public name → (module, attribute)
 _ENTRY_POINTS = {
