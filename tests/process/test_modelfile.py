@@ -73,7 +73,10 @@ def model_json(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     base = tmp_path_factory.mktemp("model")
     rides = list(simulate_fleet(base / "rides", rides=3, seed=4, duration_s=6.0))
     fit_files(
-        rides, base / "miso.json", targets=["ws1_left.force.z"], options=FitOptions(lags=(3,))
+        rides,
+        base / "miso.json",
+        targets=["ws1_left.force.z"],
+        options=FitOptions(methods=("miso",), lags=(3,)),
     )
     fit_files(
         rides,

@@ -45,7 +45,10 @@ def test_reconstruction_tables_hold_the_reconstructed_signals(demo):
     meta = table.meta["reconstruction"]
     assert meta["model_sha256"] == load_model(demo.model).sha256
     assert meta["observable"]["coverage"]["D1"] == pytest.approx(1.0)
-    assert meta["structures"]["ws1_left.force.z"].startswith("miso(lags=±")
+    model = load_model(demo.model)
+    by_name = {t.name: t for t in model.targets}
+    assert meta["structures"]["ws1_left.force.z"] == by_name["ws1_left.force.z"].describe()
+    assert meta["structures"]["ws1_left.force.z"].startswith(("miso(lags=±", "narx(", "blend("))
 
 
 def test_model_file_round_trip(demo, tmp_path):

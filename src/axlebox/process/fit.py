@@ -30,6 +30,7 @@ holds the selection across methods, the held-out reports and the uncertainty cal
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,7 @@ from numpy.typing import NDArray
 
 from axlebox.errors import AxleboxError, InputError
 from axlebox.ingest import RideTable
+from axlebox.process.blend import BLEND_WEIGHTS, BlendInverse
 from axlebox.process.crossval import ride_folds
 from axlebox.process.domain import fitted_domain
 from axlebox.process.fitbase import (
@@ -49,12 +51,13 @@ from axlebox.process.fitbase import (
     reference,
     scored_name,
 )
-from axlebox.process.methods import METHODS
+from axlebox.process.methods import BLEND, METHODS
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.options import FitOptions
 from axlebox.process.reconstruct import reconstruct_targets, score_ride
 from axlebox.process.reinstall import SensorTolerance, reinstalled
 from axlebox.process.tables import edge_distance, filled, ride_name
+from axlebox.process.targets import Target
 from axlebox.signals import SPEED, measured_name, recon_name
 
 __all__ = ["FitOptions", "candidate_count", "default_channels", "fit_targets", "split_rides"]
@@ -318,6 +321,59 @@ def _band(
     return out
 
 
+def _blend_target(a: Target, b: Target, weight: float) -> Target:
+    """``weight·a + (1 − weight)·b`` as one target."""
+    inverse = BlendInverse((a.method, b.method), (a.inverse, b.inverse), (weight, 1.0 - weight))
+    return Target(a.name, BLEND, inverse, highpass_hz=a.highpass_hz)
+
+
+def _blends(
+    per_method: Mapping[str, Mapping[str, tuple[_Report, Fitted]]],
+    tables: Sequence[RideTable],
+    folds: Sequence[Sequence[int]],
+    opts: FitOptions,
+    log: list[Candidate],
+) -> dict[str, tuple[_Report, Fitted]]:
+    """Per target, the best-scoring blend of two of its methods: every pair, the better one by
+    its reported score weighted :data:`~axlebox.process.blend.BLEND_WEIGHTS`; each blend
+    scored on the same held-out rides with the fold models' blends, and logged."""
+    tried: dict[str, list[tuple[Fitted, Fitted, float]]] = {}
+    for name, found in per_method.items():
+        ranked = sorted(
+            (pair for pair in found.values() if np.isfinite(pair[0].score)),
+            key=lambda pair: pair[0].score,
+            reverse=True,
+        )
+        tried[name] = [
+            (ranked[i][1], ranked[j][1], w)
+            for i, j in itertools.combinations(range(len(ranked)), 2)
+            for w in BLEND_WEIGHTS
+        ]
+    out: dict[str, tuple[_Report, Fitted]] = {}
+    for k in range(max((len(c) for c in tried.values()), default=0)):
+        fits = {
+            name: Fitted(
+                np.nan,
+                _blend_target(a.target, b.target, w),
+                tuple(
+                    None if fa is None or fb is None else _blend_target(fa, fb, w)
+                    for fa, fb in zip(a.folds, b.folds, strict=True)
+                ),
+                {"members": [a.target.describe(), b.target.describe()]},
+            )
+            for name, c in tried.items()
+            if k < len(c)
+            for a, b, w in [c[k]]
+        }
+        reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz)
+        for name, fit in fits.items():
+            rep = reports[name]
+            log.append(Candidate(name, BLEND, f"selected: {fit.target.describe()}", rep.score))
+            if name not in out or rep.score > out[name][0].score:
+                out[name] = (rep, fit)
+    return out
+
+
 def _rank(report: _Report, fit: Fitted) -> tuple[bool, float]:
     """Order of candidates across methods: the reported score where there is one, else (never
     above one that has it) the internal cross-validated score."""
@@ -442,6 +498,7 @@ def fit_targets(
     )
     log: list[Candidate] = []
     best: dict[str, tuple[_Report, Fitted]] = {}
+    per_method: dict[str, dict[str, tuple[_Report, Fitted]]] = {name: {} for name in targets}
     for method in opts.methods:
         entry = METHODS[method]
         lacks = entry.lacks(chans, opts) if entry.lacks else []
@@ -461,7 +518,12 @@ def fit_targets(
                     name, method, f"selected: {fit.target.describe()} (as reported)", rep.score
                 )
             )
+            per_method[name][method] = (rep, fit)
             if name not in best or _rank(rep, fit) > _rank(*best[name]):
+                best[name] = (rep, fit)
+    if opts.blend:
+        for name, (rep, fit) in _blends(per_method, tables, folds, opts, log).items():
+            if _rank(rep, fit) > _rank(*best[name]):
                 best[name] = (rep, fit)
     uncertainty = _band(best, tables, folds, opts)
     fitted = []

@@ -14,13 +14,15 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from axlebox.errors import InputError
+from axlebox.process.blend import BlendInverse
 from axlebox.process.fit_multichannel import count_candidates, fit_multichannel, narx_lacks
 from axlebox.process.fit_siso import count_siso_candidates, fit_siso_targets
 from axlebox.process.fitbase import Candidate, FitContext, Fitted
 from axlebox.process.miso import MisoInverse
 from axlebox.process.siso import SisoInverse
 
-__all__ = ["DEFAULT_METHODS", "METHODS", "Fitter", "Method"]
+__all__ = ["BLEND", "DEFAULT_METHODS", "METHODS", "Fitter", "Method", "inverse_class"]
 
 #: ``fitter(targets, method name, context, log) → {target: Fitted}``; appends its candidates
 #: to the log; raises only for input errors (an ill-conditioned candidate is logged, not raised)
@@ -83,3 +85,15 @@ METHODS: Mapping[str, Method] = MappingProxyType(
 )
 #: Compared by ``axlebox fit`` unless told otherwise
 DEFAULT_METHODS = ("miso", "fir", "narx")
+#: The method of a target whose inverse is a weighted mean of other methods' (formed by
+#: ``fit_targets`` from the methods it compared, not a fitter of its own)
+BLEND = "blend"
+
+
+def inverse_class(method: str) -> Any:
+    """The inverse class a model file's target of ``method`` is read with (``from_dict``)."""
+    if method == BLEND:
+        return BlendInverse
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r} (known: {', '.join([*METHODS, BLEND])})")
+    return METHODS[method].inverse

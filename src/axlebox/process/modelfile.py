@@ -43,7 +43,7 @@ from axlebox import __version__
 from axlebox.atomic import atomic_write_text
 from axlebox.errors import ConfigError
 from axlebox.process.fitbase import Candidate
-from axlebox.process.methods import METHODS
+from axlebox.process.methods import BLEND, METHODS, inverse_class
 from axlebox.process.targets import Target
 
 __all__ = ["MAX_BYTES", "SCHEMA", "SCHEMA_VERSION", "ModelFile", "load_model", "save_model"]
@@ -204,9 +204,10 @@ def _target(d: Any, version: int, *, where: Path) -> Target:
     if not isinstance(d, dict):
         raise ConfigError(f"{where}: a targets entry must be an object")
     name, method = d.get("name"), d.get("method")
-    if not isinstance(method, str) or method not in METHODS:
+    if not isinstance(method, str) or method not in (*METHODS, BLEND):
+        known = ", ".join([*METHODS, BLEND])
         raise ConfigError(
-            f"{where}: unknown method {method!r} for target {name!r} (known: {', '.join(METHODS)})"
+            f"{where}: unknown method {method!r} for target {name!r} (known: {known})"
         )
     inverse = d.get("inverse")
     if version == 1 and method == "siso":  # the SISO parts sat at the target's top level
@@ -223,7 +224,7 @@ def _target(d: Any, version: int, *, where: Path) -> Target:
         return Target(
             name=str(name),
             method=str(method),
-            inverse=METHODS[method].inverse.from_dict(inverse),
+            inverse=inverse_class(method).from_dict(inverse),
             highpass_hz=d.get("highpass_hz"),
             validation=dict(d.get("validation") or {}),
             uncertainty=_uncertainty(d.get("uncertainty") or {}, where, str(name)),

@@ -33,10 +33,11 @@ class FitOptions:
     (half of it is tried too), ``narx_lags`` × ``narx_kinds`` the ``narx`` ones (with
     ``friction_widths`` and ``stages`` of :class:`~axlebox.process.miso.FeatureSpec`, the lever
     arms from ``vehicle``, default the vehicle the first ride names); ``ridges`` is the
-    regularisation path every
-    candidate is cross-validated along; ``folds`` the most folds (leave-one-ride-out up to
-    that many rides); ``sensor_tolerance`` the re-installations of the accelerometers the
-    band is calibrated for (:class:`~axlebox.process.reinstall.SensorTolerance`).
+    regularisation path every candidate is cross-validated along; ``folds`` the most folds
+    (leave-one-ride-out up to that many rides); ``blend``: also try each target's two best
+    methods' weighted means (:mod:`~axlebox.process.blend`) and keep one where it scores best;
+    ``sensor_tolerance`` the re-installations of the accelerometers the band is calibrated for
+    (:class:`~axlebox.process.reinstall.SensorTolerance`).
     """
 
     methods: tuple[str, ...] = DEFAULT_METHODS
@@ -55,6 +56,7 @@ class FitOptions:
     max_delay: int = 2
     invert_method: str = "reflect"
     folds: int = 5
+    blend: bool = True
     sensor_tolerance: SensorTolerance = field(default_factory=SensorTolerance)
 
     def __post_init__(self) -> None:

@@ -1,0 +1,108 @@
+"""A weighted mean of the inverses of different methods for one target.
+
+Inverses of different structure err differently: the plain FIR of the accelerations, the
+``miso`` features and the physics-informed ``narx`` terms each extrapolate in their own way to
+a wagon or a speed they were not fitted on, so their mean errs less than either wherever their
+errors are not the same. ``fit`` forms blends of each target's two best methods and keeps one
+only where its cross-validated score beats every single method
+(:func:`axlebox.process.fit.fit_targets`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from axlebox.errors import InputError
+
+if TYPE_CHECKING:
+    from axlebox.ingest import RideTable
+    from axlebox.process.tables import RideCache
+    from axlebox.process.targets import Reconstructor
+
+__all__ = ["BLEND_WEIGHTS", "BlendInverse"]
+
+FloatArray = NDArray[np.float64]
+
+#: The first (better-scoring) member's weights tried; the second member gets the rest
+BLEND_WEIGHTS = (0.75, 0.5)
+
+
+@dataclass(frozen=True)
+class BlendInverse:
+    """``u = Σ wᵢ·uᵢ`` over member inverses (``methods[i]`` names the registry entry of
+    ``members[i]``); the weights are positive and sum to 1."""
+
+    methods: tuple[str, ...]
+    members: tuple[Reconstructor, ...]
+    weights: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        w = np.asarray(self.weights, dtype=np.float64)
+        if not (
+            len(self.methods) == len(self.members) == w.size >= 2
+            and bool(np.isfinite(w).all() and (w > 0).all())
+            and abs(float(w.sum()) - 1.0) <= 1e-9
+        ):
+            raise InputError(
+                f"a blend needs two or more members with positive weights summing to 1, got "
+                f"{list(self.methods)} with weights {list(self.weights)}"
+            )
+        if "blend" in self.methods:
+            raise InputError("a blend's members must be single methods, not blends")
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """Every signal a member reads."""
+        return tuple(dict.fromkeys(n for m in self.members for n in m.needs))
+
+    @property
+    def reach(self) -> int:
+        """The longest member reach."""
+        return max(m.reach for m in self.members)
+
+    def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
+        """The weighted mean of the members' reconstructions (``cache``: shared with them)."""
+        from axlebox.process.tables import RideCache
+
+        cache = cache or RideCache(table)
+        out = np.zeros(len(table))
+        for w, m in zip(self.weights, self.members, strict=True):
+            out += w * m.apply(table, cache)
+        return out
+
+    def describe(self) -> str:
+        """``0.75 × narx(…) + 0.25 × fir(…)``."""
+        return " + ".join(
+            f"{w:g} × {method}({m.describe()})"
+            for method, m, w in zip(self.methods, self.members, self.weights, strict=True)
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "members": [
+                {"method": method, "weight": w, "inverse": m.to_dict()}
+                for method, m, w in zip(self.methods, self.members, self.weights, strict=True)
+            ]
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> BlendInverse:
+        from axlebox.process.methods import inverse_class
+
+        members: Sequence[Mapping[str, Any]] = d["members"]
+        if not isinstance(members, list):
+            raise InputError("a blend's members must be a list")
+        methods = tuple(str(m["method"]) for m in members)
+        return cls(
+            methods,
+            tuple(
+                inverse_class(method).from_dict(m["inverse"])
+                for method, m in zip(methods, members, strict=True)
+            ),
+            tuple(float(m["weight"]) for m in members),
+        )
