@@ -713,6 +713,12 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     help="Rides to validate on: a fixed split instead of cross-validation by whole rides.",
 )
 @click.option(
+    "--blend/--no-blend",
+    default=True,
+    show_default=True,
+    help="Also try weighted means of two methods' inverses per input, kept where they score best.",
+)
+@click.option(
     "--sensor-tolerance",
     "sensor_tolerance",
     default="0.02,0.01,0.01",
@@ -735,6 +741,7 @@ def fit(
     structures: tuple[str, ...],
     invert_method: str,
     validation: tuple[str, ...],
+    blend: bool,
     sensor_tolerance: str,
     vehicle_file: Path | None,
     ingest: IngestOptions,
@@ -764,6 +771,7 @@ def fit(
         methods=tuple(chosen),
         structures=tuple(structures or ("arx", "oe")),
         invert_method=invert_method,
+        blend=blend,
         sensor_tolerance=_sensor_tolerance(sensor_tolerance),
     )
     read = _read_options(rides, ingest)

@@ -14,6 +14,7 @@ from axlebox.errors import ConfigError, InputError
 from axlebox.ingest import read_ride_table
 from axlebox.process.blend import BlendInverse
 from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.methods import read_inverse
 from axlebox.process.modelfile import load_model, save_model
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reconstruct import reconstruct_ride
@@ -36,7 +37,7 @@ def test_a_blend_is_the_weighted_mean_of_its_members(members) -> None:
     np.testing.assert_allclose(blend.apply(table, RideCache(table)), want, rtol=1e-12, atol=1e-9)
     assert blend.reach == max(a.inverse.reach, b.inverse.reach)
     assert set(blend.needs) == set(a.inverse.needs) | set(b.inverse.needs)
-    again = BlendInverse.from_dict(json.loads(json.dumps(blend.to_dict())))
+    again = read_inverse("blend", json.loads(json.dumps(blend.to_dict())))
     np.testing.assert_array_equal(again.apply(table), blend.apply(table))
     assert "0.3 × " in blend.describe() and " + 0.7 × " in blend.describe()
 

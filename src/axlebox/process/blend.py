@@ -10,7 +10,7 @@ only where its cross-validated score beats every single method
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -91,18 +91,16 @@ class BlendInverse:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> BlendInverse:
-        from axlebox.process.methods import inverse_class
-
+    def from_dict(
+        cls, d: Mapping[str, Any], *, read: Callable[[str, Mapping[str, Any]], Reconstructor]
+    ) -> BlendInverse:
+        """Read back :meth:`to_dict`; ``read(method, entry)`` reads a member's inverse
+        (:func:`axlebox.process.methods.read_inverse`)."""
         members: Sequence[Mapping[str, Any]] = d["members"]
         if not isinstance(members, list):
             raise InputError("a blend's members must be a list")
         methods = tuple(str(m["method"]) for m in members)
-        return cls(
-            methods,
-            tuple(
-                inverse_class(method).from_dict(m["inverse"])
-                for method, m in zip(methods, members, strict=True)
-            ),
-            tuple(float(m["weight"]) for m in members),
+        inverses = tuple(
+            read(method, m["inverse"]) for method, m in zip(methods, members, strict=True)
         )
+        return cls(methods, inverses, tuple(float(m["weight"]) for m in members))

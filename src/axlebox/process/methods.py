@@ -22,7 +22,7 @@ from axlebox.process.fitbase import Candidate, FitContext, Fitted
 from axlebox.process.miso import MisoInverse
 from axlebox.process.siso import SisoInverse
 
-__all__ = ["BLEND", "DEFAULT_METHODS", "METHODS", "Fitter", "Method", "inverse_class"]
+__all__ = ["BLEND", "DEFAULT_METHODS", "METHODS", "Fitter", "Method", "read_inverse"]
 
 #: ``fitter(targets, method name, context, log) → {target: Fitted}``; appends its candidates
 #: to the log; raises only for input errors (an ill-conditioned candidate is logged, not raised)
@@ -90,10 +90,10 @@ DEFAULT_METHODS = ("miso", "fir", "narx")
 BLEND = "blend"
 
 
-def inverse_class(method: str) -> Any:
-    """The inverse class a model file's target of ``method`` is read with (``from_dict``)."""
+def read_inverse(method: str, d: Mapping[str, Any]) -> Any:
+    """A model file target's ``inverse`` entry read back by its ``method``'s inverse class."""
     if method == BLEND:
-        return BlendInverse
+        return BlendInverse.from_dict(d, read=read_inverse)
     if method not in METHODS:
         raise InputError(f"unknown method {method!r} (known: {', '.join([*METHODS, BLEND])})")
-    return METHODS[method].inverse
+    return METHODS[method].inverse.from_dict(d)

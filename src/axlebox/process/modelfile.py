@@ -43,7 +43,7 @@ from axlebox import __version__
 from axlebox.atomic import atomic_write_text
 from axlebox.errors import ConfigError
 from axlebox.process.fitbase import Candidate
-from axlebox.process.methods import BLEND, METHODS, inverse_class
+from axlebox.process.methods import BLEND, METHODS, read_inverse
 from axlebox.process.targets import Target
 
 __all__ = ["MAX_BYTES", "SCHEMA", "SCHEMA_VERSION", "ModelFile", "load_model", "save_model"]
@@ -224,7 +224,7 @@ def _target(d: Any, version: int, *, where: Path) -> Target:
         return Target(
             name=str(name),
             method=str(method),
-            inverse=inverse_class(method).from_dict(inverse),
+            inverse=read_inverse(method, inverse),
             highpass_hz=d.get("highpass_hz"),
             validation=dict(d.get("validation") or {}),
             uncertainty=_uncertainty(d.get("uncertainty") or {}, where, str(name)),
