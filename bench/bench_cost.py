@@ -29,8 +29,8 @@ Also prints, from ``report.json``, the worker seconds per stage. The command's e
 
 ``--startup``: ``axlebox ingest`` of a 1-hour single-IMU log (540 000 Imu messages, the
 ingest benchmark's generator with one topic) as a whole process (median of 5, wall and CPU)
-against ``ingest_file`` of the same file in a warm process (imports done, median of 5);
-and ``axlebox --help``.
+against ``ingest_file`` of the same file in a warm process (imports done, median of 5, wall and
+CPU); and ``axlebox --help``.
 """
 
 from __future__ import annotations
@@ -204,17 +204,19 @@ def startup() -> list[str]:
         "import time, statistics, sys\n"
         "from axlebox.ingest import ingest_file\n"
         f"ingest_file({str(log)!r}, {str(out)!r})\n"
-        "ts = []\n"
+        "ts, cs = [], []\n"
         "for _ in range(5):\n"
-        "    t0 = time.perf_counter()\n"
+        "    t0, c0 = time.perf_counter(), time.process_time()\n"
         f"    ingest_file({str(log)!r}, {str(out)!r})\n"
         "    ts.append(time.perf_counter() - t0)\n"
-        "print(statistics.median(ts))\n"
+        "    cs.append(time.process_time() - c0)\n"
+        "print(statistics.median(ts), statistics.median(cs))\n"
     )
-    inproc = float(
+    inproc, inproc_cpu = map(
+        float,
         subprocess.run(
             [sys.executable, "-c", code], capture_output=True, text=True, check=True
-        ).stdout.split()[-1]
+        ).stdout.split()[-2:],
     )
     wall = statistics.median(r["wall_s"] for r in whole)
     cpu = statistics.median(r["cpu_s"] for r in whole)
@@ -224,8 +226,10 @@ def startup() -> list[str]:
         f"| `axlebox --help`, wall | {statistics.median(r['wall_s'] for r in helps):.3f} s |",
         f"| `axlebox ingest` 1 h single-IMU log, whole process, wall | {wall:.2f} s |",
         f"| the same, CPU of the process | {cpu:.2f} s |",
-        f"| `ingest_file` in a warm process | {inproc:.2f} s |",
-        f"| **whole process / in-process** | **{wall / inproc:.2f}×** |",
+        f"| `ingest_file` in a warm process, wall | {inproc:.2f} s |",
+        f"| the same, CPU | {inproc_cpu:.2f} s |",
+        f"| **whole process / in-process, wall** | **{wall / inproc:.2f}×** |",
+        f"| whole process / in-process, CPU | {cpu / inproc_cpu:.2f}× |",
     ]
 
 
