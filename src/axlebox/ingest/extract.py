@@ -15,6 +15,7 @@ one id and different contents a :class:`~axlebox.ingest.errors.CorruptRecordErro
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from os import PathLike
@@ -42,7 +43,7 @@ from axlebox.ingest.errors import (
 from axlebox.ingest.mapping import Mapping, TopicMap, default_mapping
 from axlebox.ingest.policy import Policy, Problem
 from axlebox.ingest.records import ChannelRecord, MetadataRecord, SchemaRecord
-from axlebox.ingest.ros2msg import parse_ros2msg
+from axlebox.ingest.ros2msg import MsgDefs, parse_ros2msg
 from axlebox.ingest.scan import McapScanner, MessageBatch, SummaryDefinitions, group_channels
 
 #: What a scan yields, in file order.
@@ -121,6 +122,20 @@ class DecodedFile:
     topic_counts: MappingProxyType[str, int] = field(default_factory=lambda: MappingProxyType({}))
     log_time_range: tuple[int, int] | None = None
     bag: MappingProxyType[str, Any] | None = None
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(name: str, text: str) -> MsgDefs:
+    """:func:`parse_ros2msg`, once per schema text (every ride of a fleet carries the same
+    schemas); the result is shared: read it, never change it."""
+    return parse_ros2msg(name, text)
+
+
+@functools.lru_cache(maxsize=256)
+def _program(name: str, text: str, wanted: tuple[str, ...], plain: bool) -> CdrProgram | None:
+    """:func:`compile_program` of a schema for ``wanted``, once per schema and field set
+    (shared, read-only)."""
+    return compile_program(_parsed(name, text), name, wanted, plain=plain)
 
 
 class _Columns:
@@ -320,7 +335,8 @@ class _Decoder:
         )
         if schema is not None and ((self.fast and ros2) or ros1):
             try:
-                defs = parse_ros2msg(schema.name, schema.data.decode("utf-8"))
+                text = schema.data.decode("utf-8")
+                defs = _parsed(schema.name, text)
             except (ValueError, UnicodeDecodeError) as err:
                 ch.skip = True
                 self.policy.handle(
@@ -333,7 +349,7 @@ class _Decoder:
                 ch.wanted = ch.wanted[ch.optional :]
                 ch.optional = 0
             if not ch.array_fields:
-                ch.program = compile_program(defs, schema.name, ch.wanted, plain=ros1)
+                ch.program = _program(schema.name, text, tuple(ch.wanted), ros1)
         try:
             ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
         except Exception as err:  # the libraries raise their own types on bad schemas
