@@ -3,8 +3,8 @@
 Inverses of different structure err differently: the plain FIR of the accelerations, the
 ``miso`` features and the physics-informed ``narx`` terms each extrapolate in their own way to
 a wagon or a speed they were not fitted on, so their mean errs less than either wherever their
-errors are not the same. ``fit`` forms blends of each target's two best methods and keeps one
-only where its cross-validated score beats every single method
+errors are not the same. ``fit`` forms blends of every two of the methods it compared, for
+each target, and keeps one only where its cross-validated score beats every single method
 (:func:`axlebox.process.fit.fit_targets`).
 """
 

@@ -22,6 +22,14 @@ has one, irregularities in EN 13848 D1), the best kept per target and refitted o
     the paper: a direct polynomial model from the input to the acceleration of the input's own
     axle box (``arx``, ``oe``, ``armax``, ``bj`` … searched over orders), inverted with the
     chosen stabilisation (``reflect`` by default).
+``blend``
+    not a fitter: every two of the methods above, weighted 0.75/0.25 and 0.5/0.5 (the better
+    by its reported score first; :mod:`axlebox.process.blend`), scored on the same held-out
+    rides and kept where one beats every single method (``FitOptions.blend``).
+
+The ±1.96 σ band is calibrated on the kept candidate's held-out errors, each held-out ride
+read through re-installations of its accelerometers (``FitOptions.sensor_tolerance``,
+:mod:`axlebox.process.reinstall`).
 
 Each method lives in its own module (:mod:`.fit_multichannel`, :mod:`.fit_siso`); this one
 holds the selection across methods, the held-out reports and the uncertainty calibration.
