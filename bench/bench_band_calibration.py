@@ -8,9 +8,11 @@ inside ±1.96 σ — the truth as the model is trained and calibrated on it (irr
 high-passed at the target's ``highpass_hz`` by :func:`~axlebox.process.targets.target_highpass`,
 over the ride), on the samples where ``recon.<input>`` is valid:
 
-- ``re-installed sensors (now)``: the ``recon.<input>.std`` column the default fit writes —
-  σ(v, d) = (a + b·v)·g(d) calibrated on held-out rides read through four re-installations of
-  their accelerometers each (``FitOptions.sensor_tolerance``, 2 %, 1 %, 0.01 rad);
+- ``by vehicle (now)``: the ``recon.<input>.std`` column the default fit writes — on rides of
+  another vehicle ("sensors re-installed") σ(v, d) = (a + b·v)·g(d) calibrated on held-out
+  rides read through four re-installations of their accelerometers each
+  (``FitOptions.sensor_tolerance``, 2 %, 1 %, 0.01 rad), on rides of the identification
+  vehicle the band of its own sensors (``own_installation``);
 - ``own sensors (before)``: the same fit with ``sensor_tolerance`` 0 — the band calibrated on
   the held-out rides as recorded (the edge-zone calibration of the previous section).
 
@@ -55,7 +57,7 @@ from bench.bench_generalise import LABELS, TARGETS, _simulate
 #: calibration → the fit's sensor tolerance
 CALIBRATIONS = {
     "own sensors (before)": SensorTolerance(0.0, 0.0, 0.0),
-    "re-installed sensors (now)": SensorTolerance(),
+    "by vehicle (now)": SensorTolerance(),
 }
 
 

@@ -5,6 +5,7 @@ leaves alone, and how it feeds the band."""
 
 from __future__ import annotations
 
+import dataclasses
 from types import MappingProxyType
 
 import numpy as np
@@ -12,11 +13,13 @@ import pytest
 from click.testing import CliRunner
 
 from axlebox.cli import cli
-from axlebox.errors import InputError
+from axlebox.errors import ConfigError, InputError
 from axlebox.ingest import RideTable
 from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.modelfile import _uncertainty as checked_uncertainty
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reinstall import SensorTolerance, reinstalled
+from axlebox.process.targets import Target
 from axlebox.sim import simulate_fleet
 from axlebox.vehicle import builtin_vehicle
 
@@ -148,3 +151,51 @@ def test_the_band_widens_for_re_installed_sensors_and_records_the_tolerance(ride
     # every held-out ride errs more through other sensors than through its own
     assert all(w > o for w, o in zip(wide["rides_rms"], off["rides_rms"], strict=True))
     assert wide["a"] + wide["b"] * 15.0 > off["a"] + off["b"] * 15.0
+
+
+def test_the_identification_vehicle_keeps_the_band_of_its_own_sensors(rides) -> None:
+    off = _band(rides, SensorTolerance(0.0, 0.0, 0.0))
+    wide = _band(rides, SensorTolerance(0.05, 0.03, 0.03))
+    own = wide["own_installation"]
+    assert own["vehicles"] == sorted({t.vehicle for t in rides})
+    for k in ("a", "b", "calibration", "edge_factor"):  # the held-out rides as recorded
+        assert own[k] == pytest.approx(off[k], rel=1e-12)
+    assert "own_installation" not in off
+
+
+def _ride_of(vehicle: str | None) -> RideTable:
+    t = _table(n=300)
+    return dataclasses.replace(t, meta=MappingProxyType({"vehicle": vehicle} if vehicle else {}))
+
+
+def test_std_picks_the_band_by_the_ride_s_vehicle() -> None:
+    base = {"a": 2.0, "b": 0.0, "speed_range_mps": [10.0, 20.0]}
+    unc = base | {
+        "own_installation": {
+            "a": 1.0,
+            "b": 0.0,
+            "speed_range_mps": [10.0, 20.0],
+            "vehicles": ["wagon-7"],
+        }
+    }
+    target = Target("x", "miso", None, uncertainty=unc)  # type: ignore[arg-type]
+    assert np.all(target.std(_ride_of("wagon-7")) == 1.0)
+    for other in ("wagon-8", None):
+        assert np.all(target.std(_ride_of(other)) == 2.0)
+    older = Target("x", "miso", None, uncertainty=base)  # type: ignore[arg-type]
+    assert np.all(older.std(_ride_of("wagon-7")) == 2.0)
+
+
+@pytest.mark.parametrize(
+    "own",
+    [
+        {"a": 1.0, "b": 0.0, "speed_range_mps": [1.0, 2.0]},
+        {"a": 1.0, "b": 0.0, "speed_range_mps": [1.0, 2.0], "vehicles": []},
+        {"a": -1.0, "b": 0.0, "speed_range_mps": [1.0, 2.0], "vehicles": ["w"]},
+        "wagon",
+    ],
+)
+def test_the_model_file_checks_the_own_installation_band(own, tmp_path) -> None:
+    good = {"a": 2.0, "b": 0.0, "speed_range_mps": [1.0, 2.0]}
+    with pytest.raises(ConfigError, match="uncertainty of target 'x'"):
+        checked_uncertainty(good | {"own_installation": own}, tmp_path, "x")

@@ -311,20 +311,28 @@ def _band(
     tables: Sequence[RideTable],
     folds: Sequence[Sequence[int]],
     opts: FitOptions,
+    vehicles: Sequence[str],
 ) -> dict[str, dict[str, Any]]:
     """Per target its ``uncertainty`` entry (:func:`_uncertainty`), from the kept candidates'
-    held-out errors — read through re-installed sensors (``opts.sensor_tolerance``) unless
-    that tolerance is off."""
+    held-out errors read through re-installed sensors (``opts.sensor_tolerance``), with the
+    band of the rides as recorded under ``own_installation`` for the identification rides'
+    ``vehicles`` (their sensors are the fitted ones); the latter alone when the tolerance is
+    off."""
     tol = opts.sensor_tolerance
-    reports = {name: rep for name, (rep, _) in best.items()}
-    if not tol.off:
-        fits = {name: fit for name, (_, fit) in best.items()}
-        reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz, tolerance=tol)
+    own = {name: _uncertainty(rep, highpass_hz=opts.highpass_hz) for name, (rep, _) in best.items()}
+    if tol.off:
+        return {
+            name: u | {"sensor_tolerance": tol.to_dict()} if u else u for name, u in own.items()
+        }
+    fits = {name: fit for name, (_, fit) in best.items()}
+    reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz, tolerance=tol)
     out = {}
     for name, rep in reports.items():
         unc = _uncertainty(rep, highpass_hz=opts.highpass_hz)
         if unc:
             unc["sensor_tolerance"] = tol.to_dict()
+            if own[name] and vehicles:
+                unc["own_installation"] = own[name] | {"vehicles": sorted(vehicles)}
         out[name] = unc
     return out
 
@@ -533,7 +541,9 @@ def fit_targets(
         for name, (rep, fit) in _blends(per_method, tables, folds, opts, log).items():
             if _rank(rep, fit) > _rank(*best[name]):
                 best[name] = (rep, fit)
-    uncertainty = _band(best, tables, folds, opts)
+    trained = ident if validation else tables
+    vehicles = {v for t in trained if (v := t.vehicle) is not None}
+    uncertainty = _band(best, tables, folds, opts, sorted(vehicles))
     fitted = []
     for name in targets:
         rep, fit = best[name]
@@ -554,7 +564,6 @@ def fit_targets(
                 uncertainty=uncertainty[name],
             )
         )
-    trained = ident if validation else tables
     return ModelFile(
         tuple(fitted),
         tables[0].rate_hz,

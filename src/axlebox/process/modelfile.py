@@ -12,6 +12,7 @@ Layout (``schema = "axlebox.model"``, ``schema_version = 2``)::
                                    "edge_s": […], "edge_factor": […],
                                    "sensor_tolerance": {"scale": …, "cross_axis": …,
                                                         "misalignment_rad": …, "draws": …},
+                                   "own_installation": {"vehicles": […], "a": …, …},
                                    …}} ],
      "candidates": [ {"target": …, "method": …, "description": …, "pearson": …} ]}
 
@@ -20,7 +21,9 @@ A ``siso`` target's ``inverse`` is ``{"filter": {…Inverse…}, "model": {…Po
 SISO parts at the target's top level) are read too, and so are files whose ``uncertainty``
 has no edge zones (``edge_s``, ``edge_factor``: written before them; the band is then one
 width up to the ends), or no ``sensor_tolerance`` (calibrated on the held-out rides as
-recorded: for the identification rides' own sensors; recorded, not read back).
+recorded: for the identification rides' own sensors; recorded, not read back) or no
+``own_installation`` (that band, for rides of the identification rides' vehicles: every ride
+then gets the entry's top-level band).
 
 Never pickle: every number is plain JSON, so the file is portable and diffable.
 """
@@ -270,6 +273,17 @@ def _uncertainty(d: Any, where: Path, name: str) -> dict[str, Any]:
                 f"{where}: uncertainty of target {name!r}: edge_s must be increasing positive "
                 f"seconds and edge_factor as many positive factors"
             )
+    own = d.get("own_installation")
+    if own is not None:
+        vehicles = own.get("vehicles") if isinstance(own, dict) else None
+        if not (
+            isinstance(vehicles, list) and vehicles and all(isinstance(v, str) for v in vehicles)
+        ):
+            raise ConfigError(
+                f"{where}: uncertainty of target {name!r}: own_installation must be an "
+                f"uncertainty entry with a non-empty list of vehicle ids"
+            )
+        _uncertainty({k: v for k, v in own.items() if k != "vehicles"}, where, name)
     return dict(d)
 
 

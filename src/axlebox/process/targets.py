@@ -108,17 +108,24 @@ class Target:
         """The standard deviation of the reconstruction error over the ride's grid, shape (n,):
         ``a + b·|v|`` at the ride's speed, clamped to the fitted speeds, times the edge factor
         of the sample's distance to the end of its run of ``valid`` samples (default: the whole
-        ride is one run) where the uncertainty has edge zones (None: unknown)."""
-        if not self.uncertainty:
+        ride is one run) where the uncertainty has edge zones (None: unknown). A ride of one of
+        the identification rides' vehicles gets the band of their own sensors
+        (``own_installation``) where the entry has one; every other ride the band calibrated
+        for re-installed sensors."""
+        unc = self.uncertainty
+        if not unc:
             return None
-        a, b = float(self.uncertainty["a"]), float(self.uncertainty["b"])
-        lo, hi = self.uncertainty["speed_range_mps"]
+        own = unc.get("own_installation")
+        if own and table.vehicle is not None and table.vehicle in own.get("vehicles", ()):
+            unc = own  # the identification rides' own sensors: no re-installation to allow for
+        a, b = float(unc["a"]), float(unc["b"])
+        lo, hi = unc["speed_range_mps"]
         if b == 0.0 or SPEED not in table.signals:
             v = np.full(len(table), 0.5 * (lo + hi))
         else:
             v = np.abs((cache or RideCache(table)).filled(SPEED)[0])
         sigma = np.asarray(a + b * np.clip(v, lo, hi), dtype=np.float64)
-        zones, factors = self.uncertainty.get("edge_s"), self.uncertainty.get("edge_factor")
+        zones, factors = unc.get("edge_s"), unc.get("edge_factor")
         if zones and factors:  # model files before the edge zones have none: factor 1
             ok = np.ones(len(table), bool) if valid is None else np.asarray(valid, dtype=bool)
             d = edge_distance(ok) / table.rate_hz
