@@ -18,10 +18,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from axlebox.errors import InputError
+from axlebox.process.tables import RideCache
 
 if TYPE_CHECKING:
     from axlebox.ingest import RideTable
-    from axlebox.process.tables import RideCache
     from axlebox.process.targets import Reconstructor
 
 __all__ = ["BLEND_WEIGHTS", "BlendInverse"]
@@ -67,8 +67,6 @@ class BlendInverse:
 
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """The weighted mean of the members' reconstructions (``cache``: shared with them)."""
-        from axlebox.process.tables import RideCache
-
         cache = cache or RideCache(table)
         out = np.zeros(len(table))
         for w, m in zip(self.weights, self.members, strict=True):

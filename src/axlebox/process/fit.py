@@ -65,7 +65,7 @@ from axlebox.process.options import FitOptions
 from axlebox.process.reconstruct import reconstruct_targets, score_ride
 from axlebox.process.reinstall import SensorTolerance, reinstalled
 from axlebox.process.tables import edge_distance, filled, ride_name
-from axlebox.process.targets import Target
+from axlebox.process.targets import Target, edge_factor
 from axlebox.signals import SPEED, measured_name, recon_name
 
 __all__ = ["FitOptions", "candidate_count", "default_channels", "fit_targets", "split_rides"]
@@ -169,6 +169,8 @@ def _cv_report(
                 ]
             err: dict[str, list[FloatArray]] = {}
             edge: dict[str, list[FloatArray]] = {}
+            # the reference is the ride's, whichever sensors read it: once per target
+            refs: dict[str, tuple[FloatArray, NDArray[np.bool_]]] = {}
             for read in reads:
                 table = reconstruct_targets(read, targets)
                 if tolerance is None:
@@ -181,7 +183,11 @@ def _cv_report(
                     column = recon_name(t.name)
                     if not table.valid[column].any():
                         continue
-                    ref, ok_ref = reference(read, scored_name(read, t.name), highpass_hz)
+                    if t.name not in refs:
+                        refs[t.name] = reference(
+                            tables[r], scored_name(tables[r], t.name), highpass_hz
+                        )
+                    ref, ok_ref = refs[t.name]
                     rec, ok_rec = filled(table, column)
                     ok = ok_ref & ok_rec
                     if ok.sum() > 1:
@@ -285,7 +291,7 @@ def _uncertainty(report: _Report, *, highpass_hz: float | None = None) -> dict[s
     if zones:
         edges = np.concatenate(report.edges)
         factors = _edge_factors(ratios, edges, zones)
-        ratios = ratios / factors[np.searchsorted(np.asarray(zones), edges, side="right")]
+        ratios = ratios / edge_factor(edges, zones, factors[:-1])
     scale = float(np.quantile(ratios, 0.95)) / 1.96 if ratios.size else 1.0
     if not (np.isfinite(scale) and scale > 0 and np.isfinite([a, b]).all()):
         return {}
@@ -332,7 +338,7 @@ def _band(
         if unc:
             unc["sensor_tolerance"] = tol.to_dict()
             if own[name] and vehicles:
-                unc["own_installation"] = own[name] | {"vehicles": sorted(vehicles)}
+                unc["own_installation"] = own[name] | {"vehicles": list(vehicles)}
         out[name] = unc
     return out
 
@@ -341,6 +347,17 @@ def _blend_target(a: Target, b: Target, weight: float) -> Target:
     """``weight·a + (1 − weight)·b`` as one target."""
     inverse = BlendInverse((a.method, b.method), (a.inverse, b.inverse), (weight, 1.0 - weight))
     return Target(a.name, BLEND, inverse, highpass_hz=a.highpass_hz)
+
+
+def _blend_fit(a: Fitted, b: Fitted, weight: float) -> Fitted:
+    """The blend of two methods' fits: its final target and one per fold (None where either
+    member's fold failed)."""
+    folds = tuple(
+        None if fa is None or fb is None else _blend_target(fa, fb, weight)
+        for fa, fb in zip(a.folds, b.folds, strict=True)
+    )
+    members = [a.target.describe(), b.target.describe()]
+    return Fitted(np.nan, _blend_target(a.target, b.target, weight), folds, {"members": members})
 
 
 def _blends(
@@ -367,20 +384,7 @@ def _blends(
         ]
     out: dict[str, tuple[_Report, Fitted]] = {}
     for k in range(max((len(c) for c in tried.values()), default=0)):
-        fits = {
-            name: Fitted(
-                np.nan,
-                _blend_target(a.target, b.target, w),
-                tuple(
-                    None if fa is None or fb is None else _blend_target(fa, fb, w)
-                    for fa, fb in zip(a.folds, b.folds, strict=True)
-                ),
-                {"members": [a.target.describe(), b.target.describe()]},
-            )
-            for name, c in tried.items()
-            if k < len(c)
-            for a, b, w in [c[k]]
-        }
+        fits = {name: _blend_fit(*c[k]) for name, c in tried.items() if k < len(c)}
         reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz)
         for name, fit in fits.items():
             rep = reports[name]

@@ -11,12 +11,12 @@ the model file (:mod:`axlebox.process.modelfile`) reads them back through the me
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from axlebox.ingest import RideTable
@@ -24,7 +24,7 @@ from axlebox.process.invert import butter_sos
 from axlebox.process.tables import RideCache, edge_distance
 from axlebox.signals import SPEED
 
-__all__ = ["Reconstructor", "Target", "target_highpass"]
+__all__ = ["Reconstructor", "Target", "edge_factor", "target_highpass"]
 
 FloatArray = NDArray[np.float64]
 
@@ -65,6 +65,14 @@ def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArr
     """Zero-phase high-pass of an irregularity: the long waves no accelerometer sees."""
     sos = butter_sos(2, highpass_hz, "highpass", fs)
     return np.asarray(signal.sosfiltfilt(sos, u, padlen=min(u.size - 1, int(3 * fs / highpass_hz))))
+
+
+def edge_factor(d: FloatArray, zones: Sequence[float], factors: ArrayLike) -> FloatArray:
+    """Per sample the band's widening at ``d`` seconds from the end of its valid run:
+    ``factors[i]`` inside zone ``i`` (``d`` below ``zones[i]``, above the zone before), 1
+    beyond the last zone."""
+    g = np.append(np.asarray(factors, dtype=np.float64), 1.0)
+    return np.asarray(g[np.searchsorted(np.asarray(zones, dtype=np.float64), d, side="right")])
 
 
 @dataclass(frozen=True)
@@ -128,9 +136,7 @@ class Target:
         zones, factors = unc.get("edge_s"), unc.get("edge_factor")
         if zones and factors:  # model files before the edge zones have none: factor 1
             ok = np.ones(len(table), bool) if valid is None else np.asarray(valid, dtype=bool)
-            d = edge_distance(ok) / table.rate_hz
-            g = np.append(np.asarray(factors, dtype=np.float64), 1.0)
-            sigma = sigma * g[np.searchsorted(np.asarray(zones, dtype=np.float64), d, side="right")]
+            sigma = sigma * edge_factor(edge_distance(ok) / table.rate_hz, zones, factors)
         return sigma
 
     def describe(self) -> str:
