@@ -167,3 +167,53 @@ def test_a_model_file_without_a_domain_says_nothing_about_it(fitted, tmp_path) -
     assert old.domain == {}
     out = reconstruct_ride(rides("old-file", vehicle=builtin_vehicle("y25-loaded")), old)
     assert out.meta["reconstruction"]["domain"] == {}
+
+
+def test_a_fit_on_two_load_states_calls_rides_of_either_inside(fitted, tmp_path) -> None:
+    """Identified on an empty and a loaded wagon: each build is in the domain (not the mean of
+    their loads, which would be neither), a third build is outside with its own reasons."""
+    _, rides = fitted
+    kw = {"duration_s": 6.0, "route_length_m": 3000.0, "speed_kmh": (40, 60)}
+    train = [
+        t
+        for name, vehicle in (("empty", "y25"), ("loaded", "y25-loaded"))
+        for t in load_rides(
+            list(
+                simulate_fleet(
+                    tmp_path / name, rides=2, seed=1, vehicle=builtin_vehicle(vehicle), **kw
+                )
+            )
+        )
+    ]
+    res = fit_targets(train, [TARGET], options=FitOptions(methods=("miso",), lags=(3,)))
+    save_model(res, tmp_path / "m.json")
+    model = load_model(tmp_path / "m.json")
+    loads = sorted(b["wheel_load_n"] for b in model.domain["builds"])
+    expected = sorted(builtin_vehicle(v).static_wheel_load for v in ("y25", "y25-loaded"))
+    assert loads == pytest.approx(expected)
+    assert model.domain["wheel_load_n"] is None and model.domain["vehicle"] is None
+    for vehicle in ("y25", "y25-loaded"):
+        out = reconstruct_ride(rides(f"mixed-{vehicle}", vehicle=builtin_vehicle(vehicle)), model)
+        d = out.meta["reconstruction"]["domain"][TARGET]
+        assert d["inside"], d["reasons"]
+    other = builtin_vehicle("y25").updated({"suspension": {"friction_coefficient": 0.12}})
+    with pytest.warns(AxleboxWarning, match="outside the model's identification domain"):
+        out = reconstruct_ride(rides("mixed-other", vehicle=other), model)
+    d = out.meta["reconstruction"]["domain"][TARGET]
+    assert d["reasons"] == [
+        "another vehicle: suspension.friction_coefficient 0.12 (fitted 0.08)"
+    ], d["reasons"]
+
+
+def test_a_malformed_build_is_refused(fitted, tmp_path) -> None:
+    import json
+
+    from axlebox.errors import ConfigError
+
+    model, _ = fitted
+    d = json.loads(json.dumps(model.to_dict()))
+    assert len(d["domain"]["builds"]) == 1
+    d["domain"]["builds"][0]["wheel_load_n"] = -1.0
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(ConfigError, match=r"domain.builds\[0\].wheel_load_n must be a positive"):
+        load_model(tmp_path / "bad.json")

@@ -5,7 +5,8 @@ numbers may look as good as ever and mean little. The model file records what it
 on — the speeds (2nd to 98th percentile of the identification samples), the static wheel load
 and every parameter of the vehicle (from the rides' vehicle metadata, when they carry it) and
 the vibration level (RMS) of every channel — and each reconstruction says, per target, whether
-the ride is inside, and why not.
+the ride is inside, and why not. Identification rides of several builds or load states (an
+empty and a loaded wagon) record each one (``builds``); a ride is inside when it matches any.
 
 Limits: a ride is outside when its mean speed, or more than a fifth of its samples, lies more
 than 10 % beyond the fitted speeds; when its static wheel load differs by more than 10 %; when
@@ -78,13 +79,21 @@ def fitted_domain(tables: Sequence[RideTable], channels: Sequence[str]) -> dict[
         if values:
             rms[c] = [min(values), max(values)]
     params = [None if v is None else _parameters(v) for v in vehicles]
-    same = params[0] is not None and all(p == params[0] for p in params)
+    builds: list[dict[str, Any]] = []
+    if known and len(known) == len(loads):  # every ride names its vehicle
+        for q, p in zip(known, params, strict=True):
+            build = {"wheel_load_n": q, "vehicle": p}
+            if build not in builds:
+                builds.append(build)
+    single = builds[0] if len(builds) == 1 else {"wheel_load_n": None, "vehicle": None}
     return {
         "speed_mps": None
         if speeds.size == 0
         else [float(np.percentile(speeds, 2)), float(np.percentile(speeds, 98))],
-        "wheel_load_n": float(np.mean(known)) if known and len(known) == len(loads) else None,
-        "vehicle": params[0] if same else None,
+        # one build: as model files before `builds` wrote it; several: each in `builds` (a
+        # mean of their loads would call every ride of each of them outside)
+        **single,
+        "builds": builds,
         "rms": rms,
     }
 
@@ -110,7 +119,9 @@ def check_domain(
             )
     vehicle = _vehicle(table)
     if vehicle is not None:
-        reasons.extend(_vehicle_reasons(vehicle, domain))
+        # the nearest build's reasons: none when the ride is of one of them
+        builds = domain.get("builds") or [domain]
+        reasons.extend(min((_vehicle_reasons(vehicle, b) for b in builds), key=len))
     used = {c for channels in targets.values() for c in channels if c in table.signals}
     rms = {c: _rms(table, c) for c in used}
     out = {}
@@ -128,7 +139,8 @@ def check_domain(
 
 
 def _vehicle_reasons(vehicle: Vehicle, domain: Mapping[str, Any]) -> list[str]:
-    """Another static wheel load, or other recorded vehicle parameters, than the fitted."""
+    """Another static wheel load, or other recorded vehicle parameters, than the fitted build's
+    (``domain``: ``wheel_load_n`` and ``vehicle``)."""
     reasons = []
     load, fitted_load = float(vehicle.static_wheel_load), domain.get("wheel_load_n")
     if fitted_load and abs(load / fitted_load - 1) > LOAD_TOLERANCE:

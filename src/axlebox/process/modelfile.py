@@ -4,7 +4,8 @@ Layout (``schema = "axlebox.model"``, ``schema_version = 2``)::
 
     {"schema": "axlebox.model", "schema_version": 2, "software_version": "…",
      "rate_hz": 150.0, "identification_rides": […], "validation_rides": […],
-     "domain": {"speed_mps": [lo, hi], "wheel_load_n": …, "vehicle": {…}, "rms": {…}},
+     "domain": {"speed_mps": [lo, hi], "wheel_load_n": …, "vehicle": {…},
+                "builds": [{"wheel_load_n": …, "vehicle": {…}}, …], "rms": {…}},
      "targets": [ {"name": "ws1_left.force.z", "method": "miso" | "fir" | "narx" | "siso",
                    "inverse": {…the method's inverse, its to_dict()…},
                    "highpass_hz": 0.3, "validation": {"pearson": …, "rides": […]},
@@ -305,25 +306,35 @@ def _domain(d: Any, *, where: Path) -> dict[str, Any]:
     if not d:  # a model file from before the domain was recorded: unknown, not "inside"
         return {}
     speed = d.get("speed_mps")
-    load = d.get("wheel_load_n")
     rms = d.get("rms") or {}
+    if not isinstance(rms, dict):
+        raise ConfigError(f"{where}: domain.rms must be an object")
+    builds = d.get("builds") or []
+    if not isinstance(builds, list) or not all(isinstance(b, dict) for b in builds):
+        raise ConfigError(f"{where}: domain.builds must be a list of objects")
+    return {
+        "speed_mps": None if speed is None else pair(speed, "speed_mps"),
+        **_build(d, where, "domain"),
+        "builds": [_build(b, where, f"domain.builds[{i}]") for i, b in enumerate(builds)],
+        "rms": {str(c): pair(v, f"rms.{c}") for c, v in rms.items()},
+    }
+
+
+def _build(d: Mapping[str, Any], where: Path, key: str) -> dict[str, Any]:
+    """One build's ``wheel_load_n`` (positive) and ``vehicle`` (parameter → number), or None."""
+    load, vehicle = d.get("wheel_load_n"), d.get("vehicle")
     if load is not None and (
         isinstance(load, bool) or not isinstance(load, int | float) or load <= 0
     ):
-        raise ConfigError(f"{where}: domain.wheel_load_n must be a positive number")
-    if not isinstance(rms, dict):
-        raise ConfigError(f"{where}: domain.rms must be an object")
-    vehicle = d.get("vehicle")
+        raise ConfigError(f"{where}: {key}.wheel_load_n must be a positive number")
     if vehicle is not None and (
         not isinstance(vehicle, dict)
         or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vehicle.values())
     ):
-        raise ConfigError(f"{where}: domain.vehicle must map parameter names to numbers")
+        raise ConfigError(f"{where}: {key}.vehicle must map parameter names to numbers")
     return {
-        "speed_mps": None if speed is None else pair(speed, "speed_mps"),
         "wheel_load_n": None if load is None else float(load),
         "vehicle": None if vehicle is None else {str(k): float(v) for k, v in vehicle.items()},
-        "rms": {str(c): pair(v, f"rms.{c}") for c, v in rms.items()},
     }
 
 
