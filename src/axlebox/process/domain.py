@@ -121,7 +121,8 @@ def check_domain(
     if vehicle is not None:
         # the nearest build's reasons: none when the ride is of one of them
         builds = domain.get("builds") or [domain]
-        reasons.extend(min((_vehicle_reasons(vehicle, b) for b in builds), key=lambda r: len(r)))
+        found: list[list[str]] = [_vehicle_reasons(vehicle, b) for b in builds]
+        reasons.extend(min(found, key=len))
     used = {c for channels in targets.values() for c in channels if c in table.signals}
     rms = {c: _rms(table, c) for c in used}
     out = {}
