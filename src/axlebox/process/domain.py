@@ -105,7 +105,7 @@ def check_domain(
 
     The ride's speed, load and vehicle are checked once; the vibration level per channel.
     """
-    reasons = []
+    reasons: list[str] = []
     fitted = domain.get("speed_mps")
     if fitted is not None and SPEED in table.signals:
         lo, hi = fitted[0] / SPEED_MARGIN, fitted[1] * SPEED_MARGIN
@@ -122,7 +122,8 @@ def check_domain(
         # the nearest build's reasons: none when the ride is of one of them
         builds = domain.get("builds") or [domain]
         found: list[list[str]] = [_vehicle_reasons(vehicle, b) for b in builds]
-        reasons.extend(min(found, key=len))
+        nearest = min(found, key=len)
+        reasons.extend(nearest)
     used = {c for channels in targets.values() for c in channels if c in table.signals}
     rms = {c: _rms(table, c) for c in used}
     out = {}
