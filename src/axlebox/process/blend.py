@@ -65,6 +65,11 @@ class BlendInverse:
         """The longest member reach."""
         return max(m.reach for m in self.members)
 
+    def margin(self, fs: float) -> int | None:
+        """The widest member margin; None when a member runs over whole rides only."""
+        margins = [m.margin(fs) for m in self.members]
+        return None if None in margins else max(m for m in margins if m is not None)
+
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """The weighted mean of the members' reconstructions (``cache``: shared with them)."""
         cache = cache or RideCache(table)

@@ -73,7 +73,7 @@ from axlebox.errors import InputError
 from axlebox.ingest import RideTable
 from axlebox.process.invert import butter_sos
 from axlebox.process.tables import Memo, RideCache, ride_speed
-from axlebox.signals import AXLEBOXES
+from axlebox.signals import AXLEBOXES, SPEED
 
 __all__ = [
     "ALL_FEATURES",
@@ -104,6 +104,9 @@ _MAX_ARM = 50.0
 _MAX_WIDTH = 1.0
 #: Rows per chunk of the inverse's matrix products (a few MB of features at a time)
 _ROWS = 8192
+#: Periods of the integrators' high-pass corner a window's context spans: their zero-phase
+#: filters forget the window's cut to below 1e-9 of the signal well within it
+SETTLE_PERIODS = 10.0
 
 
 @dataclass(frozen=True)
@@ -337,10 +340,15 @@ def _trapezoid(x: FloatArray, fs: float, highpass_hz: float) -> FloatArray:
     return _by_column(x, lambda c: np.cumsum(c, axis=0) / fs - c / (2 * fs), fs, highpass_hz)
 
 
-def _corner_blocks(
+#: The corner kinds that are nonlinear in the signals: mean-removed per ride, like the channels
+_CENTRED = ("friction", "friction_disp", "stage", "creep")
+
+
+def _corner_raw(
     x: FloatArray, ratio: Callable[[], FloatArray], spec: FeatureSpec, *, fs: float
 ) -> dict[str, FloatArray]:
-    """The corner kinds' blocks (module docstring), nonlinear ones mean-removed."""
+    """The corner kinds' blocks (module docstring), before the nonlinear ones' means are
+    removed."""
     dv, dd = corner_motion(x, spec, fs=fs)
     blocks: dict[str, FloatArray] = {"rel_vel": dv, "rel_disp": dd}
     kinds = set(spec.kinds)
@@ -356,9 +364,16 @@ def _corner_blocks(
         col = {c: i for i, c in enumerate(spec.channels)}
         lateral = _integrate(x[:, [col[f"{c}.acc.y"] for c in spec.corners]], fs, spec.highpass_hz)
         blocks["creep"] = lateral * ratio()[:, None] * dd
-    for k in ("friction", "friction_disp", "stage", "creep"):
+    return blocks
+
+
+def _centred(
+    blocks: dict[str, FloatArray], means: Mapping[str, FloatArray] | None = None
+) -> dict[str, FloatArray]:
+    """``blocks`` with the nonlinear kinds' ``means`` removed (default: their own)."""
+    for k in _CENTRED:
         if k in blocks:
-            blocks[k] = blocks[k] - blocks[k].mean(axis=0)
+            blocks[k] = blocks[k] - (blocks[k].mean(axis=0) if means is None else means[k])
     return blocks
 
 
@@ -411,34 +426,87 @@ def feature_blocks(
 
 def ride_blocks(cache: RideCache, spec: FeatureSpec) -> list[FloatArray]:
     """:func:`feature_blocks` of the cached ride (gaps bridged), each block computed once per
-    ride: targets that share channels and integrators share their features."""
+    ride: targets that share channels and integrators share their features. On a window of a
+    ride (:meth:`~axlebox.process.tables.RideCache.windows`) the channels and the nonlinear
+    kinds lose the whole ride's means, so the window's rows equal the whole ride's (given
+    :meth:`MisoInverse.margin` rows of context)."""
     table = cache.table
     _check_length(len(table), spec)
-    x = cache.memo(
-        ("channels", spec.channels),
-        lambda: _channel_matrix({c: cache.filled(c)[0] for c in spec.channels}, spec),
-    )
-    return _blocks(x, lambda: ride_speed(table), spec, table.rate_hz, cache.memo)
+    fs = table.rate_hz
+
+    def corner() -> dict[str, FloatArray]:
+        raw = _corner_of(cache, spec)
+        if not cache.is_window:
+            return _centred(raw)
+        kinds = ("corner", _without_lags(spec), fs)
+        means = cache.ride_mean(
+            kinds, lambda w: {k: v for k, v in _corner_of(w, spec).items() if k in _CENTRED}
+        )
+        return _centred(raw, means)
+
+    return _blocks(_ride_channels(cache, spec), _speed_of(cache), spec, fs, cache.memo, corner)
+
+
+def _speed_of(cache: RideCache) -> Callable[[], FloatArray]:
+    return lambda: cache.filled(SPEED)[0]  # as ride_speed(table), bridged over the whole ride
+
+
+def _ride_channels(cache: RideCache, spec: FeatureSpec) -> FloatArray:
+    """The cached ride's (n, channels) matrix of ``spec.channels``, the ride's means removed."""
+
+    def make() -> FloatArray:
+        channels = {c: cache.filled(c)[0] for c in spec.channels}
+        if not cache.is_window:
+            return _channel_matrix(channels, spec)
+        ride = cache.ride
+        means = ride.memo(
+            ("channel means", spec.channels),
+            lambda: np.array([np.mean(ride.filled(c)[0]) for c in spec.channels]),
+        )
+        return _channel_matrix(channels, spec, means)
+
+    return cache.memo(("channels", spec.channels), make)
+
+
+def _corner_of(cache: RideCache, spec: FeatureSpec) -> dict[str, FloatArray]:
+    """:func:`_corner_raw` of a cached ride (not kept: the centred blocks are)."""
+    speed = _speed_of(cache)
+    ratio = lambda: cache.memo(_ratio_key(spec), lambda: _speed_ratio(speed(), spec))  # noqa: E731
+    return _corner_raw(_ride_channels(cache, spec), ratio, spec, fs=cache.table.rate_hz)
 
 
 def _without_lags(spec: FeatureSpec) -> tuple[Any, ...]:
     return tuple(getattr(spec, f.name) for f in fields(spec) if f.name != "lags")
 
 
-def _channel_matrix(channels: Mapping[str, ArrayLike], spec: FeatureSpec) -> FloatArray:
-    """The (n, channels) matrix of ``spec.channels``, checked, each channel's mean removed."""
+def _channel_matrix(
+    channels: Mapping[str, ArrayLike], spec: FeatureSpec, means: FloatArray | None = None
+) -> FloatArray:
+    """The (n, channels) matrix of ``spec.channels``, checked, each channel's mean (or
+    ``means``) removed."""
     missing = [c for c in spec.channels if c not in channels]
     if missing:
         raise InputError(f"ride lacks the channels {', '.join(missing)} the inverse needs")
     x = np.column_stack([np.asarray(channels[c], dtype=np.float64) for c in spec.channels])
     if not np.isfinite(x).all():
         raise InputError("channels contain NaN or inf; fill gaps before building features")
-    return np.asarray(x - x.mean(axis=0))
+    return np.asarray(x - (x.mean(axis=0) if means is None else means))
 
 
 def _check_length(n: int, spec: FeatureSpec) -> None:
     if n <= 2 * spec.lags + 2:
         raise InputError(f"ride too short for {spec.lags} lags: {n} samples")
+
+
+def _ratio_key(spec: FeatureSpec) -> tuple[Any, ...]:
+    return ("ratio", spec.speed_ref, spec.speed_range)
+
+
+def _speed_ratio(v: FloatArray, spec: FeatureSpec) -> FloatArray:
+    """``speed_ref / |v|``, the speed clamped to ``speed_range`` (NaN: ``speed_ref``)."""
+    lo, hi = spec.speed_range
+    speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
+    return np.asarray(spec.speed_ref / speed_abs)
 
 
 def _blocks(
@@ -447,22 +515,18 @@ def _blocks(
     spec: FeatureSpec,
     fs: float,
     once: Memo,
+    corner: Callable[[], dict[str, FloatArray]] | None = None,
 ) -> list[FloatArray]:
     """Every kind's block of ``x`` (mean-removed channels), in ``spec.kinds`` order;
     ``once(key, make)`` keeps each block by what it depends on, so specs that differ only
-    elsewhere share it."""
+    elsewhere share it; ``corner()`` makes the corner kinds' blocks (default: of ``x``, their
+    nonlinear kinds' own means removed)."""
     kinds = set(spec.kinds)
-    lo, hi = spec.speed_range
     line = ("lin", spec.channels, spec.highpass_hz, fs)
-    scaled = (spec.speed_ref, spec.speed_range)
+    scaled = _ratio_key(spec)[1:]
 
     def ratio() -> FloatArray:  # once per ride and speed scaling, and only where used
-        def make() -> FloatArray:
-            v = speed()
-            speed_abs = np.clip(np.abs(np.nan_to_num(v, nan=spec.speed_ref)), max(lo, 1e-3), hi)
-            return np.asarray(spec.speed_ref / speed_abs)
-
-        return once(("ratio", *scaled), make)
+        return once(_ratio_key(spec), lambda: _speed_ratio(speed(), spec))
 
     def vel() -> FloatArray:
         return once(("vel", *line), lambda: _integrate(x, fs, spec.highpass_hz))
@@ -475,10 +539,8 @@ def _blocks(
     if "vel_v" in kinds:
         blocks["vel_v"] = once(("vel_v", *line, *scaled), lambda: vel() * ratio()[:, None])
     if spec.has_corner_kinds:
-        blocks |= once(
-            ("corner", _without_lags(spec), fs),
-            lambda: _corner_blocks(x, ratio, spec, fs=fs),
-        )
+        own = corner or (lambda: _centred(_corner_raw(x, ratio, spec, fs=fs)))
+        blocks |= once(("corner", _without_lags(spec), fs), own)
     return [blocks[k] for k in spec.kinds]
 
 
@@ -511,9 +573,18 @@ class MisoInverse:
         """Samples it looks ahead and back (its lags)."""
         return self.spec.lags
 
+    def margin(self, fs: float) -> int:
+        """Rows of context a window of a ride needs on either side for its own rows to equal
+        the whole ride's: the lags, and where the features integrate, the zero-phase
+        high-pass's settling (:data:`SETTLE_PERIODS` periods of its corner frequency)."""
+        if set(self.spec.kinds) <= {"acc"}:
+            return self.spec.lags
+        return self.spec.lags + int(np.ceil(SETTLE_PERIODS * fs / self.spec.highpass_hz))
+
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly);
-        ``cache``: the ride's, shared with the other targets (their common features once)."""
+        ``cache``: the ride's, shared with the other targets (their common features once),
+        or a window of it (:meth:`margin`)."""
         return self._combine(ride_blocks(cache or RideCache(table), self.spec))
 
     def describe(self) -> str:

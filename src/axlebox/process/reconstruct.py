@@ -60,16 +60,26 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTable:
+#: Own rows of a window when a long ride is reconstructed in windows (about 15 min at 150 Hz):
+#: the features of one window are held at a time, not those of the ride
+WINDOW_ROWS = 1 << 17
+
+
+def reconstruct_targets(
+    table: RideTable, targets: Sequence[Target], *, window_rows: int = WINDOW_ROWS
+) -> RideTable:
     """The ride table with one ``recon.<target>`` column per target (and ``….std`` where the
     target knows its uncertainty), valid where every channel it needs was valid in reach, and
     metadata ``reconstruction`` (methods, structures, the observable wavelength band).
 
     The numerical core of :func:`reconstruct_ride`, without the model file's bookkeeping
-    (cross-validation reconstructs held-out rides with fold models through it).
+    (cross-validation reconstructs held-out rides with fold models through it). A ride longer
+    than ``window_rows`` and the context its inverses need is reconstructed in windows
+    (:func:`_reconstructions`): the same numbers, a window's features in memory at a time.
     """
     extra = {}
     cache = RideCache(table)  # the targets share their bridged channels and features
+    live = []
     for target in targets:
         needs = target.needs
         missing = [n for n in needs if n not in table.signals]
@@ -91,8 +101,14 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
             for column in columns:
                 extra[column] = (np.full(len(table), np.nan), np.zeros(len(table), bool), unit)
             continue
-        ok = within_reach(np.logical_and.reduce([cache.filled(n)[1] for n in needs]), target.reach)
-        values = target.reconstruct(table, cache)
+        live.append(target)
+    reconstructed = _reconstructions(cache, live, window_rows)
+    for target in live:
+        unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
+        ok = within_reach(
+            np.logical_and.reduce([cache.filled(n)[1] for n in target.needs]), target.reach
+        )
+        values = reconstructed[target.name]
         bad = ok & ~np.isfinite(values)
         if bad.any():  # never a NaN marked valid: an analyst would trust it
             raise DataError(
@@ -121,6 +137,34 @@ def reconstruct_targets(table: RideTable, targets: Sequence[Target]) -> RideTabl
         }
     }
     return with_signals(table, extra, meta=meta)
+
+
+def _reconstructions(
+    cache: RideCache, targets: Sequence[Target], window_rows: int
+) -> dict[str, FloatArray]:
+    """Each target's reconstruction over the cached ride, by name.
+
+    Where the ride is longer than ``window_rows`` and the widest context its inverses need
+    (:meth:`~axlebox.process.targets.Reconstructor.margin`), those that run on windows go
+    window by window, every target of a window sharing its features; the others, and every
+    target of a shorter ride, over the whole ride.
+    """
+    table = cache.table
+    margins = {t.name: t.inverse.margin(table.rate_hz) for t in targets}
+    windowed = [t for t in targets if margins[t.name] is not None]
+    margin = max((m for m in margins.values() if m is not None), default=0)
+    if len(table) <= window_rows + 2 * margin:
+        windowed = []
+    whole = {t.name for t in targets} - {t.name for t in windowed}
+    out = {t.name: t.reconstruct(table, cache) for t in targets if t.name in whole}
+    if windowed:
+        parts = {t.name: np.empty(len(table)) for t in windowed}
+        for w in cache.windows(window_rows, margin):
+            rows = slice(w.rows.start + w.own.start, w.rows.start + w.own.stop)
+            for t in windowed:
+                parts[t.name][rows] = t.reconstruct(w.table, w)[w.own]
+        out |= parts
+    return out
 
 
 def reconstruct_ride(

@@ -52,6 +52,10 @@ class SisoInverse:
         """A causal or zero-phase filter over the whole ride: no window to keep clear."""
         return 0
 
+    def margin(self, fs: float) -> None:
+        """None: the recursive inverse runs over whole rides (one channel: little memory)."""
+        return None
+
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """Reconstructed input over the ride's grid, shape (n,) (gaps bridged linearly)."""
         y, _ = (cache or RideCache(table)).filled(self.output)

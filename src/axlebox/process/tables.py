@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterator, Mapping
 from types import MappingProxyType
 from typing import Any, TypeVar
 
@@ -21,6 +21,7 @@ __all__ = [
     "filled",
     "ride_name",
     "ride_speed",
+    "table_rows",
     "with_signals",
     "within_reach",
 ]
@@ -63,6 +64,17 @@ class Memo:
         return self._values[key]
 
 
+def table_rows(table: RideTable, rows: slice) -> RideTable:
+    """Rows ``rows`` (a step-1 slice) of the table: views of its arrays, metadata unchanged."""
+    return dataclasses.replace(
+        table,
+        time=table.time[rows],
+        distance=table.distance[rows],
+        signals=MappingProxyType({k: v[rows] for k, v in table.signals.items()}),
+        valid=MappingProxyType({k: v[rows] for k, v in table.valid.items()}),
+    )
+
+
 class RideCache:
     """One ride's bridged signals and derived arrays, each computed once for every target.
 
@@ -70,15 +82,69 @@ class RideCache:
     them one by one from the table would bridge every gap and filter every channel once per
     target. Hold one cache per ride table (never across tables: keys name signals, not data);
     ``memo(key, make)`` keeps anything derived from the ride (:class:`Memo`).
+
+    A long ride is reconstructed in windows (:meth:`windows`): a window's cache holds rows
+    ``rows`` of the ride (``table`` is those rows), answers for its ``own`` rows among them (the
+    rest is context for filters and lags), and reads the ride's bridged signals and per-ride
+    means from the ride's cache (``ride``), so gaps across a window's edge and the ride's means
+    come out as on the whole ride. On a whole ride ``ride`` is the cache itself.
     """
 
     def __init__(self, table: RideTable) -> None:
         self.table = table
         self.memo = Memo()
+        self.ride = self
+        self.rows = self.own = slice(0, len(table))
+        self._windowing: tuple[int, int] | None = None
+
+    @property
+    def is_window(self) -> bool:
+        """Whether this cache holds a window of a ride, not a whole one."""
+        return self.ride is not self
 
     def filled(self, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """:func:`filled` of the table, once per signal."""
+        """:func:`filled` of the table, once per signal (a window's: the ride's, bridged over
+        the whole ride)."""
+        if self.is_window:
+            x, ok = self.ride.filled(name)
+            return x[self.rows], ok[self.rows]
         return self.memo(("filled", name), lambda: filled(self.table, name))
+
+    def windows(self, size: int, margin: int) -> Iterator[RideCache]:
+        """The ride in windows of ``size`` own rows, each with ``margin`` rows of context on
+        either side (fewer at the ride's ends), one cache per window."""
+        if self.is_window or size < 1 or margin < 0:
+            raise InputError(f"windows need a whole ride, size >= 1, margin >= 0: {size} {margin}")
+        self._windowing = (size, margin)
+        n = len(self.table)
+        for a in range(0, n, size):
+            b = min(a + size, n)
+            lo, hi = max(a - margin, 0), min(b + margin, n)
+            w = RideCache(table_rows(self.table, slice(lo, hi)))
+            w.ride, w.rows, w.own = self, slice(lo, hi), slice(a - lo, b - lo)
+            yield w
+
+    def ride_mean(
+        self, key: Hashable, blocks: Callable[[RideCache], Mapping[str, FloatArray]]
+    ) -> dict[str, FloatArray]:
+        """Column means over the whole ride of the arrays ``blocks(cache)`` gives for a cache
+        (name → (rows, columns)): on a window, summed window by window over their own rows
+        (one more pass of ``blocks`` over the ride, once per ``key``); on a whole ride, the
+        arrays' own means."""
+        if not self.is_window:
+            return {k: v.mean(axis=0) for k, v in blocks(self).items()}
+        ride = self.ride
+
+        def make() -> dict[str, FloatArray]:
+            assert ride._windowing is not None  # a window exists only through windows()
+            sums: dict[str, FloatArray] = {}
+            for w in ride.windows(*ride._windowing):
+                for k, v in blocks(w).items():
+                    part = v[w.own].sum(axis=0)
+                    sums[k] = sums[k] + part if k in sums else part
+            return {k: v / len(ride.table) for k, v in sums.items()}
+
+        return ride.memo(("ride mean", key), make)
 
 
 def within_reach(ok: NDArray[np.bool_], reach: int) -> NDArray[np.bool_]:

@@ -47,9 +47,16 @@ class Reconstructor(Protocol):
         weighs bridged samples and is marked invalid."""
         ...
 
+    def margin(self, fs: float) -> int | None:
+        """Rows of context a window of a ride needs on either side for ``apply`` on it to give
+        the whole ride's numbers on the window's own rows
+        (:meth:`~axlebox.process.tables.RideCache.windows`); None: only whole rides."""
+        ...
+
     def apply(self, table: RideTable, cache: RideCache | None = None) -> FloatArray:
         """The reconstruction over the ride's grid, shape (n,); ``cache``: the ride's
-        :class:`~axlebox.process.tables.RideCache`, shared by every target of one ride."""
+        :class:`~axlebox.process.tables.RideCache`, shared by every target of one ride, or
+        one of its windows (then ``table`` is the window's rows)."""
         ...
 
     def describe(self) -> str:

@@ -1,0 +1,113 @@
+"""A long ride reconstructed in windows gives the whole ride's numbers (issue 16, item 2): to
+1e-9 of each reconstruction's spread, with a gap across a window's edge, for every method that
+runs on windows (``miso``, ``fir``, ``narx`` and a blend of two) beside one that does not
+(``siso``); without the integrators' settling context the same comparison fails."""
+
+from __future__ import annotations
+
+import dataclasses
+from types import MappingProxyType
+
+import numpy as np
+import pytest
+
+from axlebox.process import miso
+from axlebox.process.blend import BlendInverse
+from axlebox.process.fit import FitOptions, fit_targets
+from axlebox.process.pipeline import load_rides
+from axlebox.process.reconstruct import reconstruct_targets
+from axlebox.process.reinstall import SensorTolerance
+from axlebox.process.tables import RideCache
+from axlebox.process.targets import Target
+from axlebox.signals import recon_name, std_name
+from axlebox.sim import simulate_fleet
+from axlebox.vehicle import builtin_vehicle
+
+FORCE, IRR = "ws1_left.force.z", "truth.ws1_left.irr.z"
+WINDOW = 4000  # rows: the 3-minute ride (27 000 rows) is cut 6 times, inside its gaps too
+
+
+def _with_gap(table, names, rows):
+    valid = dict(table.valid)
+    for n in names:
+        v = valid[n].copy()
+        v[rows] = False
+        valid[n] = v
+    return dataclasses.replace(table, valid=MappingProxyType(valid))
+
+
+@pytest.fixture(scope="module")
+def ride_and_targets(tmp_path_factory: pytest.TempPathFactory):
+    base = tmp_path_factory.mktemp("windows")
+    kw = {"vehicle": builtin_vehicle("y25"), "route_length_m": 8000.0, "speed_kmh": (50, 70)}
+    train = load_rides(list(simulate_fleet(base / "fit", rides=3, seed=1, duration_s=8.0, **kw)))
+    opts = FitOptions(
+        methods=("miso", "fir", "narx", "siso"),
+        lags=(3,),
+        fir_lags=8,
+        narx_lags=(3,),
+        max_order=3,
+        blend=False,
+        sensor_tolerance=SensorTolerance(draws=1),
+    )
+    targets = []
+    for method in opts.methods:
+        res = fit_targets(train, [FORCE, IRR], options=dataclasses.replace(opts, methods=(method,)))
+        targets += [dataclasses.replace(t, name=t.name) for t in res.targets if t.name == FORCE]
+        if method == "narx":
+            targets += [t for t in res.targets if t.name == IRR]
+    by = {t.method: t for t in targets if t.name == FORCE}
+    blend = BlendInverse(("narx", "fir"), (by["narx"].inverse, by["fir"].inverse), (0.75, 0.25))
+    targets.append(Target(name=FORCE, method="blend", inverse=blend))
+    (long,) = load_rides(list(simulate_fleet(base / "long", rides=1, seed=3, duration_s=180, **kw)))
+    # a gap across the window edge at row 8000 in one axle box and the speed
+    long = _with_gap(long, ["axlebox_fl.acc.z", "vehicle.speed"], slice(7950, 8060))
+    return long, targets
+
+
+def _compare(table, target, window_rows):
+    """max |windowed − whole| / σ(whole) over the valid rows, and whether the masks agree."""
+    whole = reconstruct_targets(table, [target])
+    parts = reconstruct_targets(table, [target], window_rows=window_rows)
+    name = recon_name(target.name)
+    ok = whole.valid[name]
+    same_mask = bool(np.array_equal(ok, parts.valid[name]))
+    x, y = whole.signals[name][ok], parts.signals[name][ok]
+    if std_name(target.name) in whole.signals:
+        np.testing.assert_array_equal(
+            whole.signals[std_name(target.name)], parts.signals[std_name(target.name)]
+        )
+    return float(np.max(np.abs(x - y)) / np.std(x)), same_mask
+
+
+def test_a_window_edge_inside_a_gap_changes_nothing(ride_and_targets) -> None:
+    table, targets = ride_and_targets
+    assert len(table) > 5 * WINDOW
+    assert sorted({t.method for t in targets}) == ["blend", "fir", "miso", "narx", "siso"]
+    for target in targets:
+        err, same_mask = _compare(table, target, WINDOW)
+        assert same_mask, target.method
+        assert err < 1e-9, (target.method, target.name, err)
+
+
+def test_without_the_settling_context_the_windows_differ(ride_and_targets, monkeypatch) -> None:
+    """The comparison can fail: context of the lags alone leaves the integrators' transients."""
+    table, targets = ride_and_targets
+    monkeypatch.setattr(miso, "SETTLE_PERIODS", 0.0)
+    narx = next(t for t in targets if t.method == "narx" and t.name == FORCE)
+    err, _ = _compare(table, narx, WINDOW)
+    assert err > 1e-6
+
+
+def test_windows_cover_every_row_once(ride_and_targets) -> None:
+    table, _ = ride_and_targets
+    cache = RideCache(table)
+    seen = np.zeros(len(table), int)
+    for w in cache.windows(WINDOW, 700):
+        assert w.is_window and len(w.table) == w.rows.stop - w.rows.start
+        assert w.own.stop - w.own.start <= WINDOW
+        assert w.rows.start == max(w.rows.start + w.own.start - 700, 0)
+        seen[w.rows.start + w.own.start : w.rows.start + w.own.stop] += 1
+        x, _ = w.filled("axlebox_fl.acc.z")  # the ride's bridging, not the window's
+        np.testing.assert_array_equal(x, cache.filled("axlebox_fl.acc.z")[0][w.rows])
+    assert (seen == 1).all()
