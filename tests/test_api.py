@@ -58,3 +58,26 @@ def test_the_readmes_python_example_runs(tmp_path, monkeypatch):
     assert any((tmp_path / "dataset" / "samples").rglob("*.parquet"))
     report = namespace["report"]
     assert report.exit_code == 0 and len(report.ok) == len(namespace["logs"])
+
+
+def test_a_light_module_of_a_stage_imports_none_of_its_numerics():
+    """The batch process reads options, thresholds and logs' hashes: importing those modules
+    must not import the stages' numerics (each package's names are imported on first use)."""
+    code = (
+        "import sys, axlebox.batch.run, axlebox.ingest.options, axlebox.export.thresholds; "
+        "print(sorted(m for m in ('scipy', 'numba', 'pyarrow', 'axlebox.process') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("package", ["axlebox", "axlebox.ingest", "axlebox.export"])
+def test_every_exported_name_of_a_lazy_package_resolves(package):
+    import importlib
+
+    mod = importlib.import_module(package)
+    for name in mod.__all__:
+        assert getattr(mod, name) is not None, name
+    with pytest.raises(AttributeError, match=f"module '{package}' has no attribute 'nope'"):
+        _ = mod.nope

@@ -36,8 +36,7 @@ Stages: ``axlebox.sim`` (simulated rides), ``axlebox.ingest``, ``axlebox.process
 ``axlebox.export``, ``axlebox.viz``, ``axlebox.batch``.
 """
 
-from importlib import import_module
-from typing import Any
+from axlebox.lazy import lazy_exports
 
 #: The package version (hatch reads it from here; no importlib.metadata at start-up, ~40 ms).
 __version__ = "0.1.0"
@@ -59,15 +58,4 @@ _ENTRY_POINTS = {
 
 __all__ = ["__version__", *_ENTRY_POINTS]
 
-
-def __getattr__(name: str) -> Any:
-    if name in _ENTRY_POINTS:
-        module, attribute = _ENTRY_POINTS[name]
-        value = getattr(import_module(module), attribute)
-        globals()[name] = value  # once
-        return value
-    raise AttributeError(f"module 'axlebox' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, renamed=_ENTRY_POINTS)

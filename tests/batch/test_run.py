@@ -245,18 +245,47 @@ def test_export_outputs_are_in_the_manifest(
         assert all((out / o).is_file() for o in r.outputs)
 
 
-def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
-    logs: Path, fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+def test_the_batch_process_leaves_the_numerics_to_its_workers(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
 ) -> None:
-    import axlebox.export
+    """The model check and the pass tables run in a worker of the forkserver, which has the
+    stages imported: the batch process itself imports neither scipy nor numba (~1 s)."""
+    import subprocess
+    import sys
 
-    def broken(*args: object, **kwargs: object) -> list[Path]:
-        raise OSError("disk full")
+    code = (
+        "import sys; from axlebox.batch import run_batch; "
+        f"r = run_batch([{str(logs / 'day' / '*.mcap')!r}], {str(fleet['model'])!r}, "
+        f"{str(tmp_path / 'out')!r}, workers=1); "
+        "print(r.exit_code, sorted(m for m in ('scipy', 'numba', 'axlebox.process') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 []"
 
-    monkeypatch.setattr(axlebox.export, "update_passes", broken)
+
+def test_a_bad_model_file_stops_the_batch_before_any_ride(logs: Path, tmp_path: Path) -> None:
+    """Checked in a worker, the model's error is the batch's, before any ride runs."""
+    from axlebox.errors import ConfigError
+
+    bad = tmp_path / "model.json"
+    bad.write_text('{"schema": "axlebox.model", "schema_version": 99}')
+    with pytest.raises(ConfigError, match="model schema version 99 is not supported"):
+        run_batch([logs / "day" / "*.mcap"], bad, tmp_path / "out", workers=1)
+    assert not (tmp_path / "out" / MANIFEST_NAME).exists() or not _manifest_lines(tmp_path / "out")
+
+
+def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    """The step runs in a batch worker: it is made to fail there, by a file in the rides
+    dataset that is not Parquet (another ride's: the batch's own rides do not read it)."""
     out = tmp_path / "out"
+    junk = out / "datasets" / "rides" / "vehicle=other" / "date=2000-01-01" / "junk.parquet"
+    junk.parent.mkdir(parents=True)
+    junk.write_text("not parquet")
     with pytest.raises(
-        BatchError, match="updating the multi-pass tables failed: OSError: disk full"
+        BatchError, match=r"updating the multi-pass tables failed: DataError: .*cannot read"
     ):
         run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
     report = json.loads((out / "report.json").read_text())

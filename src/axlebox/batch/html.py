@@ -95,10 +95,10 @@ def _read(files: Iterable[Path], columns: Sequence[str]) -> list[dict[str, Any]]
 
     rows: list[dict[str, Any]] = []
     for f in sorted(set(files)):
-        if f.is_file():
-            table = pq.read_table(f)
-            have = [c for c in columns if c in table.column_names]
-            rows.extend(table.select(have).to_pylist())
+        if f.is_file():  # one file's reader: pq.read_table's dataset layer would import pandas
+            with pq.ParquetFile(f) as pf:
+                have = [c for c in columns if c in pf.schema_arrow.names]
+                rows.extend(pf.read(columns=have).to_pylist())
     return rows
 
 

@@ -34,7 +34,7 @@ from dataclasses import replace
 from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
@@ -47,13 +47,17 @@ from axlebox.batch.work import (
     VIZ_DIR,
     RideResult,
     RideTask,
+    check_model,
     failed_result,
     one_line,
     process_ride,
+    update_passes,
 )
 from axlebox.errors import InputError
 from axlebox.ingest.options import IngestOptions
 from axlebox.paths import check_not_inputs, clash_names, output_path
+
+T = TypeVar("T")
 
 __all__ = ["REPORT_HTML_NAME", "REPORT_NAME", "run_batch"]
 
@@ -229,6 +233,27 @@ def _watch(pid: int, fd: int | None) -> None:
     os._exit(1)
 
 
+def _forkserver() -> Any:
+    """The context of every pool of the batch: workers forked by a forkserver that imported
+    the stages once (no fork of the batch process, which may run threads)."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(
+        ["axlebox.batch.work", "axlebox.ingest", "axlebox.process", "axlebox.export"]
+    )
+    return ctx
+
+
+def _in_worker(fn: Callable[..., T], *args: Any) -> T:
+    """``fn(*args)`` in a worker of the batch's forkserver, its exceptions raised here: the
+    batch process checks the model and updates the pass tables without importing the
+    numerics the forkserver has imported anyway."""
+    with _one_thread_env(), _pool(1, _forkserver()) as pool:
+        try:
+            return pool.submit(fn, *args).result()
+        except BrokenProcessPool as err:
+            raise BatchError(f"a batch worker died running {fn.__name__}") from err
+
+
 def _pool(workers: int, ctx: Any) -> ProcessPoolExecutor:
     """The one way the batch makes a process pool: its workers die with the batch."""
     return ProcessPoolExecutor(
@@ -260,8 +285,7 @@ def _pool_steps(
     retries: int,
     work: Callable[[RideTask], RideResult],
 ) -> Iterator[RideResult]:
-    ctx = multiprocessing.get_context("forkserver")  # no fork of a process with threads
-    ctx.set_forkserver_preload(["axlebox.batch.work", "axlebox.ingest", "axlebox.process"])
+    ctx = _forkserver()
     todo = deque(range(len(tasks)))
     window = len(tasks)  # everything queued until the first break
     suspects: list[int] = []
@@ -355,7 +379,7 @@ def _effective_config(
     **values: Any,
 ) -> dict[str, Any]:
     """What the batch ran with, JSON-ready, paths absolute (for ``report.json``)."""
-    from axlebox.export.segments import DEFAULT_THRESHOLDS
+    from axlebox.export.thresholds import DEFAULT_THRESHOLDS
 
     limits = {
         b: {"std_m": th.std_m, "mean_to_peak_m": th.mean_to_peak_m}
@@ -457,7 +481,6 @@ def run_batch(
     """
     from axlebox.batch.config import thresholds_from_dict
     from axlebox.ingest import file_sha256
-    from axlebox.process.modelfile import load_model
 
     if workers is not None and workers < 1:
         raise BatchError(f"workers must be at least 1, got {workers}")
@@ -476,7 +499,7 @@ def run_batch(
     logs = list(logs)  # read twice: for the report and by the discovery
     out = Path(out_dir).resolve()
     model_path = Path(model).resolve()
-    model_file = load_model(model_path)
+    model_sha256 = _in_worker(check_model, str(model_path))  # ConfigError: no ride started
     reading = ingest if ingest is not None else IngestOptions()
     if not isinstance(reading, IngestOptions):
         raise InputError(f"ingest must be IngestOptions, got {type(reading).__name__}")
@@ -534,7 +557,7 @@ def run_batch(
         notes.extend(collisions)
         tasks, skipped, planned = [], [], set()
         for ride, name in named:
-            key = ride_key(ride.sha256, model_file.sha256, __version__, options)
+            key = ride_key(ride.sha256, model_sha256, __version__, options)
             if manifest.done(key) is not None or key in planned:  # done, or a second copy
                 skipped.append(str(ride.path))
                 continue
@@ -550,7 +573,7 @@ def run_batch(
                     name=name,
                     out_dir=str(out),
                     model_path=str(model_path),
-                    model_sha256=model_file.sha256,
+                    model_sha256=model_sha256,
                     export=export,
                     viz=viz,
                     segment_m=float(segment_m),
@@ -586,7 +609,7 @@ def run_batch(
                             sha256=ride.sha256,
                             size=ride.size,
                             mtime_ns=ride.mtime_ns,
-                            model_sha256=model_file.sha256,
+                            model_sha256=model_sha256,
                             software=__version__,
                             name=res.name,
                             status=res.status,
@@ -605,28 +628,23 @@ def run_batch(
             n_streamed = sum(1 for r in results if r.streamed_to)
             n_ok = sum(1 for r in results if r.ok)
             notes.append(f"streamed {n_streamed} of {n_ok} rides done to {viz_connect}")
-        if export:
-            from axlebox import export as export_stage
-
-            update = getattr(export_stage, "update_passes", None)
-            if callable(update) and (out / DATASETS_DIR / "rides").is_dir():
-                t_passes = time.perf_counter()
-                try:
-                    passes = update(out / DATASETS_DIR, segment_m=float(segment_m))
-                    notes.append(
-                        f"multi-pass tables: {len(passes)} files in "
-                        f"{time.perf_counter() - t_passes:.1f} s"
-                    )
-                except Exception as err:  # the rides stay done; the report says what failed
-                    failure = BatchError(f"updating the multi-pass tables failed: {one_line(err)}")
-                    failure.__cause__ = err
+        if export and (out / DATASETS_DIR / "rides").is_dir():
+            t_passes = time.perf_counter()
+            try:
+                passes = _in_worker(update_passes, str(out / DATASETS_DIR), float(segment_m))
+                notes.append(
+                    f"multi-pass tables: {passes} files in {time.perf_counter() - t_passes:.1f} s"
+                )
+            except Exception as err:  # the rides stay done; the report says what failed
+                failure = BatchError(f"updating the multi-pass tables failed: {one_line(err)}")
+                failure.__cause__ = err
         report = BatchReport(
             started=started,
             finished=_now(),
             wall_s=time.perf_counter() - t0,
             out_dir=str(out),
             model=str(model_path),
-            model_sha256=model_file.sha256,
+            model_sha256=model_sha256,
             software=__version__,
             engine=engine,
             workers=None if scheduler else n_workers,

@@ -45,8 +45,10 @@ __all__ = [
     "VIZ_DIR",
     "RideResult",
     "RideTask",
+    "check_model",
     "failed_result",
     "process_ride",
+    "update_passes",
 ]
 
 RIDES_DIR = "rides"
@@ -210,7 +212,7 @@ def _thresholds(task: RideTask) -> Any:
     """The export's thresholds: the defaults, with the task's bands replaced."""
     if not task.thresholds:
         return None
-    from axlebox.export.segments import DEFAULT_THRESHOLDS, Thresholds
+    from axlebox.export.thresholds import DEFAULT_THRESHOLDS, Thresholds
 
     th = dict(DEFAULT_THRESHOLDS)
     for band, std_m, peak_m in task.thresholds:
@@ -250,6 +252,32 @@ def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
     """Let ``write`` fill a temporary file next to ``out``, then rename it over ``out``."""
     with atomic_path(out) as tmp:
         write(tmp)
+
+
+def check_model(path: str) -> str:
+    """Load and check the model file, keep it for this worker's rides; its SHA-256.
+
+    Run in a pool worker, forked from the forkserver that has the numerics imported: the batch
+    process itself never imports them (~1 s of CPU per batch).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`axlebox.process.modelfile.load_model`.
+    """
+    from axlebox.process.modelfile import load_model
+
+    model = load_model(path)
+    _MODELS[(path, model.sha256)] = model
+    return model.sha256
+
+
+def update_passes(datasets_dir: str, segment_m: float) -> int:
+    """:func:`axlebox.export.update_passes` of the batch's datasets (in a pool worker, as
+    :func:`check_model`); the number of files written."""
+    from axlebox.export import update_passes as update
+
+    return len(update(Path(datasets_dir), segment_m=segment_m))
 
 
 def process_ride(task: RideTask) -> RideResult:

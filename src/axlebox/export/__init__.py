@@ -18,32 +18,65 @@ replaced; a different one under a taken id is refused, replaces, or is renamed
 
 Modules: ``schema`` (columns, types, units), ``dataset`` (partition paths, atomic writes;
 names by :func:`axlebox.paths.safe_name`), ``clash`` (ride ids taken by other rides),
-``samples``, ``rides``, ``segments``, ``passes``, ``write``, ``files``.
+``samples``, ``rides``, ``segments``, ``thresholds``, ``passes``, ``write``, ``files``. The
+names below are imported from their modules on first use (:mod:`axlebox.lazy`).
 """
 
-from axlebox.export.clash import ON_CONFLICT, claim_ride_id
-from axlebox.export.files import ExportedRide, export_files
-from axlebox.export.passes import Alignment, align_profiles, update_passes
-from axlebox.export.schema import (
-    ALIGNMENTS_COLUMNS,
-    PASSES_COLUMNS,
-    RIDES_COLUMNS,
-    SAMPLES_HEAD,
-    SCHEMA_VERSION,
-    SEGMENTS_COLUMNS,
-    Column,
+from typing import TYPE_CHECKING
+
+from axlebox.lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "axlebox.export.clash": ("ON_CONFLICT", "claim_ride_id"),
+        "axlebox.export.files": ("ExportedRide", "export_files"),
+        "axlebox.export.passes": ("Alignment", "align_profiles", "update_passes"),
+        "axlebox.export.schema": (
+            "ALIGNMENTS_COLUMNS",
+            "PASSES_COLUMNS",
+            "RIDES_COLUMNS",
+            "SAMPLES_HEAD",
+            "SCHEMA_VERSION",
+            "SEGMENTS_COLUMNS",
+            "Column",
+        ),
+        "axlebox.export.segments": (
+            "DX_M",
+            "MIN_BAND_COVERAGE",
+            "SegmentStats",
+            "ride_segments",
+            "segment_stats",
+        ),
+        "axlebox.export.thresholds": ("DEFAULT_THRESHOLDS", "Thresholds"),
+        "axlebox.export.write": ("DATASETS", "export_ride", "export_rides"),
+        "axlebox.paths": ("safe_name",),
+    },
 )
-from axlebox.export.segments import (
-    DEFAULT_THRESHOLDS,
-    DX_M,
-    MIN_BAND_COVERAGE,
-    SegmentStats,
-    Thresholds,
-    ride_segments,
-    segment_stats,
-)
-from axlebox.export.write import DATASETS, export_ride, export_rides
-from axlebox.paths import safe_name
+
+if TYPE_CHECKING:
+    from axlebox.export.clash import ON_CONFLICT, claim_ride_id
+    from axlebox.export.files import ExportedRide, export_files
+    from axlebox.export.passes import Alignment, align_profiles, update_passes
+    from axlebox.export.schema import (
+        ALIGNMENTS_COLUMNS,
+        PASSES_COLUMNS,
+        RIDES_COLUMNS,
+        SAMPLES_HEAD,
+        SCHEMA_VERSION,
+        SEGMENTS_COLUMNS,
+        Column,
+    )
+    from axlebox.export.segments import (
+        DX_M,
+        MIN_BAND_COVERAGE,
+        SegmentStats,
+        ride_segments,
+        segment_stats,
+    )
+    from axlebox.export.thresholds import DEFAULT_THRESHOLDS, Thresholds
+    from axlebox.export.write import DATASETS, export_ride, export_rides
+    from axlebox.paths import safe_name
 
 __all__ = [
     "ALIGNMENTS_COLUMNS",

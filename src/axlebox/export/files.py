@@ -11,7 +11,7 @@ from typing import Any
 
 from axlebox.export.clash import Claim, claim_ride_id
 from axlebox.export.passes import update_passes
-from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds
+from axlebox.export.thresholds import Thresholds, check_segment_m, check_thresholds
 from axlebox.export.write import export_ride, renamed, ride_paths
 from axlebox.ingest import load_ride
 from axlebox.paths import check_not_inputs

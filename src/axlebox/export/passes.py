@@ -49,14 +49,13 @@ from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
 from axlebox.export.schema import ALIGNMENTS_COLUMNS, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
-    DEFAULT_THRESHOLDS,
     DX_M,
     IRREGULARITY,
     band_profile,
-    check_segment_m,
     position_grid,
     profile_segments,
 )
+from axlebox.export.thresholds import DEFAULT_THRESHOLDS, check_segment_m
 from axlebox.paths import output_path, safe_name
 from axlebox.process.invert import EN13848_BANDS
 from axlebox.signals import SPEED

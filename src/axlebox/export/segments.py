@@ -30,7 +30,6 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 import pyarrow as pa
@@ -40,22 +39,23 @@ from axlebox.errors import InputError
 from axlebox.export.rides import observability
 from axlebox.export.samples import track_start
 from axlebox.export.schema import SEGMENTS_COLUMNS, arrow_schema
+from axlebox.export.thresholds import (
+    Thresholds,
+    check_segment_m,
+    check_thresholds,
+)
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, bandpass
 from axlebox.signals import SPEED
 
 __all__ = [
-    "DEFAULT_THRESHOLDS",
     "DX_M",
     "EDGE_WAVELENGTHS",
     "IRREGULARITY",
     "MIN_BAND_COVERAGE",
     "MIN_SEGMENT_COVERAGE",
     "SegmentStats",
-    "Thresholds",
     "band_profile",
-    "check_segment_m",
-    "check_thresholds",
     "position_grid",
     "profile_segments",
     "ride_segments",
@@ -72,66 +72,6 @@ MIN_BAND_COVERAGE = 0.95
 MIN_SEGMENT_COVERAGE = 0.5
 #: Reconstructed vertical irregularity columns: ``recon.<wheelset>_<rail>.irr.z``.
 IRREGULARITY = re.compile(r"recon\.(ws\d+)_(left|right)\.irr\.z")
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    """Limits of one band; a statistic strictly above its limit is flagged. ``None``: no flag.
-
-    Attributes
-    ----------
-    std_m : float or None
-        Limit of the segment standard deviation, m.
-    mean_to_peak_m : float or None
-        Limit of the mean-to-peak value, m.
-    """
-
-    std_m: float | None = None
-    mean_to_peak_m: float | None = None
-
-
-#: Placeholders in the range of EN 13848-5 alert limits for longitudinal level at
-#: 80–120 km/h; the standard's limits depend on the line speed: set your own.
-DEFAULT_THRESHOLDS: Mapping[str, Thresholds] = MappingProxyType(
-    {
-        "D1": Thresholds(std_m=2.0e-3, mean_to_peak_m=10.0e-3),
-        "D2": Thresholds(std_m=None, mean_to_peak_m=16.0e-3),
-        "D3": Thresholds(std_m=None, mean_to_peak_m=None),
-    }
-)
-
-
-def check_segment_m(segment_m: float) -> float:
-    """``segment_m`` as a float, or :class:`InputError` unless it is finite and ≥ 1 m."""
-    try:
-        value = float(segment_m)
-    except (TypeError, ValueError):
-        raise InputError(f"segment_m must be a number of metres, got {segment_m!r}") from None
-    if not (math.isfinite(value) and value >= 1.0):
-        raise InputError(f"segment_m must be a finite length of at least 1 m, got {segment_m!r}")
-    return value
-
-
-def check_thresholds(thresholds: Mapping[str, Thresholds] | None) -> Mapping[str, Thresholds]:
-    """Validated thresholds per band (``None``: :data:`DEFAULT_THRESHOLDS`)."""
-    if thresholds is None:
-        return DEFAULT_THRESHOLDS
-    if not isinstance(thresholds, Mapping):
-        raise InputError(
-            f"thresholds must map band names to Thresholds, got {type(thresholds).__name__}"
-        )
-    out = {}
-    for band, th in thresholds.items():
-        if band not in EN13848_BANDS:
-            raise InputError(f"unknown band {band!r} in thresholds; expected one of D1, D2, D3")
-        if not isinstance(th, Thresholds):
-            raise InputError(f"thresholds[{band!r}] must be Thresholds, got {th!r}")
-        for name in ("std_m", "mean_to_peak_m"):
-            v = getattr(th, name)
-            if v is not None and not (math.isfinite(v) and v > 0):
-                raise InputError(f"thresholds[{band!r}].{name} must be > 0 m or None, got {v!r}")
-        out[band] = th
-    return MappingProxyType({b: out.get(b, Thresholds()) for b in EN13848_BANDS})
 
 
 def position_grid(

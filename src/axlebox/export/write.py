@@ -12,7 +12,8 @@ from axlebox.export.clash import Claim, claim_ride_id
 from axlebox.export.dataset import ride_file, ride_id_of, ride_keys, write_ride_file
 from axlebox.export.rides import ride_row
 from axlebox.export.samples import samples_table
-from axlebox.export.segments import Thresholds, check_segment_m, check_thresholds, ride_segments
+from axlebox.export.segments import ride_segments
+from axlebox.export.thresholds import Thresholds, check_segment_m, check_thresholds
 from axlebox.ingest import RideTable
 
 __all__ = [

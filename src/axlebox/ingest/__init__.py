@@ -23,43 +23,89 @@ Modules: ``records`` and ``scan`` (MCAP records, streaming scan), ``ros2msg`` an
 (schema parsing, vectorised CDR), ``decoders`` (per-message fallbacks), ``mapping``, ``align``,
 ``table`` and ``write``, ``ride``, ``options``, ``errors``, ``policy``; ``source`` (which reader),
 ``bag`` (rosbag2 directories), ``rosbags_read`` (sqlite3 and ROS 1 through ``rosbags``),
-``digest``.
+``digest``. The names below are imported from their modules on first use
+(:mod:`axlebox.lazy`): importing one module of the package costs only what it imports.
 """
 
-from axlebox.ingest.bag import is_bag_dir
-from axlebox.ingest.digest import file_sha256
-from axlebox.ingest.errors import (
-    BagError,
-    BagMismatchError,
-    CorruptRecordError,
-    CrcMismatchError,
-    DecodeError,
-    EmptyFileError,
-    IndexMismatchError,
-    IngestError,
-    IngestWarning,
-    MissingTopicError,
-    NoSignalsError,
-    NotMcapError,
-    SchemaError,
-    TimeBaseError,
-    TruncatedFileError,
-    UnknownEncodingError,
+from typing import TYPE_CHECKING
+
+from axlebox.lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "axlebox.ingest.bag": ("is_bag_dir",),
+        "axlebox.ingest.digest": ("file_sha256",),
+        "axlebox.ingest.errors": (
+            "BagError",
+            "BagMismatchError",
+            "CorruptRecordError",
+            "CrcMismatchError",
+            "DecodeError",
+            "EmptyFileError",
+            "IndexMismatchError",
+            "IngestError",
+            "IngestWarning",
+            "MissingTopicError",
+            "NoSignalsError",
+            "NotMcapError",
+            "SchemaError",
+            "TimeBaseError",
+            "TruncatedFileError",
+            "UnknownEncodingError",
+        ),
+        "axlebox.ingest.extract": ("ChannelData", "DecodedFile", "decode_file"),
+        "axlebox.ingest.load": ("load_ride",),
+        "axlebox.ingest.mapping": ("Mapping", "SignalSpec", "default_mapping", "load_mapping"),
+        "axlebox.ingest.options": ("DEFAULT_MAX_GAP_S", "IngestOptions"),
+        "axlebox.ingest.ride": ("IngestedFile", "ingest_file", "read_ride"),
+        "axlebox.ingest.source": (
+            "LOG_SUFFIXES",
+            "decode_source",
+            "ride_stem",
+            "source_files",
+            "source_sha256",
+        ),
+        "axlebox.ingest.table": ("METADATA_KEY", "RideTable"),
+        "axlebox.ingest.write": ("read_ride_table", "write_ride_table"),
+    },
 )
-from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
-from axlebox.ingest.load import load_ride
-from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
-from axlebox.ingest.options import IngestOptions
-from axlebox.ingest.ride import DEFAULT_MAX_GAP_S, IngestedFile, ingest_file, read_ride
-from axlebox.ingest.source import (
-    LOG_SUFFIXES,
-    decode_source,
-    ride_stem,
-    source_files,
-    source_sha256,
-)
-from axlebox.ingest.table import METADATA_KEY, RideTable
-from axlebox.ingest.write import read_ride_table, write_ride_table
+
+if TYPE_CHECKING:
+    from axlebox.ingest.bag import is_bag_dir
+    from axlebox.ingest.digest import file_sha256
+    from axlebox.ingest.errors import (
+        BagError,
+        BagMismatchError,
+        CorruptRecordError,
+        CrcMismatchError,
+        DecodeError,
+        EmptyFileError,
+        IndexMismatchError,
+        IngestError,
+        IngestWarning,
+        MissingTopicError,
+        NoSignalsError,
+        NotMcapError,
+        SchemaError,
+        TimeBaseError,
+        TruncatedFileError,
+        UnknownEncodingError,
+    )
+    from axlebox.ingest.extract import ChannelData, DecodedFile, decode_file
+    from axlebox.ingest.load import load_ride
+    from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
+    from axlebox.ingest.options import DEFAULT_MAX_GAP_S, IngestOptions
+    from axlebox.ingest.ride import IngestedFile, ingest_file, read_ride
+    from axlebox.ingest.source import (
+        LOG_SUFFIXES,
+        decode_source,
+        ride_stem,
+        source_files,
+        source_sha256,
+    )
+    from axlebox.ingest.table import METADATA_KEY, RideTable
+    from axlebox.ingest.write import read_ride_table, write_ride_table
 
 __all__ = [
     "DEFAULT_MAX_GAP_S",

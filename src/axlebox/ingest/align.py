@@ -52,10 +52,10 @@ import numba
 import numpy as np
 
 from axlebox.errors import InputError
+from axlebox.ingest.options import TIME_SOURCES
 
 __all__ = [
     "CLOCK_JUMP_S",
-    "TIME_SOURCES",
     "ChannelTiming",
     "Grid",
     "choose_times",
@@ -66,7 +66,6 @@ __all__ = [
     "timing",
 ]
 
-TIME_SOURCES = ("header", "publish_time", "log_time")
 #: A step of more than this in (chosen time − log time) counts as a clock jump.
 CLOCK_JUMP_S = 0.1
 #: A sample whose offset to the recorder's clock differs from the channel's median offset by

@@ -51,15 +51,17 @@ from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path, PurePath
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from axlebox.ingest.digest import combined_sha256, file_sha256
 from axlebox.ingest.errors import BagError, BagMismatchError, EmptyFileError, TruncatedFileError
-from axlebox.ingest.extract import ChannelData, DecodedFile, UnmappedTopic, decode_file
 from axlebox.ingest.mapping import Mapping
 from axlebox.ingest.policy import Policy
+
+if TYPE_CHECKING:  # decoding imports the numba kernels: only where a bag is read
+    from axlebox.ingest.extract import ChannelData, DecodedFile
 
 __all__ = [
     "METADATA_FILE",
@@ -280,6 +282,8 @@ def _decode_part(
     verify_crc: bool,
     policy: Policy,
 ) -> DecodedFile:
+    from axlebox.ingest.extract import decode_file
+
     if info.storage == "sqlite3":
         from axlebox.ingest.rosbags_read import decode_db3
 
@@ -400,6 +404,8 @@ def _check_times(info: BagInfo, parts: list[tuple[BagFile, DecodedFile]], policy
 
 def _join(topic: str, pieces: list[tuple[Path, ChannelData]], policy: Policy) -> ChannelData:
     """One topic's channels of consecutive files, end to end (module docstring)."""
+    from axlebox.ingest.extract import ChannelData
+
     first = pieces[0][1]
     same: list[tuple[Path, ChannelData]] = []
     for p, c in pieces:
@@ -466,6 +472,8 @@ def _join(topic: str, pieces: list[tuple[Path, ChannelData]], policy: Policy) ->
 def _merge(
     info: BagInfo, parts: list[tuple[BagFile, DecodedFile]], policy: Policy, sha256: str
 ) -> DecodedFile:
+    from axlebox.ingest.extract import DecodedFile, UnmappedTopic
+
     by_topic: dict[str, list[tuple[Path, ChannelData]]] = {}
     unmapped: dict[str, UnmappedTopic] = {}
     metadata: dict[str, Any] = {}

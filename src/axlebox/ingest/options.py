@@ -16,11 +16,14 @@ from pathlib import Path
 from typing import Any, Self
 
 from axlebox.errors import ConfigError, InputError
-from axlebox.ingest.align import TIME_SOURCES
 from axlebox.ingest.mapping import Mapping, default_mapping, load_mapping
-from axlebox.ingest.ride import DEFAULT_MAX_GAP_S
 
-__all__ = ["DEFAULT_RATE_HZ", "IngestOptions"]
+__all__ = ["DEFAULT_MAX_GAP_S", "DEFAULT_RATE_HZ", "TIME_SOURCES", "IngestOptions"]
+
+#: Which time stamps the samples (:mod:`axlebox.ingest.align`)
+TIME_SOURCES = ("header", "publish_time", "log_time")
+#: Default gap limit (s): 7.5 samples at 150 Hz; see :mod:`axlebox.ingest.align`.
+DEFAULT_MAX_GAP_S = 0.05
 
 #: Default grid rate (Hz): the sensors' nominal rate.
 DEFAULT_RATE_HZ = 150.0

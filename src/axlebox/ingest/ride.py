@@ -19,7 +19,6 @@ from axlebox import __version__
 from axlebox.errors import InputError
 from axlebox.ingest.align import (
     GAP_PERIODS,
-    TIME_SOURCES,
     choose_times,
     integrate_distance,
     interpolate_many,
@@ -35,16 +34,15 @@ from axlebox.ingest.errors import (
 )
 from axlebox.ingest.extract import DecodedFile
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
+from axlebox.ingest.options import DEFAULT_MAX_GAP_S, TIME_SOURCES
 from axlebox.ingest.policy import Policy
 from axlebox.ingest.source import decode_source, ride_stem
 from axlebox.ingest.table import SCHEMA_NAME, SCHEMA_VERSION, TIME_UNIT, RideTable
 from axlebox.ingest.write import write_ride_table
 from axlebox.signals import SPEED
 
-__all__ = ["DEFAULT_MAX_GAP_S", "IngestedFile", "file_sha256", "ingest_file", "read_ride"]
+__all__ = ["IngestedFile", "file_sha256", "ingest_file", "read_ride"]
 
-#: Default gap limit (s): 7.5 samples at 150 Hz; see :mod:`axlebox.ingest.align`.
-DEFAULT_MAX_GAP_S = 0.05
 #: Longest ride accepted (s); beyond this the clocks are wrong, not the ride long.
 DEFAULT_MAX_SPAN_S = 2 * 86400.0
 

@@ -16,13 +16,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from axlebox.ingest.bag import METADATA_FILE, bag_files, bag_sha256, decode_bag, read_bag_info
 from axlebox.ingest.digest import file_sha256
 from axlebox.ingest.errors import IngestError
-from axlebox.ingest.extract import DecodedFile, decode_file
 from axlebox.ingest.mapping import Mapping
 from axlebox.ingest.policy import Policy
+
+if TYPE_CHECKING:  # decoding imports the numba kernels: only where a log is read
+    from axlebox.ingest.extract import DecodedFile
 
 __all__ = ["LOG_SUFFIXES", "decode_source", "ride_stem", "source_files", "source_sha256"]
 
@@ -100,6 +103,8 @@ def decode_source(
         from axlebox.ingest.rosbags_read import decode_ros1_bag
 
         return decode_ros1_bag(p, mapping=mapping, fast=fast, policy=policy)
+    from axlebox.ingest.extract import decode_file
+
     return decode_file(
         p, mapping=mapping, fast=fast, verify_crc=verify_crc, policy=policy, progress=progress
     )
