@@ -91,14 +91,14 @@ def _e(value: object) -> str:
 
 
 def _read(files: Iterable[Path], columns: Sequence[str]) -> list[dict[str, Any]]:
-    import pyarrow.parquet as pq
+    from axlebox.parquet import read_parquet_file
 
     rows: list[dict[str, Any]] = []
     for f in sorted(set(files)):
-        if f.is_file():  # one file's reader: pq.read_table's dataset layer would import pandas
-            with pq.ParquetFile(f) as pf:
-                have = [c for c in columns if c in pf.schema_arrow.names]
-                rows.extend(pf.read(columns=have).to_pylist())
+        if f.is_file():
+            table = read_parquet_file(f)
+            have = [c for c in columns if c in table.column_names]
+            rows.extend(table.select(have).to_pylist())
     return rows
 
 

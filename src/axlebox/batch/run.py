@@ -233,13 +233,22 @@ def _watch(pid: int, fd: int | None) -> None:
     os._exit(1)
 
 
+#: What the forkserver imports once for every worker: the modules of each stage (not only the
+#: packages, which import their names on first use)
+_PRELOAD = [
+    "axlebox.batch.work",
+    "axlebox.ingest.ride",
+    "axlebox.process.modelfile",
+    "axlebox.process.reconstruct",
+    "axlebox.export.write",
+]
+
+
 def _forkserver() -> Any:
     """The context of every pool of the batch: workers forked by a forkserver that imported
     the stages once (no fork of the batch process, which may run threads)."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(
-        ["axlebox.batch.work", "axlebox.ingest", "axlebox.process", "axlebox.export"]
-    )
+    ctx.set_forkserver_preload(_PRELOAD)
     return ctx
 
 

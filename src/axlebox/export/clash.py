@@ -26,11 +26,10 @@ from collections.abc import MutableMapping
 from dataclasses import dataclass
 from os import PathLike
 
-import pyarrow.parquet as pq
-
 from axlebox.errors import ClashError, InputError
 from axlebox.export.dataset import ride_file, ride_keys
 from axlebox.ingest import RideTable
+from axlebox.parquet import read_parquet_file
 from axlebox.paths import clash_names, safe_name
 
 __all__ = ["ON_CONFLICT", "Claim", "claim_ride_id", "recorded_source"]
@@ -62,7 +61,7 @@ def recorded_source(dataset_dir: str | PathLike[str], vehicle: str, ride: str) -
     probe = ride_file(dataset_dir, "rides", vehicle=vehicle, date="2000-01-01", ride=ride)
     for path in sorted(probe.parent.parent.glob(f"date=*/{probe.name}")):
         try:
-            rows = pq.read_table(path, columns=["source_sha256", "source_file"]).to_pylist()
+            rows = read_parquet_file(path, ["source_sha256", "source_file"]).to_pylist()
         except Exception:  # unreadable or of another layout: taken, by nobody we can name
             return Claim(None, str(path))
         for row in rows:

@@ -56,6 +56,7 @@ from axlebox.export.segments import (
     profile_segments,
 )
 from axlebox.export.thresholds import DEFAULT_THRESHOLDS, check_segment_m
+from axlebox.parquet import read_parquet_file
 from axlebox.paths import output_path, safe_name
 from axlebox.process.invert import EN13848_BANDS
 from axlebox.signals import SPEED
@@ -279,7 +280,7 @@ def _read_pass(ride: dict[str, Any], samples: Path) -> _Pass | None:
     cols = ["time", "distance", *names]
     if SPEED in schema.names:
         cols.append(SPEED)
-    t = pq.read_table(samples, columns=cols)
+    t = read_parquet_file(samples, cols)
     profiles = {}
     for name in names:
         col = t.column(name)

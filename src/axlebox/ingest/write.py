@@ -11,6 +11,7 @@ import pyarrow.parquet as pq
 from axlebox.atomic import atomic_write
 from axlebox.ingest.errors import IngestError
 from axlebox.ingest.table import RideTable
+from axlebox.parquet import read_parquet_file
 
 __all__ = ["ROW_GROUP_ROWS", "read_ride_table", "write_ride_table"]
 
@@ -46,7 +47,7 @@ def read_ride_table(path: str | PathLike[str]) -> RideTable:
     """
     p = Path(path)
     try:
-        arrow = pq.read_table(p, partitioning=None)  # a file, not a dataset: no hive columns
+        arrow = read_parquet_file(p)
     except FileNotFoundError as err:
         raise IngestError(p, "file not found") from err
     except (pa.ArrowInvalid, OSError) as err:
