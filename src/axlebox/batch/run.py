@@ -234,13 +234,15 @@ def _watch(pid: int, fd: int | None) -> None:
 
 
 #: What the forkserver imports once for every worker: the modules of each stage (not only the
-#: packages, which import their names on first use)
+#: packages, which import their names on first use), and pandas, which pyarrow imports at a
+#: worker's first Arrow array when it is installed (0.25 s; skipped where it is not)
 _PRELOAD = [
     "axlebox.batch.work",
     "axlebox.ingest.ride",
     "axlebox.process.modelfile",
     "axlebox.process.reconstruct",
     "axlebox.export.write",
+    "pandas",
 ]
 
 
