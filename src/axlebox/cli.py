@@ -952,7 +952,11 @@ def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
     type=click.Path(dir_okay=False, path_type=Path),
     help="TOML configuration file (keys below); flags given here override it.",
 )
-@_model("Model file from `axlebox fit`.")
+@_model(
+    "Model file from `axlebox fit`; repeat it for one model per build or load state (each "
+    "ride goes through the first whose identification domain holds it, else the first).",
+    multiple=True,
+)
 @_out_dir(
     "Output directory: datasets/, viz/, manifest.jsonl, report.json, report.html.",
     required=False,
@@ -988,7 +992,7 @@ def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
 def batch(
     logs: tuple[str, ...],
     config_file: Path | None,
-    model_file: Path | None,
+    model_file: tuple[Path, ...],
     out_dir: Path | None,
     workers: int | None,
     scheduler: str | None,
@@ -1068,7 +1072,7 @@ def batch(
             raise click.UsageError(
                 f"Missing {what}: give it here or as {field!r} in {config_file}", ctx=ctx
             )
-    assert config.model is not None and config.out is not None
+    assert config.model and config.out is not None
     t_start = time.perf_counter()
 
     def progress(total: int) -> _progress:

@@ -47,7 +47,7 @@ std_m = 0.003
     base = p.parent.resolve()
     assert config == BatchConfig(
         logs=(str(base / "logs"), "/abs/logs", str(base / "more/*.mcap")),
-        model=base / "model.json",
+        model=(base / "model.json",),
         out=base / "../out",
         workers=3,
         scheduler="tcp://head:8786",
@@ -86,7 +86,8 @@ def test_an_empty_file_is_all_defaults(tmp_path: Path) -> None:
         ("viz = 1", "viz must be true or false, got 1"),
         ("logs = []", "logs must be a path or a list of paths, got []"),
         ("logs = [3]", "logs must be a path or a list of paths, got [3]"),
-        ("model = 3", "model must be a path string, got 3"),
+        ("model = 3", "model must be a path or a list of paths, got 3"),
+        ("model = []", "model must be a path or a list of paths, got []"),
         ("segment_m = 0.5", "segment_m must be a number from 1 to 100000 m, got 0.5"),
         ("segment_m = nan", "segment_m must be a number from 1 to 100000 m, got nan"),
         ("scheduler = ''", "scheduler must be an address string, got ''"),

@@ -595,15 +595,14 @@ def test_kill_9_of_the_batch_takes_its_forkserver_and_workers_with_it(
     family: set[int] = set()
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:  # until the forkserver has forked a worker
+        while time.monotonic() < deadline:  # until the forkserver has forked the ride workers
             family = _descendants(proc.pid)
-            if len(family - set(_children().get(proc.pid, []))) >= 1:
+            if len(family - set(_children().get(proc.pid, []))) >= 2:
                 break
             time.sleep(0.05)
         assert proc.poll() is None, "the batch ended before it could be killed"
-        time.sleep(0.5)
         family = _descendants(proc.pid)
-        assert len(family) >= 3  # resource tracker, forkserver, workers
+        assert len(family) >= 4  # resource tracker, forkserver, two workers
         os.kill(proc.pid, signal.SIGKILL)  # the batch alone, as the OOM killer would
         proc.wait()
         deadline = time.monotonic() + 10

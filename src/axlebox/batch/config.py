@@ -3,7 +3,7 @@
 A TOML file with any of these keys (every one optional; command-line flags override them)::
 
     logs = ["/data/logs", "extra/*.mcap"]   # files, directories, globs
-    model = "model.json"
+    model = "model.json"                    # or one per build: ["empty.json", "loaded.json"]
     out = "/data/axlebox"
     workers = 16                            # local worker processes
     scheduler = "tcp://head:8786"           # a Dask scheduler instead
@@ -64,7 +64,7 @@ class BatchConfig:
     """
 
     logs: tuple[str, ...] = ()
-    model: Path | None = None
+    model: tuple[Path, ...] = ()
     out: Path | None = None
     workers: int | None = None
     scheduler: str | None = None
@@ -135,7 +135,16 @@ def _check(doc: Mapping[str, Any], where: str, base: Path) -> dict[str, Any]:
             ):
                 raise ConfigError(f"{where}: logs must be a path or a list of paths, got {v!r}")
             values[key] = tuple(str(_path(x, key, where, base)) for x in items)
-        elif key in ("model", "out"):
+        elif key == "model":
+            items = [v] if isinstance(v, str) else v
+            if (
+                not isinstance(items, list)
+                or not items
+                or not all(isinstance(x, str) and x for x in items)
+            ):
+                raise ConfigError(f"{where}: model must be a path or a list of paths, got {v!r}")
+            values[key] = tuple(_path(x, key, where, base) for x in items)
+        elif key == "out":
             values[key] = _path(v, key, where, base)
         elif key == "workers":
             low, high = WORKERS_RANGE

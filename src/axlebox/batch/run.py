@@ -98,7 +98,7 @@ def _check_tree(out: Path) -> None:
             raise BatchError(str(err)) from None
 
 
-def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], model: Path) -> None:
+def _check_inputs(out: Path, tasks: Sequence[RideTask], inputs: Sequence[Path]) -> None:
     """No output of the batch over one of its inputs (:func:`axlebox.paths.check_not_inputs`;
     the datasets' files are checked by the export, per ride)."""
     outputs = [out / MANIFEST_NAME, out / REPORT_NAME, out / REPORT_HTML_NAME]
@@ -108,7 +108,7 @@ def _check_inputs(out: Path, tasks: Sequence[RideTask], logs: Sequence[Path], mo
         if t.viz:
             outputs.append(out / VIZ_DIR / f"{t.name}.rrd")
     try:
-        check_not_inputs(outputs, [*logs, model])
+        check_not_inputs(outputs, inputs)
     except InputError as err:
         raise BatchError(str(err)) from None
 
@@ -408,7 +408,7 @@ def _effective_config(
 
 def run_batch(
     logs: Iterable[str | PathLike[str]],
-    model: str | PathLike[str],
+    model: str | PathLike[str] | Sequence[str | PathLike[str]],
     out_dir: str | PathLike[str],
     *,
     workers: int | None = None,
@@ -432,8 +432,11 @@ def run_batch(
     ----------
     logs : iterable of path-like or str
         Files, directories (recursive) and globs of ``.mcap`` ride logs.
-    model : path-like
-        Model file from ``axlebox fit``.
+    model : path-like, or a sequence of them
+        Model file from ``axlebox fit``; or several (one per build or load state, e.g. an
+        empty and a loaded wagon), each ride reconstructed by the first whose identification
+        domain holds it, else by the first (:func:`axlebox.process.reconstruct.choose_model`;
+        ``RideResult.model_sha256`` says which).
     out_dir : path-like
         Output directory (created): ``datasets/``, ``viz/``, ``manifest.jsonl``,
         ``report.json`` and ``report.html``; ``rides/`` only with ``export=False``
@@ -509,8 +512,14 @@ def run_batch(
     started = _now()
     logs = list(logs)  # read twice: for the report and by the discovery
     out = Path(out_dir).resolve()
-    model_path = Path(model).resolve()
-    model_sha256 = _in_worker(check_model, str(model_path))  # ConfigError: no ride started
+    model_paths = [
+        Path(m).resolve() for m in ([model] if isinstance(model, str | PathLike) else model)
+    ]
+    if not model_paths or len(set(model_paths)) < len(model_paths):
+        raise BatchError(f"give one model file or several different ones, got {model!r}")
+    # ConfigError: no ride started
+    model_shas = [_in_worker(check_model, str(p)) for p in model_paths]
+    model_path, model_sha256 = model_paths[0], "+".join(model_shas)  # one model: its hash
     reading = ingest if ingest is not None else IngestOptions()
     if not isinstance(reading, IngestOptions):
         raise InputError(f"ingest must be IngestOptions, got {type(reading).__name__}")
@@ -532,7 +541,7 @@ def run_batch(
         options["thresholds"] = [list(b) for b in bands]
     config = _effective_config(
         logs=logs,
-        model=model_path,
+        model=[str(p) for p in model_paths] if len(model_paths) > 1 else model_path,
         out=out,
         workers=None if scheduler else n_workers,
         scheduler=scheduler,
@@ -584,7 +593,10 @@ def run_batch(
                     name=name,
                     out_dir=str(out),
                     model_path=str(model_path),
-                    model_sha256=model_sha256,
+                    model_sha256=model_shas[0],
+                    alternatives=tuple(
+                        (str(p), s) for p, s in zip(model_paths[1:], model_shas[1:], strict=True)
+                    ),
                     export=export,
                     viz=viz,
                     segment_m=float(segment_m),
@@ -597,7 +609,7 @@ def run_batch(
         inputs = [*(r.path for r in rides), *(u.path for u in unreadable)]
         if reading.mapping is not None:
             inputs.append(reading.mapping)
-        _check_inputs(out, tasks, inputs, model_path)
+        _check_inputs(out, tasks, [*inputs, *model_paths])
         with manifest.open(redo=planned):
             stat = {str(r.path): r for r in rides}
             results: list[RideResult] = [
@@ -654,7 +666,7 @@ def run_batch(
             finished=_now(),
             wall_s=time.perf_counter() - t0,
             out_dir=str(out),
-            model=str(model_path),
+            model=", ".join(str(p) for p in model_paths),
             model_sha256=model_sha256,
             software=__version__,
             engine=engine,

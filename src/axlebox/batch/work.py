@@ -65,7 +65,9 @@ class RideTask:
     ``out_dir``, ``model_path`` and the mapping file of ``ingest`` must be reachable from the
     worker (a shared filesystem on a cluster); ``mapping_sha256`` is the mapping file's hash
     when the batch started. ``thresholds``: ``(band, std_m, mean_to_peak_m)`` per band that
-    differs from the export's defaults.
+    differs from the export's defaults. ``alternatives``: further models ``(path, sha256)``;
+    the ride goes through the first of the model and them whose identification domain holds
+    it (:func:`axlebox.process.reconstruct.choose_model`).
     """
 
     source: str
@@ -85,6 +87,7 @@ class RideTask:
     ingest: IngestOptions = field(default_factory=IngestOptions)
     mapping_sha256: str | None = None
     thresholds: tuple[tuple[str, float | None, float | None], ...] = ()
+    alternatives: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,8 @@ class RideResult:
         ``host:pid`` that did the work; ``peak_rss_mb`` its peak resident memory so far.
     streamed_to : str or None
         The Rerun viewer URL the recording was streamed to (``viz_connect``), if it was.
+    model_sha256 : str
+        The model file the ride was reconstructed with (of several: the one chosen).
     """
 
     key: str
@@ -126,6 +131,7 @@ class RideResult:
     peak_rss_mb: float = 0.0
     outside_domain: tuple[str, ...] = ()  # targets whose identification domain the ride leaves
     streamed_to: str | None = None
+    model_sha256: str = ""
 
     @property
     def ok(self) -> bool:
@@ -149,6 +155,7 @@ class RideResult:
             "peak_rss_mb": self.peak_rss_mb,
             "outside_domain": list(self.outside_domain),
             "streamed_to": self.streamed_to,
+            "model_sha256": self.model_sha256,
         }
 
 
@@ -296,7 +303,7 @@ def process_ride(task: RideTask) -> RideResult:
     """
     from axlebox.errors import DataError
     from axlebox.ingest import read_ride, write_ride_table
-    from axlebox.process.reconstruct import reconstruct_ride
+    from axlebox.process.reconstruct import choose_model, reconstruct_ride
 
     clock = _Clock()
     out = Path(task.out_dir)
@@ -320,7 +327,11 @@ def process_ride(task: RideTask) -> RideResult:
             meta.update(vehicle=task.vehicle, ride_id=task.ride_id, batch_date=task.date)
             table = replace(table, meta=MappingProxyType(meta))
             with clock.stage("reconstruct"):
+                if task.alternatives:
+                    others = [_model(path, sha) for path, sha in task.alternatives]
+                    model = choose_model(table, [model, *others])
                 table = reconstruct_ride(table, model)
+            used = str(model.sha256)
             domain = table.reconstruction.get("domain") or {}
             outside = tuple(name for name, d in domain.items() if not d["inside"])
             if not task.export:  # else the samples file is the reconstruction table
@@ -381,6 +392,7 @@ def process_ride(task: RideTask) -> RideResult:
         peak_rss_mb=_peak_rss_mb(),
         outside_domain=outside,
         streamed_to=streamed,
+        model_sha256=used,
     )
 
 

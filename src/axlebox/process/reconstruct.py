@@ -50,6 +50,7 @@ from axlebox.vehicle import Vehicle
 
 __all__ = [
     "TargetScore",
+    "choose_model",
     "reconstruct_ride",
     "reconstruct_targets",
     "results_table",
@@ -231,6 +232,26 @@ def reconstruct_ride(
         }
     }
     return with_signals(table, {}, meta=meta)
+
+
+def choose_model(table: RideTable, models: Sequence[ModelFile]) -> ModelFile:
+    """The first of ``models`` whose identification domain holds the ride for every target
+    (:func:`~axlebox.process.domain.check_domain`: speeds, build and load, vibration levels);
+    else the first, whose reconstruction then says it is outside.
+
+    One model per build or load state (an empty and a loaded wagon, fitted each on its own
+    rides) and every ride reconstructed by the one it was identified for: a model holds on its
+    own build, not on another's (``bench/bench_force_share.py``).
+    """
+    if not models:
+        raise InputError("choose_model needs at least one model")
+    for model in models:
+        if not model.domain:
+            continue  # a model file without a domain says nothing about the ride
+        targets = {t.name: t.needs for t in model.targets}
+        if all(d["inside"] for d in check_domain(table, model.domain, targets).values()):
+            return model
+    return models[0]
 
 
 @dataclass(frozen=True)
