@@ -844,7 +844,12 @@ def fit(
 
 @cli.command()
 @_RIDES
-@_model("Model file from `axlebox fit`.", required=True)
+@_model(
+    "Model file from `axlebox fit`; repeat it for one model per build or load state (each "
+    "ride goes through the first whose identification domain holds it, else the first).",
+    required=True,
+    multiple=True,
+)
 @_out_dir("Directory for the reconstruction tables (Parquet).")
 @_STATICS_VEHICLE
 @ingest_options
@@ -852,7 +857,7 @@ def fit(
 @_verbosity_options
 def reconstruct(
     rides: tuple[Path, ...],
-    model_file: Path,
+    model_file: tuple[Path, ...],
     out_dir: Path,
     vehicle_file: Path | None,
     ingest: IngestOptions,

@@ -57,3 +57,15 @@ def test_the_same_model_twice_is_refused(builds, tmp_path) -> None:
 
     with pytest.raises(BatchError, match="several different ones"):
         run_batch([builds["logs"]], [builds["empty"], builds["empty"]], tmp_path / "out")
+
+
+def test_reconstruct_files_chooses_the_same_way(builds, tmp_path) -> None:
+    from axlebox.process.pipeline import reconstruct_files
+
+    empty, loaded = (load_model(builds[n]).sha256 for n in ("empty", "loaded"))
+    rides = sorted(builds["logs"].rglob("*.mcap"))
+    done = reconstruct_files(rides, [builds["empty"], builds["loaded"]], tmp_path / "recon")
+    assert {d.source.parent.name: d.model_sha256 for d in done} == {
+        "empty": empty,
+        "loaded": loaded,
+    }

@@ -19,7 +19,7 @@ from axlebox.ingest import RideTable, load_ride, write_ride_table
 from axlebox.process.fit import FitOptions, fit_targets
 from axlebox.process.measured import with_measured_forces
 from axlebox.process.modelfile import ModelFile, load_model, save_model
-from axlebox.process.reconstruct import TargetScore, reconstruct_ride, score_ride
+from axlebox.process.reconstruct import TargetScore, choose_model, reconstruct_ride, score_ride
 from axlebox.vehicle import Vehicle
 
 __all__ = ["ReconstructedRide", "fit_files", "load_rides", "reconstruct_files"]
@@ -118,13 +118,15 @@ def fit_files(
 
 @dataclass(frozen=True)
 class ReconstructedRide:
-    """One reconstructed ride: where it was written and its scores (when it has references)."""
+    """One reconstructed ride: where it was written, its scores (when it has references) and
+    the model file that reconstructed it (of several: the one chosen)."""
 
     source: Path
     output: Path
     ride_id: str
     scores: tuple[TargetScore, ...]
     observable: str
+    model_sha256: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -133,13 +135,14 @@ class ReconstructedRide:
             "output": str(self.output),
             "ride_id": self.ride_id,
             "observable": self.observable,
+            "model_sha256": self.model_sha256,
             "scores": [dataclasses.asdict(s) for s in self.scores],
         }
 
 
 def reconstruct_files(
     paths: Sequence[str | PathLike[str]],
-    model_path: str | PathLike[str],
+    model_path: str | PathLike[str] | Sequence[str | PathLike[str]],
     out_dir: str | PathLike[str],
     *,
     progress: Callable[[str], None] | None = None,
@@ -157,7 +160,9 @@ def reconstruct_files(
     paths
         Ride tables or ride logs (:func:`axlebox.ingest.load_ride`).
     model_path
-        Model file from ``axlebox fit``.
+        Model file from ``axlebox fit``; or several (one per build or load state), each ride
+        reconstructed by the first whose identification domain holds it, else by the first
+        (:func:`~axlebox.process.reconstruct.choose_model`).
     out_dir
         Directory of the reconstruction tables (created).
     progress
@@ -181,7 +186,10 @@ def reconstruct_files(
     ConfigError
         A missing or invalid model file.
     """
-    model = load_model(model_path)
+    paths_of_models = [model_path] if isinstance(model_path, str | PathLike) else model_path
+    models = [load_model(m) for m in paths_of_models]
+    if not models:
+        raise InputError("give at least one model file")
     out = Path(out_dir)
     stems: dict[str, Path] = {}
     for p in paths:
@@ -201,7 +209,9 @@ def reconstruct_files(
     done = []
     for p in paths:
         src = Path(p)
-        table = reconstruct_ride(load_ride(src, **ingest_options), model, vehicle=vehicle)
+        ride = load_ride(src, **ingest_options)
+        model = choose_model(ride, models)
+        table = reconstruct_ride(ride, model, vehicle=vehicle)
         target = write_ride_table(table, out / f"{src.stem}.parquet")
         obs = table.reconstruction["observable"]
         done.append(
@@ -211,6 +221,7 @@ def reconstruct_files(
                 table.ride_id or src.stem,
                 tuple(score_ride(table)),
                 obs["text"] if obs else "",
+                model.sha256,
             )
         )
         if progress:
