@@ -262,7 +262,7 @@ def _write_atomic(write: Callable[[Path], Any], out: Path) -> None:
 
 
 def check_model(path: str) -> str:
-    """Load and check the model file, keep it for this worker's rides; its SHA-256.
+    """Load and check the model file; its SHA-256.
 
     Run in a pool worker, forked from the forkserver that has the numerics imported: the batch
     process itself never imports them (~1 s of CPU per batch).
@@ -274,9 +274,7 @@ def check_model(path: str) -> str:
     """
     from axlebox.process.modelfile import load_model
 
-    model = load_model(path)
-    _MODELS[(path, model.sha256)] = model
-    return model.sha256
+    return load_model(path).sha256
 
 
 def update_passes(datasets_dir: str, segment_m: float) -> int:
