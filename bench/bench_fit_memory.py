@@ -1,10 +1,11 @@
 """Peak memory of a fit against the length of its identification rides (issue 16).
 
 One log (e.g. the 10 min ride of ``bench_cost``) cut into ``--parts`` rides of equal length,
-then ``fit_targets`` of ``ws1_left.force.z`` with one method and no blends; the process's peak
+then ``fit_targets`` of one target (``--target``, default ``ws1_left.force.z``) with one method
+and no blends; the process's peak
 resident set (``VmHWM``, reset after loading) and the fit's wall time.
 
-Run: ``.venv/bin/python -m bench.bench_fit_memory LOG [--parts 3] [--method narx]``
+Run: ``.venv/bin/python -m bench.bench_fit_memory LOG [--parts 3] [--method narx] [--target T]``
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def main() -> None:
     ap.add_argument("log")
     ap.add_argument("--parts", type=int, default=3)
     ap.add_argument("--method", default="narx")
+    ap.add_argument("--target", default="ws1_left.force.z")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     (table,) = load_rides([args.log])
@@ -34,14 +36,16 @@ def main() -> None:
     Path("/proc/self/clear_refs").write_text("5")  # VmHWM := VmRSS
     t0 = time.perf_counter()
     opts = FitOptions(methods=(args.method,), blend=False)
-    fit_targets(rides, ["ws1_left.force.z"], options=opts)
+    fit_targets(rides, [args.target], options=opts)
     wall = time.perf_counter() - t0
     peak = next(
         int(line.split()[1]) / 1024
         for line in Path("/proc/self/status").read_text().splitlines()
         if line.startswith("VmHWM:")
     )
-    print(f"| {args.method} | {args.parts} × {n} rows | {peak:.0f} MB | {wall:.0f} s |")
+    print(
+        f"| {args.method}, {args.target} | {args.parts} × {n} rows | {peak:.0f} MB | {wall:.0f} s |"
+    )
 
 
 if __name__ == "__main__":

@@ -83,6 +83,16 @@ class RideStats:
     ku2: Mapping[str, float]
 
 
+def _column_squares(x: FloatArray, columns: int = 64) -> FloatArray:
+    """``(x * x).sum(axis=0)``, a few columns at a time (no second copy of a feature matrix;
+    the same sums: the reduction runs down each column alike)."""
+    out = np.empty(x.shape[1])
+    for j in range(0, x.shape[1], columns):
+        block = x[:, j : j + columns]
+        out[j : j + columns] = (block * block).sum(axis=0)
+    return out
+
+
 def ride_stats(
     features: FloatArray,
     targets: Mapping[str, tuple[FloatArray, NDArray[np.bool_]]],
@@ -130,7 +140,7 @@ def ride_stats(
     return RideStats(
         gram,
         features.sum(axis=0),
-        (features * features).sum(axis=0),
+        _column_squares(features),
         n,
         rhs,
         usum,

@@ -111,7 +111,19 @@ def d1_band(table: RideTable) -> tuple[float, float] | None:
     return band if band[0] < band[1] else None
 
 
+#: Columns per zero-phase filter call of :func:`bandpass_rows`: its padded copies stay a few
+#: columns wide, not a feature matrix's (each column is filtered on its own either way)
+_BAND_COLUMNS = 64
+
+
 def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
-    """:func:`~axlebox.process.invert.bandpass` along the first axis (every column at once)."""
+    """:func:`~axlebox.process.invert.bandpass` along the first axis, a few columns per call
+    (the numbers of one call for all)."""
     sos = butter_sos(4, band, "bandpass", fs)
-    return np.asarray(signal.sosfiltfilt(sos, x, axis=0))
+    if x.ndim == 1:
+        return np.asarray(signal.sosfiltfilt(sos, x))
+    out = np.empty(x.shape)
+    for j in range(0, x.shape[1], _BAND_COLUMNS):
+        cols = slice(j, j + _BAND_COLUMNS)
+        out[:, cols] = signal.sosfiltfilt(sos, x[:, cols], axis=0)
+    return out
