@@ -114,6 +114,7 @@ def ride_stats(
     gram = features.T @ features
     rhs, usum, kgram, ks1, kcross, kn, ku1, ku2 = {}, {}, {}, {}, {}, {}, {}, {}
     by_mask: dict[tuple[int, bytes], tuple[FloatArray, FloatArray]] = {}
+    grams = {id(features): gram}  # Φᵀ Φ of each matrix scored on
     for name, (u, keep) in targets.items():
         u = np.asarray(u, dtype=np.float64)
         if u.shape != (n,) or keep.shape != (n,):
@@ -126,14 +127,20 @@ def ride_stats(
         key = (id(phi), np.packbits(keep).tobytes())
         if key not in by_mask:
             dropped = phi[~keep]
-            if phi is features and dropped.shape[0] < n // 2:
-                by_mask[key] = (gram - dropped.T @ dropped, phi[keep].sum(axis=0))
+            if dropped.shape[0] < n // 2:  # no copy of the kept rows: the whole less the dropped
+                if id(phi) not in grams:
+                    grams[id(phi)] = phi.T @ phi
+                by_mask[key] = (
+                    grams[id(phi)] - dropped.T @ dropped,
+                    keep.astype(np.float64) @ phi,
+                )
             else:
                 kept = phi[keep]
                 by_mask[key] = (kept.T @ kept, kept.sum(axis=0))
         kgram[name], ks1[name] = by_mask[key]
-        uk = np.asarray(us, dtype=np.float64)[keep]
-        kcross[name] = phi[keep].T @ uk
+        us = np.asarray(us, dtype=np.float64)
+        uk = us[keep]
+        kcross[name] = phi.T @ np.where(keep, us, 0.0)
         kn[name] = int(keep.sum())
         ku1[name] = float(uk.sum())
         ku2[name] = float(uk @ uk)
