@@ -38,7 +38,6 @@ import time
 import warnings
 from collections import defaultdict
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -49,7 +48,7 @@ from axlebox.process.options import FitOptions
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reconstruct import reconstruct_ride
 from axlebox.process.reinstall import SensorTolerance
-from axlebox.process.tables import edge_distance, filled
+from axlebox.process.tables import edge_distance, filled, table_rows
 from axlebox.process.targets import Target, target_highpass
 from axlebox.signals import is_irregularity, recon_name, std_name, truth_name
 from bench.bench_generalise import LABELS, TARGETS, _simulate
@@ -61,23 +60,11 @@ CALIBRATIONS = {
 }
 
 
-def _piece(table: RideTable, start: int, stop: int) -> RideTable:
-    """Samples ``start:stop`` of a ride, as a ride of its own."""
-    s = slice(start, stop)
-    return dataclasses.replace(
-        table,
-        time=table.time[s],
-        distance=table.distance[s],
-        signals=MappingProxyType({k: v[s] for k, v in table.signals.items()}),
-        valid=MappingProxyType({k: v[s] for k, v in table.valid.items()}),
-    )
-
-
 def _pieces(table: RideTable, seconds: float | None) -> list[RideTable]:
     if seconds is None:
         return [table]
     n = round(seconds * table.rate_hz)
-    return [_piece(table, i, i + n) for i in range(0, len(table) - n + 1, n)]
+    return [table_rows(table, slice(i, i + n)) for i in range(0, len(table) - n + 1, n)]
 
 
 def main() -> None:

@@ -41,7 +41,8 @@ def _status(key: str) -> float:
 
 
 def _rows(table: Any, n: int) -> Any:
-    """The table's first ``n`` rows (views), for the warm-up."""
+    """The table's first ``n`` rows (views), for the warm-up (not ``tables.table_rows``: the
+    older trees this bench compares side by side lack it)."""
     import dataclasses
     from types import MappingProxyType
 

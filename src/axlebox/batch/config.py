@@ -120,6 +120,14 @@ def _path(value: Any, key: str, where: str, base: Path) -> Path:
     return p if p.is_absolute() else base / p
 
 
+def _paths(v: Any, key: str, where: str, base: Path) -> tuple[Path, ...]:
+    """A path or a non-empty list of paths (each :func:`_path`)."""
+    items = [v] if isinstance(v, str) else v
+    if not isinstance(items, list) or not items or not all(isinstance(x, str) and x for x in items):
+        raise ConfigError(f"{where}: {key} must be a path or a list of paths, got {v!r}")
+    return tuple(_path(x, key, where, base) for x in items)
+
+
 def _check(doc: Mapping[str, Any], where: str, base: Path) -> dict[str, Any]:
     known = [f.name for f in fields(BatchConfig) if f.name != "source"]
     values: dict[str, Any] = {}
@@ -127,23 +135,9 @@ def _check(doc: Mapping[str, Any], where: str, base: Path) -> dict[str, Any]:
         if key not in known:
             raise ConfigError(f"{where}: unknown key {key!r}, expected some of {', '.join(known)}")
         if key == "logs":
-            items = [v] if isinstance(v, str) else v
-            if (
-                not isinstance(items, list)
-                or not items
-                or not all(isinstance(x, str) and x for x in items)
-            ):
-                raise ConfigError(f"{where}: logs must be a path or a list of paths, got {v!r}")
-            values[key] = tuple(str(_path(x, key, where, base)) for x in items)
+            values[key] = tuple(str(p) for p in _paths(v, key, where, base))
         elif key == "model":
-            items = [v] if isinstance(v, str) else v
-            if (
-                not isinstance(items, list)
-                or not items
-                or not all(isinstance(x, str) and x for x in items)
-            ):
-                raise ConfigError(f"{where}: model must be a path or a list of paths, got {v!r}")
-            values[key] = tuple(_path(x, key, where, base) for x in items)
+            values[key] = _paths(v, key, where, base)
         elif key == "out":
             values[key] = _path(v, key, where, base)
         elif key == "workers":

@@ -438,9 +438,9 @@ def ride_blocks(cache: RideCache, spec: FeatureSpec) -> list[FloatArray]:
         raw = _corner_of(cache, spec)
         if not cache.is_window:
             return _centred(raw)
-        kinds = ("corner", _without_lags(spec), fs)
+        key = ("corner", _without_lags(spec), fs)
         means = cache.ride_mean(
-            kinds, lambda w: {k: v for k, v in _corner_of(w, spec).items() if k in _CENTRED}
+            key, lambda w: {k: v for k, v in _corner_of(w, spec).items() if k in _CENTRED}
         )
         return _centred(raw, means)
 

@@ -89,9 +89,9 @@ def reconstruct_targets(
                 f"ride {ride_name(table)} lacks {', '.join(missing)} "
                 f"needed to reconstruct {target.name}"
             )
-        unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
         dead = [n for n in needs if not np.any(table.valid[n])]
         if dead:  # a sensor that never worked on this ride: the reconstruction is null
+            unit = _unit(table, target.name)
             warnings.warn(
                 f"ride {ride_name(table)}: {', '.join(dead)} has no valid sample; "
                 f"{recon_name(target.name)} is null",
@@ -105,7 +105,7 @@ def reconstruct_targets(
         live.append(target)
     reconstructed = _reconstructions(cache, live, window_rows)
     for target in live:
-        unit = table.units.get(target.name, "m" if is_irregularity(target.name) else "N")
+        unit = _unit(table, target.name)
         ok = within_reach(
             np.logical_and.reduce([cache.filled(n)[1] for n in target.needs]), target.reach
         )
@@ -138,6 +138,11 @@ def reconstruct_targets(
         }
     }
     return with_signals(table, extra, meta=meta)
+
+
+def _unit(table: RideTable, name: str) -> str:
+    """The unit of a reconstruction: its input's, else m for an irregularity, N for a force."""
+    return table.units.get(name, "m" if is_irregularity(name) else "N")
 
 
 def _reconstructions(

@@ -127,12 +127,11 @@ class RideCache:
     def ride_mean(
         self, key: Hashable, blocks: Callable[[RideCache], Mapping[str, FloatArray]]
     ) -> dict[str, FloatArray]:
-        """Column means over the whole ride of the arrays ``blocks(cache)`` gives for a cache
-        (name → (rows, columns)): on a window, summed window by window over their own rows
-        (one more pass of ``blocks`` over the ride, once per ``key``); on a whole ride, the
-        arrays' own means."""
+        """Column means over the whole ride of this window's ride of the arrays ``blocks(cache)``
+        gives for a cache (name → (rows, columns)): summed window by window over their own rows
+        (one more pass of ``blocks`` over the ride, once per ``key``)."""
         if not self.is_window:
-            return {k: v.mean(axis=0) for k, v in blocks(self).items()}
+            raise InputError("ride_mean is for a window of a ride (a whole ride has its own)")
         ride = self.ride
 
         def make() -> dict[str, FloatArray]:
