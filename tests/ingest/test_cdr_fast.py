@@ -14,7 +14,7 @@ from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from axlebox.ingest import decode_file
-from axlebox.ingest.cdr_fast import compile_program, decode_batch
+from axlebox.ingest.cdr_fast import compile_program, decode_batch, decode_into
 from axlebox.ingest.decoders import field_getter
 from axlebox.ingest.mapping import Mapping, SignalSpec
 from axlebox.ingest.ros2msg import leaf_fields, parse_ros2msg
@@ -187,6 +187,39 @@ def test_decode_batch_bounds_checks_every_message() -> None:
     assert vals.shape == (1, 3)
     assert status.tolist() == [3, 1, 3]
     assert np.isnan(vals).all()
+
+
+def test_decode_into_splits_rows_and_reads_the_stamp(tmp_path: Path) -> None:
+    """Stored rows into ``out`` at an offset, the rest into ``aux``, the stamp in ns: the same
+    numbers as the whole-row decode, and for a message that does not decode NaN and -1."""
+    path = write_ros2(tmp_path / "a.mcap", make_messages(0.2, topics={"/a/imu": ("imu", 150.0)}))
+    name, text, _ = KINDS["imu"]
+    fields = ["linear_acceleration.z", "angular_velocity.x", "header.stamp.sec"]
+    fields += ["header.stamp.nanosec", "orientation_covariance[0]"]
+    prog = compile_program(parse_ros2msg(name, text), name, fields)
+    assert prog is not None
+    with open(path, "rb") as f:
+        payloads = [msg.data for _, _, msg in NonSeekingReader(f).iter_messages()]
+    buf = np.frombuffer(b"".join(payloads) + bytes(8), np.uint8)
+    lengths = np.array([len(p) for p in payloads])
+    starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
+    lengths[1] = 5  # too short: does not decode
+    whole, status = decode_batch(prog, buf, starts, lengths)
+    m = starts.shape[0]
+    out = np.full((2, m + 3), 7.0)
+    aux = np.empty((3, m))
+    hdr = np.full(m + 3, 9, np.int64)
+    status2 = decode_into(prog, buf, starts, lengths, out, 3, aux, (2, hdr))
+    assert status2.tolist() == status.tolist() and status[1] == 3 and (status[2:] == 0).all()
+    np.testing.assert_array_equal(out[:, 3:], whole[:2])
+    np.testing.assert_array_equal(aux, whole[2:])
+    assert (out[:, :3] == 7.0).all() and (hdr[:3] == 9).all()  # before ``at``: untouched
+    ok = status == 0
+    expected = whole[2, ok].astype(np.int64) * 1_000_000_000 + whole[3, ok].astype(np.int64)
+    np.testing.assert_array_equal(hdr[3:][ok], expected)
+    assert (hdr[3:][~ok] == -1).all() and np.isnan(out[:, 3:][:, ~ok]).all()
+    with pytest.raises(ValueError, match="stamp row"):
+        decode_into(prog, buf, starts, lengths, out, 3, aux, (1, hdr))  # a stored row
 
 
 def test_ros1_fixed_layout_messages(tmp_path: Path) -> None:

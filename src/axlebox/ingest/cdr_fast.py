@@ -202,11 +202,29 @@ def _load(buf, p, size, le):  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True)
 def _decode(  # type: ignore[no-untyped-def]
-    buf, d_start, d_len, seg_len, rel, n_reads, read_out, read_dtype, read_size, res, at, plain
+    buf,
+    d_start,
+    d_len,
+    seg_len,
+    rel,
+    n_reads,
+    read_out,
+    read_dtype,
+    read_size,
+    res,
+    aux,
+    at,
+    plain,
+    stamp_row,
+    hdr,
 ):
-    """Decode message ``i`` into column ``at + i`` of ``res`` (every row written; NaN if bad)."""
+    """Decode message ``i`` into column ``at + i`` of ``res`` and column ``i`` of ``aux`` (output
+    rows past ``res``'s go to ``aux``; every row written; NaN if bad); with ``stamp_row >= 0``,
+    rows ``stamp_row`` and ``stamp_row + 1`` (seconds, nanoseconds; in ``aux``) also give
+    ``hdr[at + i]``, the stamp in ns (-1 if bad)."""
     n = d_start.shape[0]
     n_out = res.shape[0]
+    n_aux = aux.shape[0]
     status = np.zeros(n, np.int8)
     u8 = np.zeros(1, np.uint64)
     f8 = u8.view(np.float64)
@@ -223,11 +241,17 @@ def _decode(  # type: ignore[no-untyped-def]
             if length < 4:
                 status[i] = 1
                 res[:, at + i] = np.nan
+                aux[:, i] = np.nan
+                if stamp_row >= 0:
+                    hdr[at + i] = -1
                 continue
             enc = buf[base + 1]
             if enc > 1 or buf[base] != 0:
                 status[i] = 2
                 res[:, at + i] = np.nan
+                aux[:, i] = np.nan
+                if stamp_row >= 0:
+                    hdr[at + i] = -1
                 continue
             le = enc == 1
             origin = 4  # offsets count from the end of the encapsulation header
@@ -258,7 +282,11 @@ def _decode(  # type: ignore[no-untyped-def]
                     v = np.float64(iv)
                 else:
                     v = np.float64(u)
-                res[read_out[s, j], at + i] = v
+                row = read_out[s, j]
+                if row < n_out:
+                    res[row, at + i] = v
+                else:
+                    aux[row - n_out, i] = v
             pos += seg
             if s < n_seg - 1:  # a string: uint32 length (incl. NUL) aligned to 4, then bytes
                 if not plain:
@@ -280,6 +308,14 @@ def _decode(  # type: ignore[no-untyped-def]
         if not ok:
             for j in range(n_out):
                 res[j, at + i] = np.nan
+            for j in range(n_aux):
+                aux[j, i] = np.nan
+        if stamp_row >= 0:
+            if ok:
+                sec = np.int64(aux[stamp_row - n_out, i])
+                hdr[at + i] = sec * 1_000_000_000 + np.int64(aux[stamp_row - n_out + 1, i])
+            else:
+                hdr[at + i] = -1
     return status
 
 
@@ -290,20 +326,38 @@ def decode_into(
     data_length: np.ndarray,
     out: np.ndarray,
     at: int,
+    aux: np.ndarray | None = None,
+    stamp: tuple[int, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Decode the messages at ``buf[data_start[i]:][:data_length[i]]`` into ``out[:, at + i]``.
 
     ``out`` has one row per field of ``program`` (float64, C order) and at least
-    ``at + len(data_start)`` columns. Returns the status per message: 0 decoded; 1 shorter than
-    the encapsulation header; 2 encapsulation kind not plain CDR; 3 the message ends before its
-    fields do; 4 (:data:`STATUS_TOO_LONG`) bytes are left after its last field (the column is
-    NaN for status != 0).
+    ``at + len(data_start)`` columns; or, with ``aux``, one row per leading field, the fields
+    after them going to ``aux[:, i]`` (shape ``(the rest, len(data_start))``: fields read but
+    not kept, such as the header stamp). Returns the status per message: 0 decoded; 1 shorter
+    than the encapsulation header; 2 encapsulation kind not plain CDR; 3 the message ends before
+    its fields do; 4 (:data:`STATUS_TOO_LONG`) bytes are left after its last field (the columns
+    are NaN for status != 0). ``stamp = (row, hdr)``: fields ``row`` and ``row + 1`` (rows of
+    ``aux``) are the header stamp's seconds and nanoseconds, and ``hdr[at + i]`` (int64) gets
+    the stamp in ns (-1 for status != 0).
     """
-    if out.shape[0] != len(program.fields) or out.shape[1] < at + data_start.shape[0]:
+    m = data_start.shape[0]
+    if aux is None:
+        aux = np.empty((0, m))
+    if (
+        out.shape[0] + aux.shape[0] != len(program.fields)
+        or out.shape[1] < at + m
+        or aux.shape[1] != m
+    ):
         raise ValueError(
-            f"out has shape {out.shape}, needs ({len(program.fields)}, "
-            f">= {at + data_start.shape[0]})"
+            f"out and aux have shapes {out.shape} and {aux.shape}, need "
+            f"({len(program.fields)} rows together, >= {at + m} and {m} columns)"
         )
+    stamp_row, hdr = stamp if stamp is not None else (-1, np.empty(0, np.int64))
+    if stamp is not None and not (
+        out.shape[0] <= stamp_row < len(program.fields) - 1 and hdr.shape[0] >= at + m
+    ):
+        raise ValueError(f"stamp row {stamp_row} or its {hdr.shape[0]} times do not fit")
     status: np.ndarray = _decode(
         buf,
         data_start,
@@ -315,8 +369,11 @@ def decode_into(
         program.read_dtype,
         program.read_size,
         out,
+        aux,
         at,
         program.plain,
+        stamp_row,
+        hdr,
     )
     return status
 

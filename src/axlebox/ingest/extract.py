@@ -139,14 +139,17 @@ def _program(name: str, text: str, wanted: tuple[str, ...], plain: bool) -> CdrP
 
 
 class _Columns:
-    """Decoded values (one row per wanted field) and the two record times, growing by doubling
-    so that the compiled decoder writes each chunk straight into place (no concatenation)."""
+    """Decoded values (one row per stored field), the two record times and, for a type with a
+    header, its stamp in ns (-1: not read), growing by doubling so that the compiled decoder
+    writes each chunk straight into place (no concatenation). The publish times are kept only
+    once one differs from its log time (rosbag2 writes them equal)."""
 
-    def __init__(self, rows: int) -> None:
+    def __init__(self, rows: int, stamped: bool = False) -> None:
         self.n = 0
         self.vals = np.empty((rows, 0))
         self.log = np.empty(0, np.int64)
-        self.pub = np.empty(0, np.int64)
+        self.pub: np.ndarray | None = None  # None: equal to the log times so far
+        self.hdr = np.empty(0, np.int64) if stamped else None
 
     def reserve(self, m: int) -> int:
         """Room for ``m`` more messages; returns the first free column."""
@@ -156,12 +159,43 @@ class _Columns:
             cap = max(need, 2 * cap, 1024)
             vals = np.empty((self.vals.shape[0], cap))
             vals[:, : self.n] = self.vals[:, : self.n]
-            log = np.empty(cap, np.int64)
-            log[: self.n] = self.log[: self.n]
-            pub = np.empty(cap, np.int64)
-            pub[: self.n] = self.pub[: self.n]
-            self.vals, self.log, self.pub = vals, log, pub
+            self.vals = vals
+            self.log = _grown(self.log, self.n, cap)
+            if self.pub is not None:
+                self.pub = _grown(self.pub, self.n, cap)
+            if self.hdr is not None:
+                self.hdr = _grown(self.hdr, self.n, cap)
         return self.n
+
+    def put_times(self, at: int, log: np.ndarray, pub: np.ndarray) -> None:
+        """The record times of the messages from column ``at`` on."""
+        end = at + log.shape[0]
+        self.log[at:end] = log
+        if self.pub is None and not np.array_equal(pub, log):
+            self.pub = self.log.copy()  # from here on its own
+        if self.pub is not None:
+            self.pub[at:end] = pub
+
+    def trimmed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Values, log, publish and header times of the messages decoded (the publish times
+        may be the log times' array); copied when the capacity exceeds them by more than 1/16
+        (views would keep the spare room alive)."""
+        n = self.n
+        vals, log = self.vals[:, :n], self.log[:n]
+        pub = None if self.pub is None else self.pub[:n]
+        hdr = None if self.hdr is None else self.hdr[:n]
+        if self.log.shape[0] - n > n // 16:
+            vals, log = vals.copy(), log.copy()
+            pub = None if pub is None else pub.copy()
+            hdr = None if hdr is None else hdr.copy()
+        return vals, log, log if pub is None else pub, hdr
+
+
+def _grown(a: np.ndarray, n: int, cap: int) -> np.ndarray:
+    """``a``'s first ``n`` values in a new array of ``cap``."""
+    b = np.empty(cap, a.dtype)
+    b[:n] = a[:n]
+    return b
 
 
 class _Channel:
@@ -178,13 +212,16 @@ class _Channel:
         self.program: CdrProgram | None = None
         self.decoder: Callable[[bytes], Any] | None = None
         self.getters: list[Callable[[Any], float]] = []
+        # rows of a message, in this order: the signals' fields (stored), the header stamp (sec,
+        # nanosec: read into the stamp in ns), fields only an omit_if reads (not stored)
         self.wanted: list[str] = []
-        self.optional = 0  # leading wanted fields that may be missing (header stamp)
+        self.stored = 0  # leading wanted fields kept as columns
+        self.stamp_at: int | None = None  # the row of header.stamp.sec (nanosec follows)
         self.has_header: bool | None = None
         self.cols = _Columns(0)
         self.failed_at: list[int] = []  # columns of messages that could not be decoded
         self.flag_rows: dict[int, float] = {}  # wanted row -> "absent" value (omit_if)
-        self.keep_rows: list[int] = []
+        self.flag_all: dict[int, bool] = {}  # wanted row -> every message so far held it
         self.array_fields: list[str] = []
         self.seq_getters: list[Callable[[Any], list[float]]] = []
         self.arrays: dict[str, list[list[float]]] = {}
@@ -316,23 +353,24 @@ class _Decoder:
             return
         if ch.tmap is None:
             return
-        wanted: list[str] = []
+        signal_fields: list[str] = []
+        flag_fields: list[str] = []
         for spec in ch.tmap.signals:
-            wanted.append(spec.field)
+            signal_fields.append(spec.field)
             if spec.omit_if is not None:
-                wanted.append(spec.omit_if[0])
-        wanted = list(dict.fromkeys(wanted))
+                flag_fields.append(spec.omit_if[0])
         # "name[*]": every element of a sequence (Float64MultiArray.data), per-message path
-        ch.array_fields = [w[:-3] for w in wanted if w.endswith("[*]")]
-        wanted = [w for w in wanted if not w.endswith("[*]")]
-        ch.wanted = [*STAMP_FIELDS, *(w for w in wanted if w not in STAMP_FIELDS)]
-        ch.optional = len(STAMP_FIELDS)
+        ch.array_fields = list(dict.fromkeys(w[:-3] for w in signal_fields if w.endswith("[*]")))
+        stored = [w for w in dict.fromkeys(signal_fields) if not w.endswith("[*]")]
+        stored = [w for w in stored if w not in STAMP_FIELDS]
+        ch.stored = len(stored)
         schema = ch.schema
         ros2 = rec.message_encoding == "cdr" and schema is not None and schema.encoding == "ros2msg"
         # ROS 1 has no per-message decoder here: its fixed-layout types always go compiled
         ros1 = (
             rec.message_encoding == "ros1" and schema is not None and schema.encoding == "ros1msg"
         )
+        text: str | None = None  # the schema, when a compiled program may read it
         if schema is not None and ((self.fast and ros2) or ros1):
             try:
                 text = schema.data.decode("utf-8")
@@ -345,11 +383,12 @@ class _Decoder:
                 return
             root = defs[next(iter(defs))]
             ch.has_header = bool(root) and root[0].name == "header"
-            if not ch.has_header:
-                ch.wanted = ch.wanted[ch.optional :]
-                ch.optional = 0
-            if not ch.array_fields:
-                ch.program = _program(schema.name, text, tuple(ch.wanted), ros1)
+        stamp = [] if ch.has_header is False else list(STAMP_FIELDS)
+        flags_only = [w for w in dict.fromkeys(flag_fields) if w not in stored and w not in stamp]
+        ch.wanted = [*stored, *stamp, *flags_only]
+        ch.stamp_at = ch.stored if stamp else None
+        if schema is not None and text is not None and not ch.array_fields:
+            ch.program = _program(schema.name, text, tuple(ch.wanted), ros1)
         try:
             ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
         except Exception as err:  # the libraries raise their own types on bad schemas
@@ -374,15 +413,12 @@ class _Decoder:
         ch.getters = [field_getter(w) for w in ch.wanted]
         ch.seq_getters = [sequence_getter(a) for a in ch.array_fields]
         ch.arrays = {a: [] for a in ch.array_fields}
-        signal_fields = {spec.field for spec in ch.tmap.signals}
         for spec in ch.tmap.signals:
             if spec.omit_if is not None:
                 row = ch.wanted.index(spec.omit_if[0])
                 ch.flag_rows[row] = spec.omit_if[1]
-        ch.keep_rows = [
-            j for j, w in enumerate(ch.wanted) if j >= ch.optional and w in signal_fields
-        ]
-        ch.cols = _Columns(len(ch.wanted))
+                ch.flag_all[row] = True
+        ch.cols = _Columns(ch.stored, stamped=ch.stamp_at is not None)
         hint = self.counts.get(rec.id, 0)
         if hint:
             ch.cols.reserve(hint)  # exact size from the summary: no regrowth
@@ -429,14 +465,19 @@ class _Decoder:
         m = ds.shape[0]
         cols = ch.cols
         at = cols.reserve(m)
+        aux = np.empty((len(ch.wanted) - ch.stored, m))  # stamp and omit_if rows: not stored
+        failed_before = len(ch.failed_at)
+        if cols.hdr is not None and ch.program is None:
+            cols.hdr[at : at + m] = -1
         if ch.program is not None:
-            status = decode_into(ch.program, batch.buf, ds, dl, cols.vals, at)
+            stamp = None if cols.hdr is None or ch.stamp_at is None else (ch.stamp_at, cols.hdr)
+            status = decode_into(ch.program, batch.buf, ds, dl, cols.vals, at, aux, stamp)
             redo = np.flatnonzero(status)
             ch.fast += int(m - redo.shape[0])
             if redo.shape[0]:
                 alien = redo[status[redo] == STATUS_TOO_LONG]
                 if alien.shape[0]:
-                    self._alien(ch, batch, at, alien, dl, "bytes left after the last field")
+                    self._alien(ch, batch, at, aux, alien, dl, "bytes left after the last field")
                     redo = redo[status[redo] != STATUS_TOO_LONG]
         else:
             redo = np.arange(m)
@@ -447,24 +488,48 @@ class _Decoder:
             safe = np.where(n >= 4, s, 0)
             cdr = (n >= 4) & (batch.buf[safe] == 0) & _CDR_KINDS[batch.buf[safe + 1]]
             if not cdr.all():
-                self._alien(ch, batch, at, redo[~cdr], dl, "no CDR encapsulation header")
+                self._alien(ch, batch, at, aux, redo[~cdr], dl, "no CDR encapsulation header")
                 redo = redo[cdr]
         for k in redo.tolist():
             row = self._slow_one(ch, batch, int(ds[k]), int(dl[k]))
             if row is None:
                 cols.vals[:, at + k] = np.nan
+                aux[:, k] = np.nan
                 ch.failed_at.append(at + k)
             else:
-                cols.vals[:, at + k] = row
-        cols.log[at : at + m] = log
-        cols.pub[at : at + m] = pub
+                cols.vals[:, at + k] = row[: ch.stored]
+                aux[:, k] = row[ch.stored :]
+        cols.put_times(at, log, pub)
+        if ch.flag_rows:
+            failed = ch.failed_at[failed_before:]
+            self._aux(ch, cols.vals[:, at : at + m], aux, [k - at for k in failed])
+        if cols.hdr is not None and ch.stamp_at is not None and redo.shape[0]:
+            # the stamps of the messages the per-message decoder read (the kernel wrote the rest)
+            sec, nsec = aux[ch.stamp_at - ch.stored, redo], aux[ch.stamp_at - ch.stored + 1, redo]
+            good = np.isfinite(sec) & np.isfinite(nsec)
+            t = np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
+            t += np.nan_to_num(nsec).astype(np.int64)
+            cols.hdr[at + redo] = np.where(good, t, -1)
         cols.n += m
+
+    @staticmethod
+    def _aux(ch: _Channel, stored: np.ndarray, aux: np.ndarray, failed: list[int]) -> None:
+        """Fold a batch's omit_if rows into ``ch.flag_all`` (the messages decoded only; ``failed``:
+        the batch's columns that failed)."""
+        for row, absent in ch.flag_rows.items():
+            if not ch.flag_all[row]:
+                continue
+            v = stored[row] if row < ch.stored else aux[row - ch.stored]
+            if failed:
+                v = np.delete(v, failed)
+            ch.flag_all[row] = bool((v == absent).all())
 
     def _alien(
         self,
         ch: _Channel,
         batch: MessageBatch,
         at: int,
+        aux: np.ndarray,
         which: np.ndarray,
         dl: np.ndarray,
         why: str,
@@ -474,6 +539,7 @@ class _Decoder:
         ch.failed += int(which.shape[0])
         ch.failed_at.extend((at + which).tolist())
         ch.cols.vals[:, at + which] = np.nan
+        aux[:, which] = np.nan
         self.policy.handle(
             DecodeError(
                 self.path,
@@ -514,8 +580,8 @@ class _Decoder:
             try:
                 row[j] = get(msg)
             except (KeyError, ValueError, TypeError):
-                if j < ch.optional:
-                    continue
+                if ch.stamp_at is not None and ch.stamp_at <= j < ch.stamp_at + len(STAMP_FIELDS):
+                    continue  # no header stamp: the other time stamps stand in
                 ch.failed += 1
                 self.policy.handle(
                     DecodeError(self.path, f"{where}: message lacks field {ch.wanted[j]!r}")
@@ -605,26 +671,31 @@ class _Decoder:
             live = same
             parts = []
             for c in live:
-                n = c.cols.n
-                keep = None
+                vals, log_c, pub_c, hdr_c = c.cols.trimmed()
+                c.cols = _Columns(0)  # the part's arrays are the ones kept, not a copy
                 if c.failed_at:
-                    keep = np.ones(n, bool)
+                    keep = np.ones(log_c.shape[0], bool)
                     keep[c.failed_at] = False
-                vals, log_c, pub_c = c.cols.vals[:, :n], c.cols.log[:n], c.cols.pub[:n]
-                if keep is not None:
-                    vals, log_c, pub_c = vals[:, keep], log_c[keep], pub_c[keep]
-                parts.append((vals, log_c, pub_c))
+                    shared = pub_c is log_c
+                    vals, log_c = vals[:, keep], log_c[keep]
+                    pub_c = log_c if shared else pub_c[keep]
+                    hdr_c = None if hdr_c is None else hdr_c[keep]
+                parts.append((vals, log_c, pub_c, hdr_c))
             perm: np.ndarray | None = None
             if len(parts) == 1:
-                vals, log, pub = parts[0]
+                vals, log, pub, hdr = parts[0]
             else:  # channels of one topic: back into recording (log time) order
+                shared = all(p[2] is p[1] for p in parts)
                 vals = np.concatenate([p[0] for p in parts], axis=1)
                 log = np.concatenate([p[1] for p in parts])
-                pub = np.concatenate([p[2] for p in parts])
+                pub = log if shared else np.concatenate([p[2] for p in parts])
+                hdr = None if parts[0][3] is None else np.concatenate([p[3] for p in parts])
                 if (np.diff(log) < 0).any():
                     perm = np.argsort(log, kind="stable")
-                    vals, log, pub = vals[:, perm], log[perm], pub[perm]
-            fields = {wanted[j]: vals[j] for j in live[0].keep_rows}
+                    vals, log = vals[:, perm], log[perm]
+                    pub = log if shared else pub[perm]
+                    hdr = None if hdr is None else hdr[perm]
+            fields = {wanted[j]: vals[j] for j in range(live[0].stored)}
             for base in live[0].array_fields:
                 rows = [r for c in live for r in c.arrays[base]]
                 if perm is not None:
@@ -635,21 +706,8 @@ class _Decoder:
                     table[i, : len(r)] = r
                 for k in range(width):
                     fields[f"{base}[{k}]"] = np.ascontiguousarray(table[:, k])
-            flags = {
-                wanted[row]: bool((vals[row] == absent).all())
-                for row, absent in live[0].flag_rows.items()
-            }
-            header: np.ndarray | None = None
-            if live[0].optional:
-                sec, nsec = vals[0], vals[1]
-                good = np.isfinite(sec) & np.isfinite(nsec)
-                if good.all():
-                    header = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
-                else:
-                    t = np.nan_to_num(sec).astype(np.int64) * 1_000_000_000
-                    header = np.where(good, t + np.nan_to_num(nsec).astype(np.int64), -1)
-                if not (header >= 0).any():
-                    header = None
+            flags = {wanted[row]: all(c.flag_all[row] for c in live) for row in live[0].flag_rows}
+            header = hdr if hdr is not None and (hdr >= 0).any() else None
             out[topic] = ChannelData(
                 topic=topic,
                 schema_name=_sname(first.schema),

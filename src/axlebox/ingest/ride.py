@@ -32,7 +32,7 @@ from axlebox.ingest.errors import (
     NoSignalsError,
     TimeBaseError,
 )
-from axlebox.ingest.extract import DecodedFile
+from axlebox.ingest.extract import ChannelData, DecodedFile
 from axlebox.ingest.mapping import Mapping, SignalSpec, default_mapping, load_mapping
 from axlebox.ingest.options import DEFAULT_MAX_GAP_S, TIME_SOURCES
 from axlebox.ingest.policy import Policy
@@ -141,38 +141,42 @@ def read_ride(
             + f"; mapped topics in the file: {', '.join(have[:8]) or 'none'}"
             + (" ..." if len(have) > 8 else ""),
         )
-    prepared, channel_reports = _prepare(decoded, time_source, max_gap_s)
-    grid = _grid(prepared, decoded, policy, rate_hz, max_span_s)
+    channels = dict(decoded.channels)  # popped topic by topic as they go onto the grid
+    timed, channel_reports = _timings(channels, time_source, max_gap_s)
+    grid = _grid(timed, decoded, policy, rate_hz, max_span_s)
     head = replace(decoded, channels=MappingProxyType({}))  # the file's facts, not its samples
-    del decoded  # the decoded samples live on in `prepared` only, released topic by topic
-    return _assemble(head, prepared, channel_reports, grid, policy, rate_hz, time_source, max_gap_s)
+    del decoded
+    return _assemble(
+        head, channels, timed, channel_reports, grid, policy, rate_hz, time_source, max_gap_s
+    )
 
 
-#: Per topic: its timing, sorted times, gap threshold (ns) and (signal spec, values) pairs.
-_Prepared = list[tuple[str, Any, np.ndarray, float, list[tuple[Any, np.ndarray]]]]
+#: Per topic: its timing, the order of its kept samples (None: as they are), their sorted times,
+#: its gap threshold (ns) and its signal specs.
+_Timed = list[tuple[str, Any, np.ndarray | None, np.ndarray, float, list[SignalSpec]]]
 
 
-def _prepare(
-    decoded: DecodedFile, time_source: str, max_gap_s: float
-) -> tuple[_Prepared, dict[str, dict[str, Any]]]:
-    """Per channel: times, order, timing; per signal: scaled values (and the channel reports)."""
-    prepared: _Prepared = []
+def _timings(
+    channels: dict[str, ChannelData], time_source: str, max_gap_s: float
+) -> tuple[_Timed, dict[str, dict[str, Any]]]:
+    """Per channel: times, order, timing and the signals it gives (and the channel reports);
+    the values are scaled and ordered later, one topic at a time (:func:`_assemble`)."""
+    timed: _Timed = []
     channel_reports: dict[str, dict[str, Any]] = {}
-    for topic, ch in decoded.channels.items():
+    for topic, ch in channels.items():
         t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
         reference = ch.log_time if used != "log_time" else ch.publish_time
         order, tim = timing(t, reference, used)
         in_order = not (tim.outliers or tim.out_of_order or tim.duplicates)  # order = arange
-        ts = t if in_order else t[order]
-        specs = []
-        for spec in _expand(ch.topic_map.signals, ch.fields):
-            if spec.omit_if is not None and ch.flags.get(spec.omit_if[0], False):
-                continue
-            raw = ch.fields[spec.field] if in_order else ch.fields[spec.field][order]
-            values = raw * spec.scale + spec.offset if (spec.scale, spec.offset) != (1, 0) else raw
-            specs.append((spec, values))
+        specs = [
+            spec
+            for spec in _expand(ch.topic_map.signals, ch.fields)
+            if spec.omit_if is None or not ch.flags.get(spec.omit_if[0], False)
+        ]
         gap_ns = max(max_gap_s * 1e9, GAP_PERIODS * tim.median_period_s * 1e9)
-        prepared.append((topic, tim, ts, gap_ns, specs))
+        timed.append(
+            (topic, tim, None if in_order else order, t if in_order else t[order], gap_ns, specs)
+        )
         channel_reports[topic] = {
             "schema": ch.schema_name,
             "encoding": ch.message_encoding,
@@ -181,17 +185,17 @@ def _prepare(
             "fast_messages": ch.fast_messages,
             "slow_messages": ch.slow_messages,
             "failed_messages": ch.failed_messages,
-            "signals": [s.name for s, _ in specs],
+            "signals": [s.name for s in specs],
         }
-    return prepared, channel_reports
+    return timed, channel_reports
 
 
 def _grid(
-    prepared: _Prepared, decoded: DecodedFile, policy: Policy, rate_hz: float, max_span_s: float
+    timed: _Timed, decoded: DecodedFile, policy: Policy, rate_hz: float, max_span_s: float
 ) -> np.ndarray:
     """The grid over every channel that yields signals."""
     p = decoded.path
-    spans = [(ts[0], ts[-1]) for _, _, ts, _, specs in prepared if specs and ts.size]
+    spans = [(ts[0], ts[-1]) for _, _, _, ts, _, specs in timed if specs and ts.size]
     if not spans:
         raise NoSignalsError(p, _nothing_mapped(decoded, policy))
     start = int(min(s for s, _ in spans))
@@ -207,7 +211,8 @@ def _grid(
 
 def _assemble(
     decoded: DecodedFile,
-    prepared: _Prepared,
+    channels: dict[str, ChannelData],
+    timed: _Timed,
     channel_reports: dict[str, dict[str, Any]],
     grid: np.ndarray,
     policy: Policy,
@@ -215,20 +220,21 @@ def _assemble(
     time_source: str,
     max_gap_s: float,
 ) -> RideTable:
-    """The ride table: ``prepared`` interpolated onto ``grid`` and emptied as it goes (each
-    topic's samples are released once on the grid: the peak is not samples + grid), then
-    distance and metadata (``decoded``: the file's facts; its channels are not read)."""
+    """The ride table: each topic of ``channels`` scaled, ordered, interpolated onto ``grid``
+    and released before the next (the peak is not samples + grid), then distance and metadata
+    (``decoded``: the file's facts; its channels are not read)."""
     p = decoded.path
     # 3. interpolate
     signals: dict[str, np.ndarray] = {}
     valid: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     sig_meta: dict[str, dict[str, Any]] = {}
-    prepared.reverse()  # pop() from the end, in file order
-    while prepared:
-        topic, _tim, ts, gap_ns, specs = prepared.pop()
-        fresh: list[tuple[Any, np.ndarray]] = []
-        for spec, values in specs:
+    timed.reverse()  # pop() from the end, in file order
+    while timed:
+        topic, _tim, order, ts, gap_ns, specs = timed.pop()
+        ch = channels.pop(topic)
+        fresh: list[tuple[SignalSpec, np.ndarray]] = []
+        for spec in specs:
             if spec.name in signals or any(spec.name == f.name for f, _ in fresh):
                 first = sig_meta[spec.name]["topic"] if spec.name in sig_meta else topic
                 policy.note(
@@ -237,6 +243,8 @@ def _assemble(
                     f"{first!r}; the first is kept",
                 )
                 continue
+            raw = ch.fields[spec.field] if order is None else ch.fields[spec.field][order]
+            values = raw * spec.scale + spec.offset if (spec.scale, spec.offset) != (1, 0) else raw
             fresh.append((spec, values))
         aligned = interpolate_many(
             ts, [v for _, v in fresh], [s.interp for s, _ in fresh], grid, gap_ns
@@ -252,7 +260,7 @@ def _assemble(
                 "interp": spec.interp,
                 "valid_fraction": float(ok.mean()) if ok.size else 0.0,
             }
-        del ts, specs, fresh, aligned  # this topic's samples: only the grid's copy stays
+        del ch, ts, specs, fresh, aligned  # this topic's samples: only the grid's copy stays
     order_names = sorted(signals)
     # 4. distance
     if SPEED in signals:
