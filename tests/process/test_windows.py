@@ -111,3 +111,36 @@ def test_windows_cover_every_row_once(ride_and_targets) -> None:
         x, _ = w.filled("axlebox_fl.acc.z")  # the ride's bridging, not the window's
         np.testing.assert_array_equal(x, cache.filled("axlebox_fl.acc.z")[0][w.rows])
     assert (seen == 1).all()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_windows_bridged_signal_is_the_rides(seed: int) -> None:
+    """A window bridges its gaps from the valid samples on either side of it, inside or outside
+    the window, exactly as the whole ride does; the ride's own bridged array is never made."""
+    from axlebox.ingest import RideTable
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    ok = rng.random(n) > 0.02
+    for _ in range(4):  # long gaps, some across a window's edge, some at the ride's ends
+        a = int(rng.integers(0, n))
+        ok[a : a + int(rng.integers(1, 700))] = False
+    ok[: int(rng.integers(0, 3)) * 150] = False
+    x = rng.normal(size=n)
+    x[rng.integers(0, n, 5)] = np.nan  # not finite: bridged as well
+    table = RideTable(
+        time=np.arange(n, dtype=np.int64),
+        distance=np.zeros(n),
+        signals=MappingProxyType({"a": x}),
+        valid=MappingProxyType({"a": ok}),
+        units=MappingProxyType({"a": "m/s^2"}),
+        rate_hz=150.0,
+        meta=MappingProxyType({}),
+    )
+    whole_x, whole_ok = RideCache(table).filled("a")
+    ride = RideCache(table)
+    for w in ride.windows(int(rng.integers(200, 900)), int(rng.integers(0, 300))):
+        wx, wok = w.filled("a")
+        np.testing.assert_array_equal(wx, whole_x[w.rows])
+        np.testing.assert_array_equal(wok, whole_ok[w.rows])
+    assert not ride.memo.has(("filled", "a"))

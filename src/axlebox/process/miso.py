@@ -458,11 +458,7 @@ def _ride_channels(cache: RideCache, spec: FeatureSpec) -> FloatArray:
         channels = {c: cache.filled(c)[0] for c in spec.channels}
         if not cache.is_window:
             return _channel_matrix(channels, spec)
-        ride = cache.ride
-        means = ride.memo(
-            ("channel means", spec.channels),
-            lambda: np.array([np.mean(ride.filled(c)[0]) for c in spec.channels]),
-        )
+        means = np.array([cache.ride_channel_mean(c) for c in spec.channels])
         return _channel_matrix(channels, spec, means)
 
     return cache.memo(("channels", spec.channels), make)

@@ -107,7 +107,7 @@ def reconstruct_targets(
     for target in live:
         unit = _unit(table, target.name)
         ok = within_reach(
-            np.logical_and.reduce([cache.filled(n)[1] for n in target.needs]), target.reach
+            np.logical_and.reduce([cache.usable(n) for n in target.needs]), target.reach
         )
         values = reconstructed[target.name]
         bad = ok & ~np.isfinite(values)

@@ -40,16 +40,56 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
 
     Filters need contiguous samples; scores use only the valid ones.
     """
-    if name not in table.signals:
-        raise InputError(f"ride {ride_name(table)} has no signal {name!r}")
-    x = np.asarray(table.signals[name], dtype=np.float64)
-    ok = np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
+    x, ok = _usable(table, name)
     if not ok.any():
         raise DataError(f"ride {ride_name(table)}: signal {name!r} has no valid sample")
     if ok.all():
         return x, ok
     idx = np.arange(x.size)
     return np.interp(idx, idx[ok], x[ok]), ok
+
+
+def _usable(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A signal as float64 and where it is valid and finite."""
+    if name not in table.signals:
+        raise InputError(f"ride {ride_name(table)} has no signal {name!r}")
+    x = np.asarray(table.signals[name], dtype=np.float64)
+    return x, np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
+
+
+def _filled_rows(
+    table: RideTable, name: str, ok: NDArray[np.bool_], rows: slice
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """``filled(table, name)`` on ``rows`` only (``ok``: the whole ride's usable samples): a gap
+    is bridged between its valid neighbours, which may lie outside the rows. The same numbers:
+    linear interpolation reads only the two samples around each point."""
+    if not ok.any():
+        raise DataError(f"ride {ride_name(table)}: signal {name!r} has no valid sample")
+    lo, hi = rows.start, rows.stop
+    x = np.asarray(table.signals[name][lo:hi], dtype=np.float64)
+    own = ok[lo:hi]
+    if own.all():
+        return x, own
+    before = _nearest(ok, lo, -1)  # the last valid sample before the rows, if any
+    after = _nearest(ok, hi, 1)  # the first at or after their end
+    xp = np.concatenate([before, np.flatnonzero(own) + lo, after])
+    whole = table.signals[name]
+    fp = np.asarray(whole[xp], dtype=np.float64)
+    return np.interp(np.arange(lo, hi), xp, fp), own
+
+
+def _nearest(ok: NDArray[np.bool_], at: int, step: int) -> NDArray[np.intp]:
+    """The index of the first True of ``ok`` before ``at`` (``step`` -1) or from ``at`` on (1),
+    as an array of one, or none; searched outward in growing blocks (usually the first)."""
+    width = 256
+    a = b = at
+    while (step < 0 and a > 0) or (step > 0 and b < ok.shape[0]):
+        a, b = (max(0, a - width), a) if step < 0 else (b, min(ok.shape[0], b + width))
+        hits = np.flatnonzero(ok[a:b])
+        if hits.size:
+            return hits[-1:] + a if step < 0 else hits[:1] + a
+        width *= 2
+    return np.zeros(0, np.intp)
 
 
 class Memo:
@@ -62,6 +102,10 @@ class Memo:
         if key not in self._values:
             self._values[key] = make()
         return self._values[key]
+
+    def has(self, key: Hashable) -> bool:
+        """Whether ``key`` was computed."""
+        return key in self._values
 
 
 def table_rows(table: RideTable, rows: slice) -> RideTable:
@@ -103,12 +147,28 @@ class RideCache:
         return self.ride is not self
 
     def filled(self, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """:func:`filled` of the table, once per signal (a window's: the ride's, bridged over
-        the whole ride)."""
-        if self.is_window:
-            x, ok = self.ride.filled(name)
+        """:func:`filled` of the table, once per signal (a window's: its rows of the ride's,
+        bridged over the whole ride, without bridging the whole ride)."""
+        if not self.is_window:
+            return self.memo(("filled", name), lambda: filled(self.table, name))
+        ride = self.ride
+        key = ("filled", name)
+        if ride.memo.has(key):
+            x, ok = ride.filled(name)
             return x[self.rows], ok[self.rows]
-        return self.memo(("filled", name), lambda: filled(self.table, name))
+        return self.memo(key, lambda: _filled_rows(ride.table, name, ride.usable(name), self.rows))
+
+    def usable(self, name: str) -> NDArray[np.bool_]:
+        """Where a signal is valid and finite (:func:`filled`'s mask), once per signal."""
+        if self.is_window:
+            return self.ride.usable(name)[self.rows]
+        return self.memo(("usable", name), lambda: _usable(self.table, name)[1])
+
+    def ride_channel_mean(self, name: str) -> float:
+        """The whole ride's mean of a signal with its gaps bridged (:func:`filled`), once per
+        signal, one signal bridged at a time."""
+        ride = self.ride
+        return ride.memo(("mean", name), lambda: float(np.mean(filled(ride.table, name)[0])))
 
     def windows(self, size: int, margin: int) -> Iterator[RideCache]:
         """The ride in windows of ``size`` own rows, each with ``margin`` rows of context on
