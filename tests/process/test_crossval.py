@@ -79,6 +79,39 @@ def test_scores_on_other_versions_of_features_and_input() -> None:
     np.testing.assert_allclose(other.kcross["u"], (2 * f + 1).T @ (2 * y + 5))
 
 
+def test_banded_in_place_gives_the_statistics_of_a_banded_copy() -> None:
+    """``banded`` + ``band``: the features are band-passed in place after the plain statistics;
+    every statistic equals the one from a separate band-passed copy (``scored``), bit for bit,
+    with a force target on the plain matrix beside and masks that drop few or many rows."""
+    f, y = _rides(3)[0]
+    n = len(y)
+    few = np.ones(n, bool)
+    few[:7] = False
+    many = np.zeros(n, bool)
+    many[: n // 3] = True
+
+    def band(x):  # any linear filter along the rows
+        return np.cumsum(x, axis=0) * 0.5 - 0.25 * x
+
+    targets = {"force": (y, few), "irr": (2 * y, few), "irr2": (y + 1, many)}
+    fb = band(f)
+    copy = ride_stats(f, targets, {"irr": (fb, band(2 * y)), "irr2": (fb, band(y + 1))})
+    g = f.copy()
+
+    def in_place(x):
+        x[:] = band(x)
+
+    got = ride_stats(g, targets, banded={"irr": band(2 * y), "irr2": band(y + 1)}, band=in_place)
+    np.testing.assert_array_equal(g, fb)  # overwritten
+    for field in ("gram", "s1", "s2"):
+        np.testing.assert_array_equal(getattr(got, field), getattr(copy, field))
+    for field in ("rhs", "kgram", "ks1", "kcross"):
+        for name in targets:
+            np.testing.assert_array_equal(getattr(got, field)[name], getattr(copy, field)[name])
+    assert got.kn == copy.kn and got.ku1 == copy.ku1 and got.ku2 == copy.ku2
+    assert not np.array_equal(got.kgram["irr"], got.kgram["force"])  # they differ: can fail
+
+
 def test_the_path_spans_ten_decades() -> None:
     assert RIDGE_PATH[0] == pytest.approx(1e-9) and RIDGE_PATH[-1] == pytest.approx(10.0)
     assert len(RIDGE_PATH) == 31

@@ -21,7 +21,7 @@ assigned round-robin by speed (each fold spans the speed range).
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,6 +97,9 @@ def ride_stats(
     features: FloatArray,
     targets: Mapping[str, tuple[FloatArray, NDArray[np.bool_]]],
     scored: Mapping[str, tuple[FloatArray, FloatArray]] | None = None,
+    *,
+    banded: Mapping[str, FloatArray] | None = None,
+    band: Callable[[FloatArray], object] | None = None,
 ) -> RideStats:
     """The statistics of one ride.
 
@@ -109,21 +112,25 @@ def ride_stats(
     scored
         Target name → (Φ', u'): score that target on other versions of both, e.g. band-passed
         by one linear filter (which commutes with the fit: ``filter(Φθ) = filter(Φ)θ``).
+    banded, band
+        Target name → u': score those targets on ``band(features)``, a linear filter that
+        ``band`` applies to ``features`` in place once every statistic of Φ itself is taken
+        (``features`` is overwritten: one feature matrix in memory, not two), and on u'.
     """
     n = features.shape[0]
+    for name, (u, keep) in targets.items():
+        if np.shape(u) != (n,) or keep.shape != (n,):
+            raise InputError(f"target {name!r} must have shape ({n},), got {np.shape(u)}")
+        if not np.isfinite(u).all():
+            raise InputError(f"target {name!r} contains NaN or inf")
+    if banded and band is None:
+        raise InputError("banded targets need the band to apply")
     gram = features.T @ features
     rhs, usum, kgram, ks1, kcross, kn, ku1, ku2 = {}, {}, {}, {}, {}, {}, {}, {}
     by_mask: dict[tuple[int, bytes], tuple[FloatArray, FloatArray]] = {}
     grams = {id(features): gram}  # Φᵀ Φ of each matrix scored on
-    for name, (u, keep) in targets.items():
-        u = np.asarray(u, dtype=np.float64)
-        if u.shape != (n,) or keep.shape != (n,):
-            raise InputError(f"target {name!r} must have shape ({n},), got {u.shape}")
-        if not np.isfinite(u).all():
-            raise InputError(f"target {name!r} contains NaN or inf")
-        rhs[name] = features.T @ (u - u.mean())
-        usum[name] = float(u.sum())
-        phi, us = (features, u) if scored is None or name not in scored else scored[name]
+
+    def score_on(name: str, phi: FloatArray, us: FloatArray, keep: NDArray[np.bool_]) -> None:
         key = (id(phi), np.packbits(keep).tobytes())
         if key not in by_mask:
             dropped = phi[~keep]
@@ -144,20 +151,25 @@ def ride_stats(
         kn[name] = int(keep.sum())
         ku1[name] = float(uk.sum())
         ku2[name] = float(uk @ uk)
-    return RideStats(
-        gram,
-        features.sum(axis=0),
-        _column_squares(features),
-        n,
-        rhs,
-        usum,
-        kgram,
-        ks1,
-        kcross,
-        kn,
-        ku1,
-        ku2,
-    )
+
+    later = []
+    for name, (u, keep) in targets.items():
+        u = np.asarray(u, dtype=np.float64)
+        rhs[name] = features.T @ (u - u.mean())
+        usum[name] = float(u.sum())
+        if banded is not None and name in banded:
+            later.append((name, keep))
+        else:
+            phi, us = (features, u) if scored is None or name not in scored else scored[name]
+            score_on(name, phi, us, keep)
+    s1, s2 = features.sum(axis=0), _column_squares(features)  # of Φ itself
+    if later and band is not None and banded is not None:
+        band(features)  # from here on Φ is the band-passed matrix: new keys, new Gram
+        by_mask.clear()
+        grams.clear()
+        for name, keep in later:
+            score_on(name, features, banded[name], keep)
+    return RideStats(gram, s1, s2, n, rhs, usum, kgram, ks1, kcross, kn, ku1, ku2)
 
 
 @dataclass(frozen=True)

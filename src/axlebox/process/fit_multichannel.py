@@ -5,6 +5,7 @@ the best refitted on every ride."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -137,6 +138,10 @@ def _miso_target(
     return Target(name=name, method=method, inverse=inv, highpass_hz=highpass_hz)
 
 
+def _bandpass_in_place(x: FloatArray, *, fs: float, band: tuple[float, float]) -> None:
+    bandpass_rows(x, fs, band, out=x)
+
+
 def fit_multichannel(
     names: Sequence[str], method: str, ctx: FitContext, log: list[Candidate]
 ) -> dict[str, Fitted]:
@@ -164,9 +169,8 @@ def fit_multichannel(
             np.logical_and.reduce([filled(t, c)[1] for c in channels]), widest.lags
         )
         feats = feature_matrix(chans, speed_for(t, widest), widest, fs=fs)
-        refs, banded_refs = {}, {}
+        refs, scored_refs, banded = {}, {}, {}
         band = d1_band(t) if any(is_irregularity(n) for n in names) else None
-        banded = None
         for n in names:
             u, ok = reference(t, n, opts.highpass_hz)
             # scored as `reconstruct` scores: against the truth where the ride has it
@@ -178,15 +182,15 @@ def fit_multichannel(
                 keep[:] = False  # no D1 at this speed: reconstruct reports no score either
             elif is_irregularity(n) and band is not None:
                 # in D1, as reported: the long waves dominate a profile's variance
-                banded = bandpass_rows(feats, fs, band) if banded is None else banded
-                banded_refs[n] = (banded, bandpass_rows(ref, fs, band))
+                banded[n] = bandpass_rows(ref, fs, band)
                 edge += int(fs / band[0])  # the band-pass's own ends
             elif scored != n:
-                banded_refs[n] = (feats, ref)
+                scored_refs[n] = (feats, ref)
             keep[:edge] = keep[max(len(keep) - edge, 0) :] = False
             refs[n] = (u, keep)
-        stats.append(ride_stats(feats, refs, banded_refs))
-        del feats, banded
+        in_place = None if band is None else functools.partial(_bandpass_in_place, fs=fs, band=band)
+        stats.append(ride_stats(feats, refs, scored_refs, banded=banded, band=in_place))
+        del feats
     n_all = sum(s.n for s in stats)
     best: dict[str, tuple[FoldFit, FeatureSpec, NDArray[np.intp]]] = {}
     ranks: dict[str, float] = {}

@@ -116,13 +116,15 @@ def d1_band(table: RideTable) -> tuple[float, float] | None:
 _BAND_COLUMNS = 64
 
 
-def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
+def bandpass_rows(
+    x: FloatArray, fs: float, band: tuple[float, float], *, out: FloatArray | None = None
+) -> FloatArray:
     """:func:`~axlebox.process.invert.bandpass` along the first axis, a few columns per call
-    (the numbers of one call for all)."""
+    (the numbers of one call for all); ``out`` (2-D; may be ``x``: in place) receives it."""
     sos = butter_sos(4, band, "bandpass", fs)
     if x.ndim == 1:
         return np.asarray(signal.sosfiltfilt(sos, x))
-    out = np.empty(x.shape)
+    out = np.empty(x.shape) if out is None else out
     for j in range(0, x.shape[1], _BAND_COLUMNS):
         cols = slice(j, j + _BAND_COLUMNS)
         out[:, cols] = signal.sosfiltfilt(sos, x[:, cols], axis=0)
