@@ -206,6 +206,10 @@ BAD_MAPPINGS = [
         "[[signal]]\ntopic = '/a'\nfield = 'x'\nname = 'a.b'\nfrom_unit = 'g'\nunit = 'N'\n",
         "converts to 'm/s\\^2', not 'N'",
     ),
+    (
+        "[[signal]]\ntopic = '/a'\nfield = 'header.stamp.sec'\nname = 'a.b'\n",
+        "is the header stamp, the time every sample is placed at",
+    ),
     ("this is = not [toml", "not valid TOML"),
 ]
 

@@ -10,7 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from axlebox.errors import InputError
+from axlebox.process import crossval
 from axlebox.process.crossval import RIDGE_PATH, ride_folds, ride_stats, ridge_cv
+from axlebox.process.miso import LaggedFeatures
 
 
 def _rides(seed: int, n_rides: int = 4, p: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -110,6 +112,44 @@ def test_banded_in_place_gives_the_statistics_of_a_banded_copy() -> None:
             np.testing.assert_array_equal(getattr(got, field)[name], getattr(copy, field)[name])
     assert got.kn == copy.kn and got.ku1 == copy.ku1 and got.ku2 == copy.ku2
     assert not np.array_equal(got.kgram["irr"], got.kgram["force"])  # they differ: can fail
+
+
+@pytest.mark.parametrize("lags", [0, 3])
+def test_statistics_summed_by_windows_equal_the_whole_matrix(lags: int, monkeypatch) -> None:
+    """Lagged features summed window by window (never the whole matrix) give the statistics of
+    the lagged matrix itself: its rows exactly, every sum to rounding; masks that drop few rows
+    of a window and masks that drop most, a target scored on another input."""
+    rng = np.random.default_rng(lags)
+    n, k = 500, 4
+    base = rng.normal(size=(n, k)) * rng.uniform(0.5, 3.0, k) + rng.normal(size=k)
+    lagged = LaggedFeatures(base, lags)
+    whole = lagged.whole()
+    assert whole.shape == lagged.shape == (n, k * (2 * lags + 1))
+    for a, b in [(0, 7), (3, 40), (n - 5, n), (0, n), (n, n)]:
+        np.testing.assert_array_equal(lagged.rows(slice(a, b)), whole[a:b])
+    if lags:  # zeros beyond the ride's ends, the base shifted inside
+        np.testing.assert_array_equal(whole[:lags, :k], 0.0)
+        np.testing.assert_array_equal(whole[lags:, :k], base[: n - lags])
+    y = whole @ rng.normal(size=whole.shape[1]) + rng.normal(size=n)
+    few = np.ones(n, bool)
+    few[::11] = False
+    many = np.zeros(n, bool)
+    many[100:130] = True
+    targets = {"a": (y, few), "b": (2 * y + 1, many), "c": (y - 3, few)}
+    scored = {"c": (lagged, y + 0.5)}
+    monkeypatch.setattr(crossval, "STATS_ROWS", 37)  # many windows, the last one short
+    got = ride_stats(lagged, targets, scored)
+    ref = ride_stats(whole, targets, {"c": (whole, y + 0.5)})
+    for field in ("gram", "s1", "s2"):
+        np.testing.assert_allclose(getattr(got, field), getattr(ref, field), rtol=1e-12, atol=1e-9)
+    for field in ("rhs", "kgram", "ks1", "kcross"):
+        for name in targets:
+            np.testing.assert_allclose(
+                getattr(got, field)[name], getattr(ref, field)[name], rtol=1e-12, atol=1e-9
+            )
+    assert got.n == ref.n and got.kn == ref.kn and got.usum == ref.usum
+    assert got.ku1 == ref.ku1 and got.ku2 == ref.ku2
+    assert not np.allclose(got.kgram["a"], got.kgram["b"])  # the masks differ: the test can fail
 
 
 def test_the_path_spans_ten_decades() -> None:

@@ -311,9 +311,9 @@ def _decode(  # type: ignore[no-untyped-def]
             for j in range(n_aux):
                 aux[j, i] = np.nan
         if stamp_row >= 0:
-            if ok:
-                sec = np.int64(aux[stamp_row - n_out, i])
-                hdr[at + i] = sec * 1_000_000_000 + np.int64(aux[stamp_row - n_out + 1, i])
+            sec, nsec = aux[stamp_row - n_out, i], aux[stamp_row - n_out + 1, i]
+            if ok and np.isfinite(sec) and np.isfinite(nsec):  # a float stamp may be NaN
+                hdr[at + i] = np.int64(sec) * 1_000_000_000 + np.int64(nsec)
             else:
                 hdr[at + i] = -1
     return status

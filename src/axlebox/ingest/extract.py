@@ -67,7 +67,9 @@ class ChannelData:
 
     ``fields`` maps field paths (e.g. ``linear_acceleration.x``) to raw float64 values;
     ``flags`` tells for each ``omit_if`` field whether it held its "absent" value in every
-    message; ``header_time`` is None when the message type has no ``header.stamp``.
+    message; ``header_time`` is None when the message type has no ``header.stamp``. The arrays
+    are read-only by convention: ``fields`` are rows of one array, and ``publish_time`` is the
+    ``log_time`` array itself when every message has the two equal (rosbag2's files).
     """
 
     topic: str
@@ -706,7 +708,10 @@ class _Decoder:
                     table[i, : len(r)] = r
                 for k in range(width):
                     fields[f"{base}[{k}]"] = np.ascontiguousarray(table[:, k])
-            flags = {wanted[row]: all(c.flag_all[row] for c in live) for row in live[0].flag_rows}
+            flags = {
+                wanted[row]: all(c.flag_all.get(row, True) for c in live)
+                for row in live[0].flag_rows
+            }
             header = hdr if hdr is not None and (hdr >= 0).any() else None
             out[topic] = ChannelData(
                 topic=topic,

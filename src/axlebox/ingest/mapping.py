@@ -362,6 +362,11 @@ def _signal(entry: Any, i: int, where: str) -> tuple[str, SignalSpec, bool]:
         if not isinstance(entry.get(key), str) or not entry[key]:
             raise ConfigError(f"{at}: {key!r} must be a non-empty string")
     name = entry["name"]
+    if entry["field"].startswith("header.stamp."):
+        raise ConfigError(
+            f"{at}: field {entry['field']!r} is the header stamp, the time every sample is "
+            "placed at (time_source), not a signal"
+        )
     if not _SIGNAL_NAME.match(name):
         raise ConfigError(
             f"{at}: signal name {name!r} is not <place>.<quantity>.<axis> in lower case"

@@ -23,12 +23,14 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
 
 from axlebox.errors import InputError
+from axlebox.process.miso import LaggedFeatures
 
 __all__ = [
     "RIDGE_PATH",
@@ -93,10 +95,14 @@ def _column_squares(x: FloatArray, columns: int = 64) -> FloatArray:
     return out
 
 
+#: Rows per window when a ride's statistics are summed from its lagged features
+STATS_ROWS = 4096
+
+
 def ride_stats(
-    features: FloatArray,
+    features: FloatArray | LaggedFeatures,
     targets: Mapping[str, tuple[FloatArray, NDArray[np.bool_]]],
-    scored: Mapping[str, tuple[FloatArray, FloatArray]] | None = None,
+    scored: Mapping[str, tuple[FloatArray | LaggedFeatures, FloatArray]] | None = None,
     *,
     banded: Mapping[str, FloatArray] | None = None,
     band: Callable[[FloatArray], object] | None = None,
@@ -106,7 +112,9 @@ def ride_stats(
     Parameters
     ----------
     features
-        The ride's feature matrix Φ, (n, p).
+        The ride's feature matrix Φ, (n, p); or its lagged features
+        (:class:`~axlebox.process.miso.LaggedFeatures`), whose rows are then made and summed
+        :data:`STATS_ROWS` at a time (the matrix is never held; the same sums to rounding).
     targets
         Target name → (u, keep): the input to fit, (n,), and the rows that score it.
     scored
@@ -115,7 +123,8 @@ def ride_stats(
     banded, band
         Target name → u': score those targets on ``band(features)``, a linear filter that
         ``band`` applies to ``features`` in place once every statistic of Φ itself is taken
-        (``features`` is overwritten: one feature matrix in memory, not two), and on u'.
+        (``features`` is overwritten: one feature matrix in memory, not two), and on u'. It
+        needs the whole matrix: lagged features are made into it first.
     """
     n = features.shape[0]
     for name, (u, keep) in targets.items():
@@ -125,51 +134,144 @@ def ride_stats(
             raise InputError(f"target {name!r} contains NaN or inf")
     if banded and band is None:
         raise InputError("banded targets need the band to apply")
-    gram = features.T @ features
-    rhs, usum, kgram, ks1, kcross, kn, ku1, ku2 = {}, {}, {}, {}, {}, {}, {}, {}
-    by_mask: dict[tuple[int, bytes], tuple[FloatArray, FloatArray]] = {}
-    grams = {id(features): gram}  # Φᵀ Φ of each matrix scored on
-
-    def score_on(name: str, phi: FloatArray, us: FloatArray, keep: NDArray[np.bool_]) -> None:
-        key = (id(phi), np.packbits(keep).tobytes())
-        if key not in by_mask:
-            dropped = phi[~keep]
-            if dropped.shape[0] < n // 2:  # no copy of the kept rows: the whole less the dropped
-                if id(phi) not in grams:
-                    grams[id(phi)] = phi.T @ phi
-                by_mask[key] = (
-                    grams[id(phi)] - dropped.T @ dropped,
-                    keep.astype(np.float64) @ phi,
-                )
-            else:
-                kept = phi[keep]
-                by_mask[key] = (kept.T @ kept, kept.sum(axis=0))
-        kgram[name], ks1[name] = by_mask[key]
-        us = np.asarray(us, dtype=np.float64)
-        uk = us[keep]
-        kcross[name] = phi.T @ np.where(keep, us, 0.0)
-        kn[name] = int(keep.sum())
-        ku1[name] = float(uk.sum())
-        ku2[name] = float(uk @ uk)
-
-    later = []
-    for name, (u, keep) in targets.items():
-        u = np.asarray(u, dtype=np.float64)
-        rhs[name] = features.T @ (u - u.mean())
-        usum[name] = float(u.sum())
-        if banded is not None and name in banded:
-            later.append((name, keep))
-        else:
-            phi, us = (features, u) if scored is None or name not in scored else scored[name]
-            score_on(name, phi, us, keep)
-    s1, s2 = features.sum(axis=0), _column_squares(features)  # of Φ itself
+    later = [(name, keep) for name, (_, keep) in targets.items() if banded and name in banded]
+    if later and isinstance(features, LaggedFeatures):
+        whole = features.whole()
+        scored = {
+            k: (whole if phi is features else phi, us) for k, (phi, us) in (scored or {}).items()
+        }
+        features = whole
+    step = STATS_ROWS if isinstance(features, LaggedFeatures) else max(n, 1)
+    us_of = {name: np.asarray(u, dtype=np.float64) for name, (u, _) in targets.items()}
+    ubar = {name: float(u.mean()) for name, u in us_of.items()}
+    plain = {
+        name: (features, us_of[name]) if scored is None or name not in scored else scored[name]
+        for name in targets
+        if not (banded and name in banded)
+    }
+    acc = _Sums()
+    for a in range(0, max(n, 1), step):  # an empty ride: one empty window, zero sums
+        rows = slice(a, min(a + step, n))
+        phi_w = _rows(features, rows)
+        acc.add("gram", phi_w.T @ phi_w)
+        acc.add("s1", phi_w.sum(axis=0))
+        acc.add("s2", _column_squares(phi_w))
+        windows: dict[int, tuple[FloatArray, FloatArray | None]] = {
+            id(features): (phi_w, acc.last("gram"))
+        }
+        for name, u in us_of.items():
+            acc.add(("rhs", name), phi_w.T @ (u[rows] - ubar[name]))
+        for name, (phi, us) in plain.items():
+            keep = targets[name][1]
+            if id(phi) not in windows:
+                p_w = _rows(phi, rows)
+                windows[id(phi)] = (p_w, None)
+            p_w, g_w = windows[id(phi)]
+            key = (id(phi), _mask_key(keep))
+            if not acc.has_now(("kgram", key)):
+                k_w = keep[rows]
+                dropped = p_w[~k_w]
+                if dropped.shape[0] < k_w.shape[0] // 2:  # the whole less the dropped rows
+                    if g_w is None:
+                        g_w = p_w.T @ p_w
+                        windows[id(phi)] = (p_w, g_w)
+                    acc.add(("kgram", key), g_w - dropped.T @ dropped)
+                    acc.add(("ks1", key), k_w.astype(np.float64) @ p_w)
+                else:
+                    kept = p_w[k_w]
+                    acc.add(("kgram", key), kept.T @ kept)
+                    acc.add(("ks1", key), kept.sum(axis=0))
+            us_a = np.asarray(us, dtype=np.float64)
+            acc.add(("kcross", name), p_w.T @ np.where(keep[rows], us_a[rows], 0.0))
+        acc.next_window()
+    gram = acc.get("gram")
+    rhs = {name: acc.get(("rhs", name)) for name in us_of}
+    usum = {name: float(u.sum()) for name, u in us_of.items()}
+    kgram: dict[str, FloatArray] = {}
+    ks1: dict[str, FloatArray] = {}
+    kcross: dict[str, FloatArray] = {}
+    kn: dict[str, int] = {}
+    ku1: dict[str, float] = {}
+    ku2: dict[str, float] = {}
+    for name, (phi, us) in plain.items():
+        keep = targets[name][1]
+        key = (id(phi), _mask_key(keep))
+        kgram[name], ks1[name] = acc.get(("kgram", key)), acc.get(("ks1", key))
+        kcross[name] = acc.get(("kcross", name))
+        _score_sums(name, np.asarray(us, dtype=np.float64), keep, kn, ku1, ku2)
+    s1, s2 = acc.get("s1"), acc.get("s2")  # of Φ itself
     if later and band is not None and banded is not None:
-        band(features)  # from here on Φ is the band-passed matrix: new keys, new Gram
-        by_mask.clear()
-        grams.clear()
+        assert isinstance(features, np.ndarray)
+        band(features)  # from here on Φ is the band-passed matrix
+        by_mask: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+        gram_b: FloatArray | None = None
         for name, keep in later:
-            score_on(name, features, banded[name], keep)
+            key_b = _mask_key(keep)
+            if key_b not in by_mask:
+                dropped = features[~keep]
+                if dropped.shape[0] < n // 2:
+                    gram_b = features.T @ features if gram_b is None else gram_b
+                    by_mask[key_b] = (
+                        gram_b - dropped.T @ dropped,
+                        keep.astype(np.float64) @ features,
+                    )
+                else:
+                    kept = features[keep]
+                    by_mask[key_b] = (kept.T @ kept, kept.sum(axis=0))
+            kgram[name], ks1[name] = by_mask[key_b]
+            ub = np.asarray(banded[name], dtype=np.float64)
+            kcross[name] = features.T @ np.where(keep, ub, 0.0)
+            _score_sums(name, ub, keep, kn, ku1, ku2)
     return RideStats(gram, s1, s2, n, rhs, usum, kgram, ks1, kcross, kn, ku1, ku2)
+
+
+def _mask_key(keep: NDArray[np.bool_]) -> bytes:
+    return np.packbits(keep).tobytes()
+
+
+def _rows(phi: FloatArray | LaggedFeatures, rows: slice) -> FloatArray:
+    """Rows of a feature matrix (a view) or of lagged features (made)."""
+    return phi.rows(rows) if isinstance(phi, LaggedFeatures) else phi[rows]
+
+
+def _score_sums(
+    name: str,
+    us: FloatArray,
+    keep: NDArray[np.bool_],
+    kn: dict[str, int],
+    ku1: dict[str, float],
+    ku2: dict[str, float],
+) -> None:
+    uk = us[keep]
+    kn[name] = int(keep.sum())
+    ku1[name] = float(uk.sum())
+    ku2[name] = float(uk @ uk)
+
+
+class _Sums:
+    """Arrays summed over row windows: the first window's is kept as it is (one window gives
+    exactly the sums of the whole), later ones added; ``has_now`` whether a key was added in
+    the current window."""
+
+    def __init__(self) -> None:
+        self._sums: dict[Any, FloatArray] = {}
+        self._now: dict[Any, FloatArray] = {}
+
+    def add(self, key: Any, value: FloatArray) -> None:
+        self._now[key] = value
+        self._sums[key] = value if key not in self._sums else self._sums[key] + value
+
+    def last(self, key: Any) -> FloatArray:
+        return self._now[key]
+
+    def has_now(self, key: Any) -> bool:
+        return key in self._now
+
+    def next_window(self) -> None:
+        self._now.clear()
+
+    def get(self, key: Any) -> FloatArray:
+        return self._sums[key]
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from axlebox.process.miso import (
     FeatureSpec,
     MisoInverse,
     corner_spec,
-    feature_matrix,
+    lagged_features,
     speed_for,
 )
 from axlebox.process.tables import filled, ride_speed, within_reach
@@ -168,7 +168,8 @@ def fit_multichannel(
         covered = within_reach(
             np.logical_and.reduce([filled(t, c)[1] for c in channels]), widest.lags
         )
-        feats = feature_matrix(chans, speed_for(t, widest), widest, fs=fs)
+        # the lagged matrix is made only to be band-passed (irregularities); else by windows
+        feats = lagged_features(chans, speed_for(t, widest), widest, fs=fs)
         refs, scored_refs, banded = {}, {}, {}
         band = d1_band(t) if any(is_irregularity(n) for n in names) else None
         for n in names:

@@ -81,6 +81,7 @@ __all__ = [
     "FEATURES",
     "FRAME_CHANNELS",
     "FeatureSpec",
+    "LaggedFeatures",
     "MisoInverse",
     "NormalEquations",
     "base_features",
@@ -89,6 +90,7 @@ __all__ = [
     "feature_blocks",
     "feature_matrix",
     "fit_miso",
+    "lagged_features",
     "normal_equations",
     "speed_for",
 ]
@@ -391,16 +393,42 @@ def feature_matrix(
     fs
         Sample rate, Hz.
     """
-    base = base_features(channels, speed, spec, fs=fs)
-    n, k = base.shape
-    out = np.zeros((n, k * (2 * spec.lags + 1)))
-    for i, lag in enumerate(range(-spec.lags, spec.lags + 1)):
-        cols = slice(i * k, (i + 1) * k)
-        if lag >= 0:
-            out[: n - lag, cols] = base[lag:]
-        else:
-            out[-lag:, cols] = base[: n + lag]
-    return out
+    return lagged_features(channels, speed, spec, fs=fs).whole()
+
+
+@dataclass(frozen=True)
+class LaggedFeatures:
+    """:func:`feature_matrix` without the matrix: the base features and the lags, rows made
+    on demand (a fit sums its statistics over row windows: an hour of ``narx`` features at
+    every lag would be ~20 GB)."""
+
+    base: FloatArray  # (n, k)
+    lags: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.base.shape[0], self.base.shape[1] * (2 * self.lags + 1))
+
+    def rows(self, rows: slice) -> FloatArray:
+        """Rows ``rows`` (step 1) of the lagged matrix, zeros beyond the ride's ends."""
+        n, k = self.base.shape
+        a, b = rows.indices(n)[:2]
+        out = np.zeros((max(b - a, 0), self.shape[1]))
+        for i, lag in enumerate(range(-self.lags, self.lags + 1)):
+            lo, hi = max(a + lag, 0), min(b + lag, n)  # the base rows this lag reads
+            if lo < hi:
+                out[lo - lag - a : hi - lag - a, i * k : (i + 1) * k] = self.base[lo:hi]
+        return out
+
+    def whole(self) -> FloatArray:
+        return self.rows(slice(0, self.base.shape[0]))
+
+
+def lagged_features(
+    channels: Mapping[str, ArrayLike], speed: ArrayLike, spec: FeatureSpec, *, fs: float
+) -> LaggedFeatures:
+    """:func:`feature_matrix`'s base features and lags (see :class:`LaggedFeatures`)."""
+    return LaggedFeatures(base_features(channels, speed, spec, fs=fs), spec.lags)
 
 
 def base_features(
