@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from axlebox.errors import InputError
 from axlebox.process import crossval
 from axlebox.process.crossval import RIDGE_PATH, ride_folds, ride_stats, ridge_cv
+from axlebox.process.fitbase import banded_lagged, bandpass_rows
 from axlebox.process.miso import LaggedFeatures
 
 
@@ -81,37 +82,28 @@ def test_scores_on_other_versions_of_features_and_input() -> None:
     np.testing.assert_allclose(other.kcross["u"], (2 * f + 1).T @ (2 * y + 5))
 
 
-def test_banded_in_place_gives_the_statistics_of_a_banded_copy() -> None:
-    """``banded`` + ``band``: the features are band-passed in place after the plain statistics;
-    every statistic equals the one from a separate band-passed copy (``scored``), bit for bit,
-    with a force target on the plain matrix beside and masks that drop few or many rows."""
-    f, y = _rides(3)[0]
-    n = len(y)
-    few = np.ones(n, bool)
-    few[:7] = False
-    many = np.zeros(n, bool)
-    many[: n // 3] = True
-
-    def band(x):  # any linear filter along the rows
-        return np.cumsum(x, axis=0) * 0.5 - 0.25 * x
-
-    targets = {"force": (y, few), "irr": (2 * y, few), "irr2": (y + 1, many)}
-    fb = band(f)
-    copy = ride_stats(f, targets, {"irr": (fb, band(2 * y)), "irr2": (fb, band(y + 1))})
-    g = f.copy()
-
-    def in_place(x):
-        x[:] = band(x)
-
-    got = ride_stats(g, targets, banded={"irr": band(2 * y), "irr2": band(y + 1)}, band=in_place)
-    np.testing.assert_array_equal(g, fb)  # overwritten
-    for field in ("gram", "s1", "s2"):
-        np.testing.assert_array_equal(getattr(got, field), getattr(copy, field))
-    for field in ("rhs", "kgram", "ks1", "kcross"):
-        for name in targets:
-            np.testing.assert_array_equal(getattr(got, field)[name], getattr(copy, field)[name])
-    assert got.kn == copy.kn and got.ku1 == copy.ku1 and got.ku2 == copy.ku2
-    assert not np.array_equal(got.kgram["irr"], got.kgram["force"])  # they differ: can fail
+@pytest.mark.parametrize(
+    ("n", "lags", "band"),
+    [(30_000, 10, (0.8, 6.7)), (20_000, 0, (0.4, 3.0)), (3000, 5, (0.8, 6.7))],
+)
+def test_band_passed_lagged_rows_are_the_band_passed_matrix(n, lags, band) -> None:
+    """:class:`BandedLagged` (end zones exact, the rest the lags of the band-passed base) gives
+    the band-passed lagged matrix to rounding, in any pieces; a short ride is all end zone."""
+    rng = np.random.default_rng(n + lags)
+    base = np.cumsum(rng.normal(size=(n, 4)), axis=0) * 0.01 + rng.normal(size=(n, 4)) + 5.0
+    lagged = LaggedFeatures(base, lags)
+    ref = bandpass_rows(lagged.whole(), 150.0, band)
+    banded = banded_lagged(lagged, 150.0, band)
+    assert banded.shape == ref.shape
+    whole = banded.rows(slice(0, n))
+    assert np.abs(whole - ref).max() < 1e-12 * np.abs(ref).max()
+    pieces = np.vstack([banded.rows(slice(a, min(a + 777, n))) for a in range(0, n, 777)])
+    np.testing.assert_array_equal(pieces, whole)
+    inner = LaggedFeatures(bandpass_rows(base, 150.0, band), lags).whole()
+    if 2 * banded.head.shape[0] < n and lags:  # near the ends lag and band-pass do not commute
+        assert np.abs(inner - ref)[: lags + 10].max() > 1e-6 * np.abs(ref).max()
+    elif lags:
+        assert banded.head.shape[0] == n and banded.tail.shape[0] == 0
 
 
 @pytest.mark.parametrize("lags", [0, 3])

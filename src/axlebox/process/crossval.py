@@ -21,16 +21,15 @@ assigned round-robin by speed (each fold spans the speed range).
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
 
 from axlebox.errors import InputError
-from axlebox.process.miso import LaggedFeatures
 
 __all__ = [
     "RIDGE_PATH",
@@ -100,31 +99,24 @@ STATS_ROWS = 4096
 
 
 def ride_stats(
-    features: FloatArray | LaggedFeatures,
+    features: FloatArray | RowSource,
     targets: Mapping[str, tuple[FloatArray, NDArray[np.bool_]]],
-    scored: Mapping[str, tuple[FloatArray | LaggedFeatures, FloatArray]] | None = None,
-    *,
-    banded: Mapping[str, FloatArray] | None = None,
-    band: Callable[[FloatArray], object] | None = None,
+    scored: Mapping[str, tuple[FloatArray | RowSource, FloatArray]] | None = None,
 ) -> RideStats:
     """The statistics of one ride.
 
     Parameters
     ----------
     features
-        The ride's feature matrix Φ, (n, p); or its lagged features
-        (:class:`~axlebox.process.miso.LaggedFeatures`), whose rows are then made and summed
-        :data:`STATS_ROWS` at a time (the matrix is never held; the same sums to rounding).
+        The ride's feature matrix Φ, (n, p); or what makes its rows on demand (its lagged base
+        features, :class:`~axlebox.process.miso.LaggedFeatures`): then they are made and summed
+        :data:`STATS_ROWS` at a time, the matrix never held (the same sums to rounding).
     targets
         Target name → (u, keep): the input to fit, (n,), and the rows that score it.
     scored
         Target name → (Φ', u'): score that target on other versions of both, e.g. band-passed
-        by one linear filter (which commutes with the fit: ``filter(Φθ) = filter(Φ)θ``).
-    banded, band
-        Target name → u': score those targets on ``band(features)``, a linear filter that
-        ``band`` applies to ``features`` in place once every statistic of Φ itself is taken
-        (``features`` is overwritten: one feature matrix in memory, not two), and on u'. It
-        needs the whole matrix: lagged features are made into it first.
+        by one linear filter (which commutes with the fit: ``filter(Φθ) = filter(Φ)θ``;
+        :class:`~axlebox.process.fitbase.BandedLagged` makes such rows on demand).
     """
     n = features.shape[0]
     for name, (u, keep) in targets.items():
@@ -132,22 +124,12 @@ def ride_stats(
             raise InputError(f"target {name!r} must have shape ({n},), got {np.shape(u)}")
         if not np.isfinite(u).all():
             raise InputError(f"target {name!r} contains NaN or inf")
-    if banded and band is None:
-        raise InputError("banded targets need the band to apply")
-    later = [(name, keep) for name, (_, keep) in targets.items() if banded and name in banded]
-    if later and isinstance(features, LaggedFeatures):
-        whole = features.whole()
-        scored = {
-            k: (whole if phi is features else phi, us) for k, (phi, us) in (scored or {}).items()
-        }
-        features = whole
-    step = STATS_ROWS if isinstance(features, LaggedFeatures) else max(n, 1)
+    step = max(n, 1) if isinstance(features, np.ndarray) else STATS_ROWS
     us_of = {name: np.asarray(u, dtype=np.float64) for name, (u, _) in targets.items()}
     ubar = {name: float(u.mean()) for name, u in us_of.items()}
-    plain = {
+    on = {
         name: (features, us_of[name]) if scored is None or name not in scored else scored[name]
         for name in targets
-        if not (banded and name in banded)
     }
     acc = _Sums()
     for a in range(0, max(n, 1), step):  # an empty ride: one empty window, zero sums
@@ -161,11 +143,10 @@ def ride_stats(
         }
         for name, u in us_of.items():
             acc.add(("rhs", name), phi_w.T @ (u[rows] - ubar[name]))
-        for name, (phi, us) in plain.items():
+        for name, (phi, us) in on.items():
             keep = targets[name][1]
             if id(phi) not in windows:
-                p_w = _rows(phi, rows)
-                windows[id(phi)] = (p_w, None)
+                windows[id(phi)] = (_rows(phi, rows), None)
             p_w, g_w = windows[id(phi)]
             key = (id(phi), _mask_key(keep))
             if not acc.has_now(("kgram", key)):
@@ -184,68 +165,53 @@ def ride_stats(
             us_a = np.asarray(us, dtype=np.float64)
             acc.add(("kcross", name), p_w.T @ np.where(keep[rows], us_a[rows], 0.0))
         acc.next_window()
-    gram = acc.get("gram")
-    rhs = {name: acc.get(("rhs", name)) for name in us_of}
-    usum = {name: float(u.sum()) for name, u in us_of.items()}
     kgram: dict[str, FloatArray] = {}
     ks1: dict[str, FloatArray] = {}
     kcross: dict[str, FloatArray] = {}
     kn: dict[str, int] = {}
     ku1: dict[str, float] = {}
     ku2: dict[str, float] = {}
-    for name, (phi, us) in plain.items():
+    for name, (phi, us) in on.items():
         keep = targets[name][1]
         key = (id(phi), _mask_key(keep))
         kgram[name], ks1[name] = acc.get(("kgram", key)), acc.get(("ks1", key))
         kcross[name] = acc.get(("kcross", name))
-        _score_sums(name, np.asarray(us, dtype=np.float64), keep, kn, ku1, ku2)
-    s1, s2 = acc.get("s1"), acc.get("s2")  # of Φ itself
-    if later and band is not None and banded is not None:
-        assert isinstance(features, np.ndarray)
-        band(features)  # from here on Φ is the band-passed matrix
-        by_mask: dict[bytes, tuple[FloatArray, FloatArray]] = {}
-        gram_b: FloatArray | None = None
-        for name, keep in later:
-            key_b = _mask_key(keep)
-            if key_b not in by_mask:
-                dropped = features[~keep]
-                if dropped.shape[0] < n // 2:
-                    gram_b = features.T @ features if gram_b is None else gram_b
-                    by_mask[key_b] = (
-                        gram_b - dropped.T @ dropped,
-                        keep.astype(np.float64) @ features,
-                    )
-                else:
-                    kept = features[keep]
-                    by_mask[key_b] = (kept.T @ kept, kept.sum(axis=0))
-            kgram[name], ks1[name] = by_mask[key_b]
-            ub = np.asarray(banded[name], dtype=np.float64)
-            kcross[name] = features.T @ np.where(keep, ub, 0.0)
-            _score_sums(name, ub, keep, kn, ku1, ku2)
-    return RideStats(gram, s1, s2, n, rhs, usum, kgram, ks1, kcross, kn, ku1, ku2)
+        uk = np.asarray(us, dtype=np.float64)[keep]
+        kn[name] = int(keep.sum())
+        ku1[name] = float(uk.sum())
+        ku2[name] = float(uk @ uk)
+    return RideStats(
+        acc.get("gram"),
+        acc.get("s1"),
+        acc.get("s2"),
+        n,
+        {name: acc.get(("rhs", name)) for name in us_of},
+        {name: float(u.sum()) for name, u in us_of.items()},
+        kgram,
+        ks1,
+        kcross,
+        kn,
+        ku1,
+        ku2,
+    )
+
+
+class RowSource(Protocol):
+    """Rows of a feature matrix made on demand (lagged or band-passed features)."""
+
+    @property
+    def shape(self) -> tuple[int, int]: ...
+
+    def rows(self, rows: slice) -> FloatArray: ...
 
 
 def _mask_key(keep: NDArray[np.bool_]) -> bytes:
     return np.packbits(keep).tobytes()
 
 
-def _rows(phi: FloatArray | LaggedFeatures, rows: slice) -> FloatArray:
-    """Rows of a feature matrix (a view) or of lagged features (made)."""
-    return phi.rows(rows) if isinstance(phi, LaggedFeatures) else phi[rows]
-
-
-def _score_sums(
-    name: str,
-    us: FloatArray,
-    keep: NDArray[np.bool_],
-    kn: dict[str, int],
-    ku1: dict[str, float],
-    ku2: dict[str, float],
-) -> None:
-    uk = us[keep]
-    kn[name] = int(keep.sum())
-    ku1[name] = float(uk.sum())
-    ku2[name] = float(uk @ uk)
+def _rows(phi: FloatArray | RowSource, rows: slice) -> FloatArray:
+    """Rows of a feature matrix (a view) or of a row source (made)."""
+    return phi[rows] if isinstance(phi, np.ndarray) else phi.rows(rows)
 
 
 class _Sums:

@@ -5,7 +5,6 @@ the best refitted on every ride."""
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -13,11 +12,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
 
-from axlebox.process.crossval import FoldFit, column_scale, ride_stats, ridge_cv
+from axlebox.process.crossval import FoldFit, RowSource, column_scale, ride_stats, ridge_cv
 from axlebox.process.fitbase import (
+    BandedLagged,
     Candidate,
     FitContext,
     Fitted,
+    banded_lagged,
     bandpass_rows,
     d1_band,
     mean_speed,
@@ -138,10 +139,6 @@ def _miso_target(
     return Target(name=name, method=method, inverse=inv, highpass_hz=highpass_hz)
 
 
-def _bandpass_in_place(x: FloatArray, *, fs: float, band: tuple[float, float]) -> None:
-    bandpass_rows(x, fs, band, out=x)
-
-
 def fit_multichannel(
     names: Sequence[str], method: str, ctx: FitContext, log: list[Candidate]
 ) -> dict[str, Fitted]:
@@ -168,10 +165,12 @@ def fit_multichannel(
         covered = within_reach(
             np.logical_and.reduce([filled(t, c)[1] for c in channels]), widest.lags
         )
-        # the lagged matrix is made only to be band-passed (irregularities); else by windows
+        # the lagged matrix is never made: its rows are summed window by window
         feats = lagged_features(chans, speed_for(t, widest), widest, fs=fs)
-        refs, scored_refs, banded = {}, {}, {}
+        refs: dict[str, tuple[FloatArray, NDArray[np.bool_]]] = {}
+        scored_refs: dict[str, tuple[RowSource, FloatArray]] = {}
         band = d1_band(t) if any(is_irregularity(n) for n in names) else None
+        banded: BandedLagged | None = None
         for n in names:
             u, ok = reference(t, n, opts.highpass_hz)
             # scored as `reconstruct` scores: against the truth where the ride has it
@@ -183,15 +182,15 @@ def fit_multichannel(
                 keep[:] = False  # no D1 at this speed: reconstruct reports no score either
             elif is_irregularity(n) and band is not None:
                 # in D1, as reported: the long waves dominate a profile's variance
-                banded[n] = bandpass_rows(ref, fs, band)
+                banded = banded_lagged(feats, fs, band) if banded is None else banded
+                scored_refs[n] = (banded, bandpass_rows(ref, fs, band))
                 edge += int(fs / band[0])  # the band-pass's own ends
             elif scored != n:
                 scored_refs[n] = (feats, ref)
             keep[:edge] = keep[max(len(keep) - edge, 0) :] = False
             refs[n] = (u, keep)
-        in_place = None if band is None else functools.partial(_bandpass_in_place, fs=fs, band=band)
-        stats.append(ride_stats(feats, refs, scored_refs, banded=banded, band=in_place))
-        del feats
+        stats.append(ride_stats(feats, refs, scored_refs))
+        del feats, banded
     n_all = sum(s.n for s in stats)
     best: dict[str, tuple[FoldFit, FeatureSpec, NDArray[np.intp]]] = {}
     ranks: dict[str, float] = {}

@@ -14,6 +14,7 @@ from scipy import signal
 
 from axlebox.ingest import RideTable
 from axlebox.process.invert import EN13848_BANDS, butter_sos
+from axlebox.process.miso import LaggedFeatures
 from axlebox.process.tables import filled, ride_speed
 from axlebox.process.targets import Target, target_highpass
 from axlebox.signals import SPEED, is_irregularity, truth_name
@@ -22,9 +23,11 @@ if TYPE_CHECKING:
     from axlebox.process.options import FitOptions
 
 __all__ = [
+    "BandedLagged",
     "Candidate",
     "FitContext",
     "Fitted",
+    "banded_lagged",
     "bandpass_rows",
     "d1_band",
     "mean_speed",
@@ -116,15 +119,66 @@ def d1_band(table: RideTable) -> tuple[float, float] | None:
 _BAND_COLUMNS = 64
 
 
-def bandpass_rows(
-    x: FloatArray, fs: float, band: tuple[float, float], *, out: FloatArray | None = None
-) -> FloatArray:
+#: Periods of the band's low corner at either end of a ride where a band-passed lagged column is
+#: computed exactly (:class:`BandedLagged`); further in, band-passing a lagged column and lagging
+#: the band-passed column agree to rounding (the zero-phase filter's start-up has died out:
+#: 20 periods leave ~1e-14 of the signal, 10 leave 1e-9)
+BAND_SETTLE_PERIODS = 25.0
+
+
+@dataclass(frozen=True)
+class BandedLagged:
+    """``bandpass_rows(lagged.whole(), fs, band)`` without the matrix: its rows near the ride's
+    ends exactly (``head``, ``tail``), the rest as the lags of the band-passed base features
+    (``inner``): the same numbers to rounding, held as two end zones and the base features."""
+
+    inner: LaggedFeatures
+    head: FloatArray  # rows [0, z)
+    tail: FloatArray  # rows [n - z, n)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.inner.shape
+
+    def rows(self, rows: slice) -> FloatArray:
+        n = self.shape[0]
+        a, b = rows.indices(n)[:2]
+        out = self.inner.rows(slice(a, b))
+        z = self.head.shape[0]
+        if a < z:
+            out[: min(b, z) - a] = self.head[a : min(b, z)]
+        t0 = n - self.tail.shape[0]
+        if b > t0:
+            lo = max(a, t0)
+            out[lo - a :] = self.tail[lo - t0 : b - t0]
+        return out
+
+
+def banded_lagged(lagged: LaggedFeatures, fs: float, band: tuple[float, float]) -> BandedLagged:
+    """The band-passed lagged features of a ride (:class:`BandedLagged`): every lagged column is
+    band-passed whole, a few at a time, and only its end zones kept."""
+    n, p = lagged.shape
+    z = lagged.lags + int(np.ceil(BAND_SETTLE_PERIODS * fs / band[0]))
+    if 2 * z >= n:  # a short ride: its end zones are all of it
+        z = n
+    head, tail = np.empty((z, p)), np.empty((z if z < n else 0, p))
+    for j in range(0, p, _BAND_COLUMNS):
+        cols = slice(j, min(j + _BAND_COLUMNS, p))
+        banded = bandpass_rows(lagged.columns(cols), fs, band)
+        head[:, cols] = banded[:z]
+        if tail.shape[0]:
+            tail[:, cols] = banded[n - z :]
+    inner = LaggedFeatures(bandpass_rows(lagged.base, fs, band), lagged.lags)
+    return BandedLagged(inner, head, tail)
+
+
+def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
     """:func:`~axlebox.process.invert.bandpass` along the first axis, a few columns per call
-    (the numbers of one call for all); ``out`` (2-D; may be ``x``: in place) receives it."""
+    (the numbers of one call for all)."""
     sos = butter_sos(4, band, "bandpass", fs)
     if x.ndim == 1:
         return np.asarray(signal.sosfiltfilt(sos, x))
-    out = np.empty(x.shape) if out is None else out
+    out = np.empty(x.shape)
     for j in range(0, x.shape[1], _BAND_COLUMNS):
         cols = slice(j, j + _BAND_COLUMNS)
         out[:, cols] = signal.sosfiltfilt(sos, x[:, cols], axis=0)

@@ -423,6 +423,20 @@ class LaggedFeatures:
     def whole(self) -> FloatArray:
         return self.rows(slice(0, self.base.shape[0]))
 
+    def columns(self, cols: slice) -> FloatArray:
+        """Columns ``cols`` (step 1) of the lagged matrix over every row."""
+        n, k = self.base.shape
+        a, b = cols.indices(self.shape[1])[:2]
+        out = np.zeros((n, max(b - a, 0)))
+        for j in range(a, b):
+            i, c = divmod(j, k)
+            lag = i - self.lags
+            if lag >= 0:
+                out[: max(n - lag, 0), j - a] = self.base[lag:, c]
+            else:
+                out[-lag:, j - a] = self.base[: n + lag, c]
+        return out
+
 
 def lagged_features(
     channels: Mapping[str, ArrayLike], speed: ArrayLike, spec: FeatureSpec, *, fs: float
