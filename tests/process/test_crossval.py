@@ -84,7 +84,12 @@ def test_scores_on_other_versions_of_features_and_input() -> None:
 
 @pytest.mark.parametrize(
     ("n", "lags", "band"),
-    [(30_000, 10, (0.8, 6.7)), (20_000, 0, (0.4, 3.0)), (3000, 5, (0.8, 6.7))],
+    [
+        (30_000, 10, (0.8, 6.7)),
+        (20_000, 0, (0.4, 3.0)),
+        (20_000, 10, (2.0, 4.0)),  # a narrow band rings longer than its low corner's periods
+        (3000, 5, (0.8, 6.7)),
+    ],
 )
 def test_band_passed_lagged_rows_are_the_band_passed_matrix(n, lags, band) -> None:
     """:class:`BandedLagged` (end zones exact, the rest the lags of the band-passed base) gives
@@ -119,6 +124,9 @@ def test_statistics_summed_by_windows_equal_the_whole_matrix(lags: int, monkeypa
     assert whole.shape == lagged.shape == (n, k * (2 * lags + 1))
     for a, b in [(0, 7), (3, 40), (n - 5, n), (0, n), (n, n)]:
         np.testing.assert_array_equal(lagged.rows(slice(a, b)), whole[a:b])
+    np.testing.assert_array_equal(lagged.columns(slice(0, whole.shape[1])), whole)
+    short = LaggedFeatures(base[:3], 4)  # lags beyond the ride: zeros, not wrapped rows
+    np.testing.assert_array_equal(short.columns(slice(0, short.shape[1])), short.whole())
     if lags:  # zeros beyond the ride's ends, the base shifted inside
         np.testing.assert_array_equal(whole[:lags, :k], 0.0)
         np.testing.assert_array_equal(whole[lags:, :k], base[: n - lags])

@@ -131,6 +131,7 @@ def ride_stats(
         name: (features, us_of[name]) if scored is None or name not in scored else scored[name]
         for name in targets
     }
+    masks = {name: _mask_key(keep) for name, (_, keep) in targets.items()}
     acc = _Sums()
     for a in range(0, max(n, 1), step):  # an empty ride: one empty window, zero sums
         rows = slice(a, min(a + step, n))
@@ -148,7 +149,7 @@ def ride_stats(
             if id(phi) not in windows:
                 windows[id(phi)] = (_rows(phi, rows), None)
             p_w, g_w = windows[id(phi)]
-            key = (id(phi), _mask_key(keep))
+            key = (id(phi), masks[name])
             if not acc.has_now(("kgram", key)):
                 k_w = keep[rows]
                 dropped = p_w[~k_w]
@@ -173,7 +174,7 @@ def ride_stats(
     ku2: dict[str, float] = {}
     for name, (phi, us) in on.items():
         keep = targets[name][1]
-        key = (id(phi), _mask_key(keep))
+        key = (id(phi), masks[name])
         kgram[name], ks1[name] = acc.get(("kgram", key)), acc.get(("ks1", key))
         kcross[name] = acc.get(("kcross", name))
         uk = np.asarray(us, dtype=np.float64)[keep]

@@ -119,10 +119,11 @@ def d1_band(table: RideTable) -> tuple[float, float] | None:
 _BAND_COLUMNS = 64
 
 
-#: Periods of the band's low corner at either end of a ride where a band-passed lagged column is
-#: computed exactly (:class:`BandedLagged`); further in, band-passing a lagged column and lagging
-#: the band-passed column agree to rounding (the zero-phase filter's start-up has died out:
-#: 20 periods leave ~1e-14 of the signal, 10 leave 1e-9)
+#: Periods of the band's low corner (or of half its width, if less: a narrow band rings longer) at
+#: either end of a ride where a band-passed lagged column is computed exactly
+#: (:class:`BandedLagged`); further in, band-passing a lagged column and lagging the
+#: band-passed column agree to rounding (the zero-phase filter's start-up has died out: 20
+#: periods leave ~1e-14 of the signal, 10 leave 1e-9)
 BAND_SETTLE_PERIODS = 25.0
 
 
@@ -158,7 +159,8 @@ def banded_lagged(lagged: LaggedFeatures, fs: float, band: tuple[float, float]) 
     """The band-passed lagged features of a ride (:class:`BandedLagged`): every lagged column is
     band-passed whole, a few at a time, and only its end zones kept."""
     n, p = lagged.shape
-    z = lagged.lags + int(np.ceil(BAND_SETTLE_PERIODS * fs / band[0]))
+    slowest = min(band[0], (band[1] - band[0]) / 2)  # Hz: the corner, or a narrow band's ringing
+    z = lagged.lags + int(np.ceil(BAND_SETTLE_PERIODS * fs / slowest))
     if 2 * z >= n:  # a short ride: its end zones are all of it
         z = n
     head, tail = np.empty((z, p)), np.empty((z if z < n else 0, p))

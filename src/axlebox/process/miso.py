@@ -434,7 +434,7 @@ class LaggedFeatures:
             if lag >= 0:
                 out[: max(n - lag, 0), j - a] = self.base[lag:, c]
             else:
-                out[-lag:, j - a] = self.base[: n + lag, c]
+                out[min(-lag, n) :, j - a] = self.base[: max(n + lag, 0), c]
         return out
 
 
