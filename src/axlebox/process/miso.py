@@ -71,6 +71,7 @@ from scipy import signal
 
 from axlebox.errors import InputError
 from axlebox.ingest import RideTable
+from axlebox.process.crossval import ride_stats
 from axlebox.process.invert import butter_sos
 from axlebox.process.tables import Memo, RideCache, ride_speed
 from axlebox.signals import AXLEBOXES, SPEED
@@ -721,7 +722,7 @@ class NormalEquations:
 
 
 def normal_equations(
-    rides: Iterable[tuple[FloatArray, Mapping[str, ArrayLike]]],
+    rides: Iterable[tuple[FloatArray | LaggedFeatures, Mapping[str, ArrayLike]]],
     spec: FeatureSpec,
 ) -> NormalEquations:
     """Accumulate the normal equations in one pass, ride by ride (one ride in memory at a time).
@@ -729,9 +730,11 @@ def normal_equations(
     Parameters
     ----------
     rides
-        ``(feature_matrix, {target name: (n_ride,) input})`` per identification ride; every ride
-        names the same targets. The raw sums are accumulated and standardised at the end
-        (``Φₙ = Φ·D⁻¹``, ``D = diag(σ)``: ``ΦₙᵀΦₙ = D⁻¹ΦᵀΦD⁻¹``).
+        ``(feature matrix or LaggedFeatures, {target name: (n_ride,) input})`` per
+        identification ride (lagged features: summed by row windows,
+        :func:`~axlebox.process.crossval.ride_stats`); every ride names the same targets. The
+        raw sums are accumulated and standardised at the end (``Φₙ = Φ·D⁻¹``, ``D = diag(σ)``:
+        ``ΦₙᵀΦₙ = D⁻¹ΦᵀΦD⁻¹``).
     """
     p = spec.n_features
     gram = np.zeros((p, p))
@@ -745,18 +748,17 @@ def normal_equations(
             raise InputError(f"feature matrix must have {p} columns, got {f.shape[1]}")
         if rhs and set(targets) != set(rhs):
             raise InputError(f"every ride must name the same targets, got {sorted(targets)}")
-        gram += f.T @ f
-        s1 += f.sum(axis=0)
-        s2 += (f * f).sum(axis=0)
-        n_total += f.shape[0]
-        for name, values in targets.items():
-            u = np.asarray(values, dtype=np.float64)
-            if u.shape != (f.shape[0],):
-                raise InputError(f"target {name!r} must have shape ({f.shape[0]},), got {u.shape}")
-            if not np.isfinite(u).all():
-                raise InputError(f"target {name!r} contains NaN or inf")
-            rhs[name] = rhs.get(name, np.zeros(p)) + f.T @ (u - u.mean())
-            sums[name] = sums.get(name, 0.0) + float(u.sum())
+        everywhere = np.ones(f.shape[0], bool)
+        st = ride_stats(
+            f, {name: (np.asarray(u, dtype=np.float64), everywhere) for name, u in targets.items()}
+        )
+        gram += st.gram
+        s1 += st.s1
+        s2 += st.s2
+        n_total += st.n
+        for name in targets:
+            rhs[name] = rhs.get(name, np.zeros(p)) + st.rhs[name]
+            sums[name] = sums.get(name, 0.0) + st.usum[name]
     if n_total == 0:
         raise InputError("no identification rides")
     scale = np.sqrt(np.maximum(s2 / n_total - (s1 / n_total) ** 2, 0.0))
@@ -788,6 +790,6 @@ def fit_miso(
     if not rides:
         raise InputError("no identification rides")
     ne = normal_equations(
-        ((feature_matrix(ch, v, spec, fs=fs), {target: u}) for ch, v, u in rides), spec
+        ((lagged_features(ch, v, spec, fs=fs), {target: u}) for ch, v, u in rides), spec
     )
     return ne.solve(target, ridge)
