@@ -355,10 +355,15 @@ def _corner_raw(
     dv, dd = corner_motion(x, spec, fs=fs)
     blocks: dict[str, FloatArray] = {"rel_vel": dv, "rel_disp": dd}
     kinds = set(spec.kinds)
-    if {"friction", "friction_disp"} & kinds:
-        tanh = [np.tanh(dv / eps) for eps in spec.widths]
-        blocks["friction"] = np.hstack(tanh)
-        blocks["friction_disp"] = np.hstack([dd * t for t in tanh])
+    if {"friction", "friction_disp"} & kinds:  # [tanh(Δv/ε₁) … tanh(Δv/ε_w)], each × Δx
+        c = dv.shape[1]
+        friction = np.empty((dv.shape[0], c * len(spec.widths)))
+        friction_disp = np.empty(friction.shape)
+        for j, eps in enumerate(spec.widths):  # one width's temporaries at a time
+            cols = slice(j * c, (j + 1) * c)
+            np.tanh(dv / eps, out=friction[:, cols])
+            np.multiply(dd, friction[:, cols], out=friction_disp[:, cols])
+        blocks["friction"], blocks["friction_disp"] = friction, friction_disp
     if "stage" in kinds:
         blocks["stage"] = np.hstack(
             [np.maximum(s * dd - c, 0.0) for c in spec.stages for s in (1.0, -1.0)]
@@ -648,19 +653,19 @@ class MisoInverse:
         n, k = blocks[0].shape[0], self.spec.base_width
         n_lags = 2 * self.spec.lags + 1
         weights = np.ascontiguousarray((self.coef / self.scale).reshape(n_lags, k).T)  # (k, lags)
-        z = np.empty((n_lags, n))  # z[i, t]: lag i's contribution evaluated at time t + lag_i
         chunk = np.empty((min(n, _ROWS), k))
-        for start in range(0, n, _ROWS):  # row chunks of the features side by side, in cache
-            rows = slice(start, min(n, start + _ROWS))
-            m = rows.stop - rows.start
-            np.concatenate([block[rows] for block in blocks], axis=1, out=chunk[:m])
-            z[:, rows] = (chunk[:m] @ weights).T
         u = np.full(n, self.offset)
-        for i, lag in enumerate(range(-self.spec.lags, self.spec.lags + 1)):
-            if lag >= 0:
-                u[: n - lag] += z[i, lag:]
-            else:
-                u[-lag:] += z[i, : n + lag]
+        for start in range(0, n, _ROWS):  # row chunks of the features side by side, in cache
+            stop = min(n, start + _ROWS)
+            np.concatenate(
+                [block[start:stop] for block in blocks], axis=1, out=chunk[: stop - start]
+            )
+            # z[i, t - start]: lag i's contribution to the output at t - lag_i, for t in the chunk
+            z = np.ascontiguousarray((chunk[: stop - start] @ weights).T)
+            for i, lag in enumerate(range(-self.spec.lags, self.spec.lags + 1)):
+                lo, hi = max(start, lag), min(stop, n + lag)
+                if lo < hi:  # every output's terms arrive in lag order, chunk after chunk
+                    u[lo - lag : hi - lag] += z[i, lo - start : hi - start]
         return u
 
     def apply_features(self, features: FloatArray) -> FloatArray:
