@@ -3,6 +3,7 @@ import pytest
 from scipy import signal
 
 from axlebox.errors import InputError
+from axlebox.process import miso
 from axlebox.process.miso import (
     FeatureSpec,
     MisoInverse,
@@ -130,12 +131,20 @@ def test_bad_inputs(call, match):
         call()
 
 
-def test_memory_light_apply_equals_the_full_lagged_product():
+@pytest.mark.parametrize("rows", [None, 37, 3])
+def test_memory_light_apply_equals_the_full_lagged_product(rows, monkeypatch):
+    """Also with row chunks shorter than the lags (each lag's terms cross chunk edges): the
+    same numbers to rounding (the product's rounding may depend on the chunk's rows)."""
     x, v = _rides(n_rides=1, n=800, seed=9)[0]
     v = np.linspace(5.0, 25.0, 800)
     inv = fit_miso([(x, v, x["c1"] ** 2)], FeatureSpec(("c0", "c1", "c2"), lags=4), fs=FS)
     full = inv.apply_features(feature_matrix(x, v, inv.spec, fs=FS))
-    np.testing.assert_allclose(inv.apply_channels(x, v, fs=FS), full, rtol=1e-12, atol=1e-9)
+    one_chunk = inv.apply_channels(x, v, fs=FS)
+    if rows is not None:
+        monkeypatch.setattr(miso, "_ROWS", rows)
+    got = inv.apply_channels(x, v, fs=FS)
+    np.testing.assert_allclose(got, full, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(got, one_chunk, rtol=1e-13, atol=1e-12)
 
 
 def test_speed_scaling_is_clamped_to_the_identification_speeds():
