@@ -137,7 +137,7 @@ def reconstruct_targets(
             },
         }
     }
-    return with_signals(table, extra, meta=meta)
+    return with_signals(table, extra, meta=meta, owned=True)  # every array made here
 
 
 def _unit(table: RideTable, name: str) -> str:

@@ -246,13 +246,20 @@ def with_signals(
     extra: dict[str, tuple[FloatArray, NDArray[np.bool_], str]],
     *,
     meta: dict[str, Any] | None = None,
+    owned: bool = False,
 ) -> RideTable:
-    """A copy of the table with extra ``name → (values, valid, unit)`` signals (and metadata)."""
+    """A copy of the table with extra ``name → (values, valid, unit)`` signals (and metadata),
+    NaN where not valid; ``owned``: the values are float64 arrays the caller hands over, NaN is
+    written into them (no copy)."""
     signals = dict(table.signals)
     valid = dict(table.valid)
     units = dict(table.units)
     for name, (values, ok, unit) in extra.items():
-        signals[name] = np.where(ok, values, np.nan)
+        if owned:
+            values[~ok] = np.nan
+            signals[name] = values
+        else:
+            signals[name] = np.where(ok, values, np.nan)
         valid[name] = ok
         units[name] = unit
     order = sorted(signals)
