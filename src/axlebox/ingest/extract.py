@@ -213,6 +213,7 @@ class _Channel:
         self.skip = True
         self.program: CdrProgram | None = None
         self.decoder: Callable[[bytes], Any] | None = None
+        self.decoder_pending = False  # compiled: the per-message decoder not made yet
         self.getters: list[Callable[[Any], float]] = []
         # rows of a message, in this order: the signals' fields (stored), the header stamp (sec,
         # nanosec: read into the stamp in ns), fields only an omit_if reads (not stored)
@@ -391,27 +392,28 @@ class _Decoder:
         ch.stamp_at = ch.stored if stamp else None
         if schema is not None and text is not None and not ch.array_fields:
             ch.program = _program(schema.name, text, tuple(ch.wanted), ros1)
-        try:
-            ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
-        except Exception as err:  # the libraries raise their own types on bad schemas
-            if ch.program is None:
+        if ch.program is not None:
+            ch.decoder_pending = True  # its per-message fallback is made if a message needs it
+        else:
+            try:
+                ch.decoder = decoder_for(self.factories, rec.message_encoding, schema)
+            except Exception as err:  # the libraries raise their own types on bad schemas
                 ch.skip = True
                 self.policy.handle(
                     SchemaError(self.path, f"{where}: cannot use schema {_sname(schema)}: {err}")
                 )
                 return
-            ch.decoder = None  # the vectorised decoder reads it; no per-message fallback
-        if ch.decoder is None and ch.program is None:
-            ch.skip = True
-            enc = schema.encoding if schema is not None else "none"
-            self.policy.handle(
-                UnknownEncodingError(
-                    self.path,
-                    f"{where}: no decoder for message encoding {rec.message_encoding!r} "
-                    f"with schema encoding {enc!r}",
+            if ch.decoder is None:
+                ch.skip = True
+                enc = schema.encoding if schema is not None else "none"
+                self.policy.handle(
+                    UnknownEncodingError(
+                        self.path,
+                        f"{where}: no decoder for message encoding {rec.message_encoding!r} "
+                        f"with schema encoding {enc!r}",
+                    )
                 )
-            )
-            return
+                return
         ch.getters = [field_getter(w) for w in ch.wanted]
         ch.seq_getters = [sequence_getter(a) for a in ch.array_fields]
         ch.arrays = {a: [] for a in ch.array_fields}
@@ -554,6 +556,12 @@ class _Decoder:
     def _slow_one(self, ch: _Channel, batch: MessageBatch, start: int, length: int) -> Any:
         """Decode one message with the per-message decoder; None when it fails."""
         where = f"topic {ch.rec.topic!r}"
+        if ch.decoder_pending:  # a compiled channel's first message it cannot read
+            ch.decoder_pending = False
+            try:
+                ch.decoder = decoder_for(self.factories, ch.rec.message_encoding, ch.schema)
+            except Exception:  # the compiled decoder reads this type; no per-message fallback
+                ch.decoder = None
         if ch.decoder is None:
             ch.failed += 1
             self.policy.handle(
