@@ -179,15 +179,31 @@ def main() -> None:
             model = res
             chosen = {t.name: t.method for t in model.targets}
             print(f"{label}: fitted in {time.perf_counter() - t0:.0f} s, kept {chosen}")
-            for shift, tables in test_tables.items():
-                got = evaluate(model, tables)
-                for t in TARGETS:
-                    g = got[t]
-                    cov = g["cov"][0] / g["cov"][1] if g["cov"][1] else float("nan")
-                    r = float(np.mean(g["pearson"])) if g["pearson"] else float("nan")
-                    rows.append((label, shift, LABELS[t], r, cov, g["inside"], g["outside"]))
+            rows += table_rows(label, model, test_tables)
+    print_table(("method", "shift", "domain inside/outside"), rows)
+
+
+def table_rows(
+    label: str, model: ModelFile, test_tables: dict[str, list[Any]]
+) -> list[tuple[Any, ...]]:
+    """One row per test shift and target: the label, the shift, the target, the mean Pearson,
+    the band's coverage and the rides the domain check calls inside and outside."""
+    rows = []
+    for shift, tables in test_tables.items():
+        got = evaluate(model, tables)
+        for t in TARGETS:
+            g = got[t]
+            cov = g["cov"][0] / g["cov"][1] if g["cov"][1] else float("nan")
+            r = float(np.mean(g["pearson"])) if g["pearson"] else float("nan")
+            rows.append((label, shift, LABELS[t], r, cov, g["inside"], g["outside"]))
+    return rows
+
+
+def print_table(heads: tuple[str, str, str], rows: list[tuple[Any, ...]]) -> None:
+    """The rows of :func:`table_rows` as a Markdown table (``heads``: the first two columns'
+    and the domain column's titles)."""
     print()
-    print("| method | shift | target | Pearson | ±1.96σ coverage | domain inside/outside |")
+    print(f"| {heads[0]} | {heads[1]} | target | Pearson | ±1.96σ coverage | {heads[2]} |")
     print("|---|---|---|---:|---:|---:|")
     for label, shift, target, r, cov, inside, outside in rows:
         print(

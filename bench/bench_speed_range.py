@@ -18,11 +18,9 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from axlebox.process.fit import fit_targets
 from axlebox.process.pipeline import load_rides
-from bench.bench_generalise import LABELS, TARGETS, _simulate, evaluate
+from bench.bench_generalise import TARGETS, _simulate, print_table, table_rows
 
 
 def main() -> None:
@@ -52,25 +50,14 @@ def main() -> None:
             ),
             "same line": _simulate(out, "same", track_offset_m=6000.0, **common),
         }
+        test_tables = {k: load_rides(v) for k, v in tests.items()}
         for label, paths in (("40–80 km/h", base), (f"+ {args.fast} at 90–120 km/h", base + fast)):
             t0 = time.perf_counter()
             model = fit_targets(load_rides(paths), TARGETS)
             kept = {t.name: t.method for t in model.targets}
             print(f"{label}: fitted in {time.perf_counter() - t0:.0f} s, kept {kept}")
-            for shift, test in tests.items():
-                got = evaluate(model, load_rides(test))
-                for t in TARGETS:
-                    g = got[t]
-                    cov = g["cov"][0] / g["cov"][1] if g["cov"][1] else float("nan")
-                    r = float(np.mean(g["pearson"])) if g["pearson"] else float("nan")
-                    rows.append((label, shift, LABELS[t], r, cov, g["inside"], g["outside"]))
-    print()
-    print("| identification | test rides | target | Pearson | ±1.96σ coverage | inside/outside |")
-    print("|---|---|---|---:|---:|---:|")
-    for label, shift, target, r, cov, inside, outside in rows:
-        print(
-            f"| {label} | {shift} | {target} | {r:.3f} | {100 * cov:.1f} % | {inside}/{outside} |"
-        )
+            rows += table_rows(label, model, test_tables)
+    print_table(("identification", "test rides", "inside/outside"), rows)
 
 
 if __name__ == "__main__":

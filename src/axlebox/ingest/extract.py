@@ -506,7 +506,7 @@ class _Decoder:
         cols.put_times(at, log, pub)
         if ch.flag_rows:
             failed = ch.failed_at[failed_before:]
-            self._aux(ch, cols.vals[:, at : at + m], aux, [k - at for k in failed])
+            self._fold_flags(ch, cols.vals[:, at : at + m], aux, [k - at for k in failed])
         if cols.hdr is not None and ch.stamp_at is not None and redo.shape[0]:
             # the stamps of the messages the per-message decoder read (the kernel wrote the rest)
             sec, nsec = aux[ch.stamp_at - ch.stored, redo], aux[ch.stamp_at - ch.stored + 1, redo]
@@ -517,7 +517,7 @@ class _Decoder:
         cols.n += m
 
     @staticmethod
-    def _aux(ch: _Channel, stored: np.ndarray, aux: np.ndarray, failed: list[int]) -> None:
+    def _fold_flags(ch: _Channel, stored: np.ndarray, aux: np.ndarray, failed: list[int]) -> None:
         """Fold a batch's omit_if rows into ``ch.flag_all`` (the messages decoded only; ``failed``:
         the batch's columns that failed)."""
         for row, absent in ch.flag_rows.items():

@@ -128,44 +128,47 @@ def ride_stats(
     us_of = {name: np.asarray(u, dtype=np.float64) for name, (u, _) in targets.items()}
     ubar = {name: float(u.mean()) for name, u in us_of.items()}
     on = {
-        name: (features, us_of[name]) if scored is None or name not in scored else scored[name]
+        name: (features, us_of[name])
+        if scored is None or name not in scored
+        else (scored[name][0], np.asarray(scored[name][1], dtype=np.float64))
         for name in targets
     }
     masks = {name: _mask_key(keep) for name, (_, keep) in targets.items()}
-    acc = _Sums()
+    sums: dict[Any, FloatArray] = {}  # the first window's as it is: one window, the whole's sums
     for a in range(0, max(n, 1), step):  # an empty ride: one empty window, zero sums
         rows = slice(a, min(a + step, n))
         phi_w = _rows(features, rows)
-        acc.add("gram", phi_w.T @ phi_w)
-        acc.add("s1", phi_w.sum(axis=0))
-        acc.add("s2", _column_squares(phi_w))
-        windows: dict[int, tuple[FloatArray, FloatArray | None]] = {
-            id(features): (phi_w, acc.last("gram"))
+        gram_w = phi_w.T @ phi_w
+        part: dict[Any, FloatArray] = {
+            "gram": gram_w,
+            "s1": phi_w.sum(axis=0),
+            "s2": _column_squares(phi_w),
         }
+        made: dict[int, tuple[FloatArray, FloatArray | None]] = {id(features): (phi_w, gram_w)}
         for name, u in us_of.items():
-            acc.add(("rhs", name), phi_w.T @ (u[rows] - ubar[name]))
+            part[("rhs", name)] = phi_w.T @ (u[rows] - ubar[name])
         for name, (phi, us) in on.items():
             keep = targets[name][1]
-            if id(phi) not in windows:
-                windows[id(phi)] = (_rows(phi, rows), None)
-            p_w, g_w = windows[id(phi)]
+            if id(phi) not in made:
+                made[id(phi)] = (_rows(phi, rows), None)
+            p_w, g_w = made[id(phi)]
             key = (id(phi), masks[name])
-            if not acc.has_now(("kgram", key)):
+            if ("kgram", key) not in part:
                 k_w = keep[rows]
                 dropped = p_w[~k_w]
                 if dropped.shape[0] < k_w.shape[0] // 2:  # the whole less the dropped rows
                     if g_w is None:
                         g_w = p_w.T @ p_w
-                        windows[id(phi)] = (p_w, g_w)
-                    acc.add(("kgram", key), g_w - dropped.T @ dropped)
-                    acc.add(("ks1", key), k_w.astype(np.float64) @ p_w)
+                        made[id(phi)] = (p_w, g_w)
+                    part[("kgram", key)] = g_w - dropped.T @ dropped
+                    part[("ks1", key)] = k_w.astype(np.float64) @ p_w
                 else:
                     kept = p_w[k_w]
-                    acc.add(("kgram", key), kept.T @ kept)
-                    acc.add(("ks1", key), kept.sum(axis=0))
-            us_a = np.asarray(us, dtype=np.float64)
-            acc.add(("kcross", name), p_w.T @ np.where(keep[rows], us_a[rows], 0.0))
-        acc.next_window()
+                    part[("kgram", key)] = kept.T @ kept
+                    part[("ks1", key)] = kept.sum(axis=0)
+            part[("kcross", name)] = p_w.T @ np.where(keep[rows], us[rows], 0.0)
+        for k, v in part.items():
+            sums[k] = v if k not in sums else sums[k] + v
     kgram: dict[str, FloatArray] = {}
     ks1: dict[str, FloatArray] = {}
     kcross: dict[str, FloatArray] = {}
@@ -175,18 +178,18 @@ def ride_stats(
     for name, (phi, us) in on.items():
         keep = targets[name][1]
         key = (id(phi), masks[name])
-        kgram[name], ks1[name] = acc.get(("kgram", key)), acc.get(("ks1", key))
-        kcross[name] = acc.get(("kcross", name))
-        uk = np.asarray(us, dtype=np.float64)[keep]
+        kgram[name], ks1[name] = sums[("kgram", key)], sums[("ks1", key)]
+        kcross[name] = sums[("kcross", name)]
+        uk = us[keep]
         kn[name] = int(keep.sum())
         ku1[name] = float(uk.sum())
         ku2[name] = float(uk @ uk)
     return RideStats(
-        acc.get("gram"),
-        acc.get("s1"),
-        acc.get("s2"),
+        sums["gram"],
+        sums["s1"],
+        sums["s2"],
         n,
-        {name: acc.get(("rhs", name)) for name in us_of},
+        {name: sums[("rhs", name)] for name in us_of},
         {name: float(u.sum()) for name, u in us_of.items()},
         kgram,
         ks1,
@@ -213,32 +216,6 @@ def _mask_key(keep: NDArray[np.bool_]) -> bytes:
 def _rows(phi: FloatArray | RowSource, rows: slice) -> FloatArray:
     """Rows of a feature matrix (a view) or of a row source (made)."""
     return phi[rows] if isinstance(phi, np.ndarray) else phi.rows(rows)
-
-
-class _Sums:
-    """Arrays summed over row windows: the first window's is kept as it is (one window gives
-    exactly the sums of the whole), later ones added; ``has_now`` whether a key was added in
-    the current window."""
-
-    def __init__(self) -> None:
-        self._sums: dict[Any, FloatArray] = {}
-        self._now: dict[Any, FloatArray] = {}
-
-    def add(self, key: Any, value: FloatArray) -> None:
-        self._now[key] = value
-        self._sums[key] = value if key not in self._sums else self._sums[key] + value
-
-    def last(self, key: Any) -> FloatArray:
-        return self._now[key]
-
-    def has_now(self, key: Any) -> bool:
-        return key in self._now
-
-    def next_window(self) -> None:
-        self._now.clear()
-
-    def get(self, key: Any) -> FloatArray:
-        return self._sums[key]
 
 
 @dataclass(frozen=True)

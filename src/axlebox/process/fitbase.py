@@ -144,11 +144,14 @@ class BandedLagged:
     def rows(self, rows: slice) -> FloatArray:
         n = self.shape[0]
         a, b = rows.indices(n)[:2]
+        z, t0 = self.head.shape[0], n - self.tail.shape[0]
+        if b <= z:  # inside an end zone: its rows as they are (a short ride's every window)
+            return self.head[a:b]
+        if a >= t0:
+            return self.tail[a - t0 : b - t0]
         out = self.inner.rows(slice(a, b))
-        z = self.head.shape[0]
         if a < z:
             out[: min(b, z) - a] = self.head[a : min(b, z)]
-        t0 = n - self.tail.shape[0]
         if b > t0:
             lo = max(a, t0)
             out[lo - a :] = self.tail[lo - t0 : b - t0]
