@@ -10,6 +10,7 @@ import pytest
 
 from axlebox.errors import AxleboxWarning
 from axlebox.process.fit import FitOptions, _Report, _uncertainty, fit_targets
+from axlebox.process.miso import SPEED_MAX
 from axlebox.process.modelfile import load_model, save_model
 from axlebox.process.pipeline import load_rides
 from axlebox.process.reconstruct import reconstruct_ride
@@ -46,6 +47,16 @@ def test_the_domain_is_in_the_model_file(fitted) -> None:
     assert d["wheel_load_n"] == pytest.approx(builtin_vehicle("y25").static_wheel_load)
     assert d["vehicle"]["suspension.friction_coefficient"] == pytest.approx(0.08)
     assert set(d["rms"]) >= {"axlebox_fl.acc.z", "frame.acc.z"}
+
+
+def test_the_speed_scaling_holds_at_the_slowest_fitted_speed_only(fitted) -> None:
+    """1/V is clamped at the slowest identification speed (stops), not at the fastest: a faster
+    ride's creep features keep scaling (the domain check still calls that ride outside)."""
+    model, rides = fitted
+    spec = model.targets[0].inverse.spec
+    lo, hi = model.domain["speed_mps"]
+    assert spec.speed_range == (pytest.approx(lo, rel=0.01), SPEED_MAX)
+    assert hi < 20.0 < SPEED_MAX
 
 
 def test_a_ride_of_the_fitted_configuration_is_inside(fitted) -> None:

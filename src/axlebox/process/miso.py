@@ -81,6 +81,7 @@ __all__ = [
     "CORNER_FEATURES",
     "FEATURES",
     "FRAME_CHANNELS",
+    "SPEED_MAX",
     "FeatureSpec",
     "LaggedFeatures",
     "MisoInverse",
@@ -98,6 +99,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 FEATURES = ("acc", "vel", "disp", "vel_v")
+#: m/s: the top of the speed scaling's range (360 km/h); 1/V only shrinks toward it
+SPEED_MAX = 100.0
 CORNER_FEATURES = ("rel_vel", "rel_disp", "friction", "friction_disp", "stage", "creep")
 ALL_FEATURES = FEATURES + CORNER_FEATURES
 #: The frame IMU channels the corner kinds read (bounce acceleration, pitch and roll rate)
@@ -122,9 +125,10 @@ class FeatureSpec:
     lags: int = 10
     highpass_hz: float = 0.3
     speed_ref: float = 20.0
-    #: |speed| is clamped to this range (m/s) in ``vel_v``: the identification rides' speeds,
-    #: so stops and crawling do not extrapolate the 1/V scaling far outside what was fitted
-    speed_range: tuple[float, float] = (1.0, 100.0)
+    #: |speed| is clamped to this range (m/s) in ``vel_v`` and ``creep``; ``fit`` sets the low
+    #: end to the identification rides' slowest speed, so stops and crawling do not extrapolate
+    #: the 1/V scaling far outside what was fitted, and the high end to :data:`SPEED_MAX`
+    speed_range: tuple[float, float] = (1.0, SPEED_MAX)
     #: axle-box channel prefixes of the corner kinds (``axlebox_fl`` …), with their positions
     #: from the car body's CG: ``corner_x`` forward, ``corner_y`` left (m)
     corners: tuple[str, ...] = ()
@@ -235,7 +239,7 @@ class FeatureSpec:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> FeatureSpec:
-        lo, hi = d.get("speed_range", (1.0, 100.0))
+        lo, hi = d.get("speed_range", (1.0, SPEED_MAX))
         defaults = cls.__dataclass_fields__
 
         def floats(key: str) -> tuple[float, ...]:
