@@ -11,7 +11,10 @@ child of this process, which is made a *child subreaper* (``prctl(PR_SET_CHILD_S
 the forkserver and the pool workers, even once orphaned, are reaped here, so
 ``getrusage(RUSAGE_CHILDREN)`` after the batch holds the user + system CPU of every process the
 batch started. Memory: the summed resident set (``/proc/<pid>/statm``) of all descendants, polled
-every 20 ms; its peak is reported (a sampled peak: a spike shorter than 20 ms can be missed).
+every 20 ms; its peak is reported (a sampled peak: a spike shorter than 20 ms can be missed). The
+sum counts a page shared by the forkserver and its forked workers once per process; the summed
+proportional set (``Pss`` of ``/proc/<pid>/smaps_rollup``: a shared page split among its
+sharers), polled alongside, is what the processes hold together — the machine's memory.
 
 Cases (simulated with ``axlebox simulate``, kept in ``bench/out/cost/``; the demo's eight
 targets, forces and both rails' vertical and lateral irregularities, fitted once on four 20 s
@@ -120,33 +123,39 @@ def _descendants(root: int) -> list[int]:
     return out
 
 
-def _rss(pids: list[int]) -> int:
-    total = 0
+def _rss(pids: list[int]) -> tuple[int, int]:
+    """Summed resident and proportional set sizes (bytes) of ``pids``."""
+    rss = pss = 0
     for pid in pids:
         try:
             with open(f"/proc/{pid}/statm", "rb") as f:
-                total += int(f.read().split()[1]) * PAGE
-        except (OSError, IndexError, ValueError):
+                rss += int(f.read().split()[1]) * PAGE
+            with open(f"/proc/{pid}/smaps_rollup", "rb") as f:
+                pss += next(int(ln.split()[1]) for ln in f if ln.startswith(b"Pss:")) * 1024
+        except (OSError, IndexError, ValueError, StopIteration):
             pass
-    return total
+    return rss, pss
 
 
 def measure(cmd: list[str], *, quiet: bool = False) -> dict[str, float]:
-    """Run ``cmd``; CPU of it and every descendant, its wall time and the peak summed RSS."""
+    """Run ``cmd``; CPU of it and every descendant, its wall time and the peak summed RSS and
+    PSS."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL if quiet else None)
-    peak = 0
+    peak = peak_pss = 0
     me = os.getpid()
     while proc.poll() is None:
-        peak = max(peak, _rss(_descendants(me)))
+        rss, pss = _rss(_descendants(me))
+        peak, peak_pss = max(peak, rss), max(peak_pss, pss)
         time.sleep(0.02)
     wall = time.perf_counter() - t0
     while True:  # orphans (the forkserver) reparented to this subreaper: wait for them too
         left = _descendants(me)
         if not left:
             break
-        peak = max(peak, _rss(left))
+        rss, pss = _rss(left)
+        peak, peak_pss = max(peak, rss), max(peak_pss, pss)
         try:
             os.waitpid(-1, 0)
         except ChildProcessError:
@@ -158,6 +167,7 @@ def measure(cmd: list[str], *, quiet: bool = False) -> dict[str, float]:
         "wall_s": wall,
         "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
         "peak_rss_mb": peak / 1e6,
+        "peak_pss_mb": peak_pss / 1e6,
     }
 
 
@@ -241,8 +251,8 @@ def scaling(model: Path) -> list[str]:
         f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",
         "",
         "| rides | engine | wall s | CPU s, all processes | core-s / ride-hour | "
-        "speed-up vs 1 worker | peak RSS, all processes |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "speed-up vs 1 worker | peak RSS, all processes | peak PSS |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     rows = {}
     for case in ("200x10s", "4x1h"):
@@ -256,7 +266,8 @@ def scaling(model: Path) -> list[str]:
             lines.append(
                 f"| {r['rides']} × {r['duration_s']:g} s | {name} | {r['wall_s']:.1f} | "
                 f"{r['cpu_s']:.1f} | {r['core_s_per_ride_hour']:.1f} | "
-                f"{rows[case, 1]['wall_s'] / r['wall_s']:.2f}× | {r['peak_rss_mb']:.0f} MB |"
+                f"{rows[case, 1]['wall_s'] / r['wall_s']:.2f}× | {r['peak_rss_mb']:.0f} MB | "
+                f"{r['peak_pss_mb']:.0f} MB |"
             )
     per_h = rows["4x1h", 1]["core_s_per_ride_hour"]
     eff = rows["4x1h", 1]["wall_s"] / (2 * rows["4x1h", 2]["wall_s"])
@@ -306,17 +317,16 @@ def main() -> None:
     stages = ("ingest", "reconstruct", "write", "export")
     print(
         "| case | rides × s | wall s | CPU s, all processes | **core-s / ride-hour** | "
-        "in stages | peak RSS, all processes | " + " | ".join(stages) + " |"
+        "in stages | peak RSS, all processes | peak PSS | " + " | ".join(stages) + " |"
     )
-    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(stages))
+    print("|---|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(stages))
     for r in rows:
         per = [r["stage_s"].get(s, 0.0) / r["rides"] for s in stages]
         print(
             f"| {r['case']} | {r['rides']} × {r['duration_s']:g} | {r['wall_s']:.1f} | "
             f"{r['cpu_s']:.1f} | **{r['core_s_per_ride_hour']:.1f}** | "
             f"{r['stage_core_s_per_ride_hour']:.1f} | {r['peak_rss_mb']:.0f} MB | "
-            + " | ".join(f"{p:.3f}" for p in per)
-            + " |"
+            f"{r['peak_pss_mb']:.0f} MB | " + " | ".join(f"{p:.3f}" for p in per) + " |"
         )
     print("\nstage columns: worker seconds per ride")
 
