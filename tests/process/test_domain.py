@@ -5,6 +5,8 @@ held-out ones."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -52,11 +54,27 @@ def test_the_domain_is_in_the_model_file(fitted) -> None:
 def test_the_speed_scaling_holds_at_the_slowest_fitted_speed_only(fitted) -> None:
     """1/V is clamped at the slowest identification speed (stops), not at the fastest: a faster
     ride's creep features keep scaling (the domain check still calls that ride outside)."""
-    model, rides = fitted
+    model, _ = fitted
     spec = model.targets[0].inverse.spec
     lo, hi = model.domain["speed_mps"]
     assert spec.speed_range == (pytest.approx(lo, rel=0.01), SPEED_MAX)
     assert hi < 20.0 < SPEED_MAX
+
+
+def test_a_force_keeps_the_high_pass_corner_that_scores_best(fitted) -> None:
+    """Forces are fitted at each corner of ``force_highpass_hz`` and keep the one whose
+    reported held-out score is best; the inverse's features use that corner."""
+    model, _ = fitted
+    (target,) = model.targets
+    reported = {
+        float(re.search(r"high-pass ([0-9.]+) Hz", c.description)[1]): c.pearson
+        for c in model.candidates
+        if c.method == "miso" and c.description.endswith("(as reported)")
+    }
+    assert set(reported) == set(FitOptions().force_highpass_hz) == {0.3, 0.2}
+    best = max(reported, key=reported.__getitem__)
+    assert target.highpass_hz == best == target.inverse.spec.highpass_hz
+    assert target.validation["pearson"] == pytest.approx(reported[best])
 
 
 def test_a_ride_of_the_fitted_configuration_is_inside(fitted) -> None:

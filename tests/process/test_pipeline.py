@@ -11,7 +11,11 @@ from click.testing import CliRunner
 from axlebox.cli import cli
 from axlebox.demo import DEMO_TARGETS, run_demo
 from axlebox.ingest import read_ride_table
+from axlebox.process.invert.band import observable_band
 from axlebox.process.modelfile import load_model
+from axlebox.process.reconstruct import reconstruct_targets
+from axlebox.process.tables import ride_speed
+from axlebox.signals import is_irregularity
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +53,20 @@ def test_reconstruction_tables_hold_the_reconstructed_signals(demo):
     by_name = {t.name: t for t in model.targets}
     assert meta["structures"]["ws1_left.force.z"] == by_name["ws1_left.force.z"].describe()
     assert meta["structures"]["ws1_left.force.z"].startswith(("miso(lags=±", "narx(", "blend("))
+
+
+def test_the_observable_wavelengths_are_the_irregularities_corners(demo):
+    """A force fitted at a lower high-pass corner does not widen the wavelengths called
+    observable: they are the irregularity targets' (the first target here is a force)."""
+    model = load_model(demo.model)
+    assert not is_irregularity(model.targets[0].name)
+    low = (dataclasses.replace(model.targets[0], highpass_hz=0.1), *model.targets[1:])
+    (path,) = demo.reconstructions
+    table = read_ride_table(path)
+    got = reconstruct_targets(table, low).meta["reconstruction"]["observable"]
+    corner = max(t.highpass_hz for t in model.targets if is_irregularity(t.name))
+    band = observable_band(float(np.nanmean(ride_speed(table))), table.rate_hz, highpass_hz=corner)
+    assert got["lambda_max_m"] == pytest.approx(band.lambda_max)
 
 
 def test_model_file_round_trip(demo, tmp_path):
@@ -186,8 +204,11 @@ def test_fit_reports_every_candidate_it_scores(demo, tmp_path):
         options=opts,
         search_progress=lambda done, total, what: seen.append((done, total, what)),
     )
-    total = candidate_count(opts, len(targets))
-    assert total == 2 + 2 + 2  # miso: 2 lag sets, fir: 2 lengths, siso: 2 targets x arx
+    total = candidate_count(opts, targets)
+    # miso: 2 lag sets, fir: 2 lengths, siso: 2 targets x arx; forces at 2 high-pass corners
+    # (fir at one: its raw accelerations do not depend on the corner)
+    assert total == 2 * 2 + 2 + 2 * 2
+    assert candidate_count(opts, ["truth.ws1_left.irr.z"]) == 2 + 2 + 1  # one corner
     assert [(d, t) for d, t, _ in seen] == [(d, total) for d in range(1, total + 1)]
     assert seen[0][2] == "miso lags=3 features=acc+vel+disp+vel_v"
     assert seen[-1][2].startswith("siso ws1_left.force.y arx(na=")

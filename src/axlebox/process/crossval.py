@@ -309,11 +309,28 @@ def ridge_cv(
     columns
         The feature subset to use (default all): a smaller candidate of the same method.
     """
-    cols = np.arange(stats[0].gram.shape[0]) if columns is None else np.asarray(columns)
+    p = stats[0].gram.shape[0]
+    cols = np.arange(p) if columns is None else np.asarray(columns)
+    every = np.array_equal(cols, np.arange(p))  # the whole layout: no copies of its blocks
     ix = np.ix_(cols, cols)
     lam = np.asarray(lambdas, dtype=np.float64)
-    total_gram = sum(s.gram[ix] for s in stats)
-    total_rhs = {t: sum(s.rhs[t][cols] for s in stats) for t in targets}
+
+    def block(m: FloatArray) -> FloatArray:
+        return m if every else m[ix]
+
+    def part(v: FloatArray) -> FloatArray:
+        return v if every else v[cols]
+
+    # a ride's scoring Gram is one array for the targets whose kept rows agree: cut it once
+    kgrams: dict[int, FloatArray] = {}
+
+    def kblock(m: FloatArray) -> FloatArray:
+        if id(m) not in kgrams:
+            kgrams[id(m)] = block(m)
+        return kgrams[id(m)]
+
+    total_gram = sum(block(s.gram) for s in stats)
+    total_rhs = {t: sum(part(s.rhs[t]) for s in stats) for t in targets}
     total_n = sum(s.n for s in stats)
     total_u = {t: sum(s.usum[t] for s in stats) for t in targets}
     scores = {t: np.zeros((len(folds), lam.size)) for t in targets}
@@ -321,22 +338,22 @@ def ridge_cv(
     for f, held in enumerate(folds):
         train = [s for i, s in enumerate(stats) if i not in held]
         d = column_scale(train, cols)
-        g = total_gram - sum(stats[r].gram[ix] for r in held)
+        g = total_gram - sum(block(stats[r].gram) for r in held)
         n_train = total_n - sum(stats[r].n for r in held)
         # LAPACK's MRRR driver: the fastest of scipy's for a full dense decomposition here
         evals, vecs = linalg.eigh(g / np.outer(d, d), driver="evr", check_finite=False)
         evals = np.maximum(evals, 0.0)
         for t in targets:
-            b = (total_rhs[t] - sum(stats[r].rhs[t][cols] for r in held)) / d
+            b = (total_rhs[t] - sum(part(stats[r].rhs[t]) for r in held)) / d
             beta = vecs.T @ b
             theta = vecs @ (beta[:, None] / (evals[:, None] + lam[None, :] * n_train))  # (p, L)
             w = theta / d[:, None]  # raw-feature weights
             per_ride = [
                 _pearson_from_stats(
                     w,
-                    stats[r].kgram[t][ix],
-                    stats[r].ks1[t][cols],
-                    stats[r].kcross[t][cols],
+                    kblock(stats[r].kgram[t]),
+                    part(stats[r].ks1[t]),
+                    part(stats[r].kcross[t]),
                     stats[r].kn[t],
                     stats[r].ku1[t],
                     stats[r].ku2[t],

@@ -66,7 +66,7 @@ from axlebox.process.reconstruct import reconstruct_targets, score_ride
 from axlebox.process.reinstall import SensorTolerance, reinstalled
 from axlebox.process.tables import edge_distance, filled, ride_name
 from axlebox.process.targets import Target, edge_factor
-from axlebox.signals import SPEED, measured_name, recon_name
+from axlebox.signals import SPEED, is_irregularity, measured_name, recon_name
 
 __all__ = ["FitOptions", "candidate_count", "default_channels", "fit_targets", "split_rides"]
 
@@ -325,7 +325,8 @@ def _band(
     ``vehicles`` (their sensors are the fitted ones); the latter alone when the tolerance is
     off."""
     tol = opts.sensor_tolerance
-    own = {name: _uncertainty(rep, highpass_hz=opts.highpass_hz) for name, (rep, _) in best.items()}
+    corner = {name: fit.target.highpass_hz or opts.highpass_hz for name, (_, fit) in best.items()}
+    own = {name: _uncertainty(rep, highpass_hz=corner[name]) for name, (rep, _) in best.items()}
     if tol.off:
         return {
             name: u | {"sensor_tolerance": tol.to_dict()} if u else u for name, u in own.items()
@@ -334,7 +335,7 @@ def _band(
     reports = _cv_report(fits, tables, folds, highpass_hz=opts.highpass_hz, tolerance=tol)
     out = {}
     for name, rep in reports.items():
-        unc = _uncertainty(rep, highpass_hz=opts.highpass_hz)
+        unc = _uncertainty(rep, highpass_hz=corner[name])
         if unc:
             unc["sensor_tolerance"] = tol.to_dict()
             if own[name] and vehicles:
@@ -344,9 +345,11 @@ def _band(
 
 
 def _blend_target(a: Target, b: Target, weight: float) -> Target:
-    """``weight·a + (1 − weight)·b`` as one target."""
+    """``weight·a + (1 − weight)·b`` as one target (at the lower of their high-pass corners:
+    the longer transients)."""
     inverse = BlendInverse((a.method, b.method), (a.inverse, b.inverse), (weight, 1.0 - weight))
-    return Target(a.name, BLEND, inverse, highpass_hz=a.highpass_hz)
+    corners = [c for c in (a.highpass_hz, b.highpass_hz) if c]
+    return Target(a.name, BLEND, inverse, highpass_hz=min(corners) if corners else None)
 
 
 def _blend_fit(a: Fitted, b: Fitted, weight: float) -> Fitted:
@@ -402,11 +405,35 @@ def _rank(report: _Report, fit: Fitted) -> tuple[bool, float]:
     return False, fit.score if np.isfinite(fit.score) else -np.inf
 
 
-def candidate_count(options: FitOptions, targets: int) -> int:
-    """How many candidates :func:`fit_targets` scores for ``targets`` targets (each method's
-    ``candidates`` in :data:`~axlebox.process.methods.METHODS`: per multi-channel method one
-    per feature set, all targets at once; per SISO target one per structure searched)."""
-    return sum(METHODS[m].candidates(m, options, targets) for m in options.methods)
+def _corners(
+    targets: Sequence[str], opts: FitOptions, method: str
+) -> list[tuple[float, list[str]]]:
+    """(high-pass corner, the targets ``method`` fits at it), ``opts.highpass_hz`` first:
+    irregularities at ``highpass_hz``, forces at each of ``force_highpass_hz`` (at its first
+    only where the method's features do not depend on the corner)."""
+    forces = opts.force_highpass_hz if METHODS[method].filtered else opts.force_highpass_hz[:1]
+    groups: dict[float, list[str]] = {opts.highpass_hz: []}
+    for name in targets:
+        for corner in (opts.highpass_hz,) if is_irregularity(name) else forces:
+            groups.setdefault(corner, []).append(name)
+    return [(corner, names) for corner, names in groups.items() if names]
+
+
+def _at_corner(ctx: FitContext, corner: float) -> FitContext:
+    """``ctx`` with its options' high-pass at ``corner``."""
+    return dataclasses.replace(ctx, options=dataclasses.replace(ctx.options, highpass_hz=corner))
+
+
+def candidate_count(options: FitOptions, targets: Sequence[str]) -> int:
+    """How many candidates :func:`fit_targets` scores for ``targets`` (each method's
+    ``candidates`` in :data:`~axlebox.process.methods.METHODS` per high-pass corner: per
+    multi-channel method one per feature set, the corner's targets at once; per SISO target
+    one per structure searched)."""
+    return sum(
+        METHODS[m].candidates(m, options, len(names))
+        for m in options.methods
+        for _, names in _corners(targets, options, m)
+    )
 
 
 def _ticker(progress: Callable[[int, int, str], None] | None, total: int) -> Callable[[str], None]:
@@ -514,33 +541,36 @@ def fit_targets(
         ident,
         valid,
         opts,
-        _ticker(progress, candidate_count(opts, len(targets))),
+        _ticker(progress, candidate_count(opts, targets)),
     )
     log: list[Candidate] = []
     best: dict[str, tuple[_Report, Fitted]] = {}
     per_method: dict[str, dict[str, tuple[_Report, Fitted]]] = {name: {} for name in targets}
     for method in opts.methods:
         entry = METHODS[method]
+        corners = _corners(targets, opts, method)
         lacks = entry.lacks(chans, opts) if entry.lacks else []
         if lacks and len(opts.methods) > 1:
             # a default method: left out where the channels cannot carry it
             for name in targets:
                 log.append(Candidate(name, method, f"skipped: no {', '.join(lacks)}", np.nan))
-            for _ in range(entry.candidates(method, opts, len(targets))):
+            for _ in range(sum(entry.candidates(method, opts, len(n)) for _, n in corners)):
                 ctx.tick(f"{method} skipped")
             continue
-        found = entry.fit(targets, method, ctx, log)
-        reports = _cv_report(found, tables, folds, highpass_hz=opts.highpass_hz)
-        for name, fit in found.items():
-            rep = reports[name]
-            log.append(
-                Candidate(
-                    name, method, f"selected: {fit.target.describe()} (as reported)", rep.score
-                )
-            )
-            per_method[name][method] = (rep, fit)
-            if name not in best or _rank(rep, fit) > _rank(*best[name]):
-                best[name] = (rep, fit)
+        for corner, group in corners:
+            at = ctx if corner == opts.highpass_hz else _at_corner(ctx, corner)
+            found = entry.fit(group, method, at, log)
+            reports = _cv_report(found, tables, folds, highpass_hz=corner)
+            for name, fit in found.items():
+                rep = reports[name]
+                what = f"selected: {fit.target.describe()}, high-pass {corner:g} Hz (as reported)"
+                log.append(Candidate(name, method, what, rep.score))
+                # per method its best corner (the blends pair methods), then the best overall
+                mine = per_method[name].get(method)
+                if mine is None or _rank(rep, fit) > _rank(*mine):
+                    per_method[name][method] = (rep, fit)
+                if name not in best or _rank(rep, fit) > _rank(*best[name]):
+                    best[name] = (rep, fit)
     if opts.blend:
         for name, (rep, fit) in _blends(per_method, tables, folds, opts, log).items():
             if _rank(rep, fit) > _rank(*best[name]):

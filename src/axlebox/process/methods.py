@@ -36,7 +36,9 @@ class Method:
     ``lacks(channels, options)`` names the channels the method needs that a fit does not
     have (a default method is then skipped, with a log entry; None: it needs none beyond the
     targets' own). ``candidates(name, options, n_targets)`` is how many candidates ``fit``
-    scores (the fitter calls ``context.tick`` once per candidate).
+    scores (the fitter calls ``context.tick`` once per candidate). ``filtered``: its
+    features or inverse depend on the high-pass corner (force targets are then fitted at each
+    of ``FitOptions.force_highpass_hz``; ``fir``'s raw accelerations do not: one corner).
     """
 
     name: str
@@ -45,6 +47,7 @@ class Method:
     inverse: Any  # the Reconstructor class; ``inverse.from_dict`` reads the model file entry
     candidates: Callable[[str, Any, int], int]
     lacks: Callable[[Sequence[str], Any], list[str]] | None = None
+    filtered: bool = True
 
 
 METHODS: Mapping[str, Method] = MappingProxyType(
@@ -64,6 +67,7 @@ METHODS: Mapping[str, Method] = MappingProxyType(
                 fit_multichannel,
                 MisoInverse,
                 count_candidates,
+                filtered=False,
             ),
             Method(
                 "narx",

@@ -38,6 +38,13 @@ class FitOptions:
     methods' weighted means (:mod:`~axlebox.process.blend`) and keep one where it scores best;
     ``sensor_tolerance`` the re-installations of the accelerometers the band is calibrated for
     (:class:`~axlebox.process.reinstall.SensorTolerance`).
+
+    ``highpass_hz`` is the corner of the integrators' zero-phase high-pass (and of the
+    irregularity references): irregularity targets are fitted at it. A contact force carries
+    content below it (lateral guidance on long waves, load transfer) that the integrals can
+    follow further down, so force targets are fitted at each corner of ``force_highpass_hz``
+    and keep, per method, the one whose reported cross-validated score (against the raw
+    reference, the same for every corner) is best.
     """
 
     methods: tuple[str, ...] = DEFAULT_METHODS
@@ -51,6 +58,7 @@ class FitOptions:
     stages: tuple[float, ...] = (0.005, 0.01, 0.015)
     vehicle: Any = field(default=None, compare=False)
     highpass_hz: float = 0.3
+    force_highpass_hz: tuple[float, ...] = (0.3, 0.2)
     structures: tuple[str, ...] = ("arx", "oe")
     max_order: int = 10
     max_delay: int = 2
@@ -89,8 +97,11 @@ class FitOptions:
             raise InputError(f"fir_lags must be 1 to 400, got {self.fir_lags}")
         if not self.ridges or any(not (0 < r < np.inf) for r in self.ridges):
             raise InputError(f"ridges must be positive and finite, got {list(self.ridges)}")
-        if not 0 < self.highpass_hz < np.inf:
-            raise InputError(f"highpass_hz must be positive, got {self.highpass_hz}")
+        for corner in (self.highpass_hz, *self.force_highpass_hz):
+            if not 0 < corner < np.inf:
+                raise InputError(f"high-pass corners must be positive, got {corner}")
+        if not self.force_highpass_hz:
+            raise InputError("force_highpass_hz must name at least one corner")
         if not 1 <= self.max_order <= 50 or not 0 <= self.max_delay <= 50:
             raise InputError(
                 f"max_order must be 1 to 50 and max_delay 0 to 50, got {self.max_order} "

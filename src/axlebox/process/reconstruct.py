@@ -121,7 +121,10 @@ def reconstruct_targets(
         if std is not None:  # the ±σ band of the reconstruction, from cross-validation
             extra[std_name(target.name)] = (std, ok, unit)
     speed = float(np.nanmean(ride_speed(table))) if SPEED in table.signals else None
-    hp = next((t.highpass_hz for t in targets if t.highpass_hz), None)
+    # the wavelengths the irregularities' corner lets through (forces may be fitted lower)
+    corners = [c for t in targets if (c := t.highpass_hz) and is_irregularity(t.name)]
+    corners = corners or [c for t in targets if (c := t.highpass_hz)]
+    hp = max(corners) if corners else None
     band = observable_band(speed, table.rate_hz, highpass_hz=hp) if speed and hp else None
     meta = {
         "reconstruction": {
