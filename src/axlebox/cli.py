@@ -649,6 +649,22 @@ def _sensor_tolerance(text: str) -> SensorTolerance:
         raise click.BadParameter(str(err), param_hint="'--sensor-tolerance'") from None
 
 
+def _corners(text: str) -> tuple[float, ...]:
+    """``--force-highpass HZ[,HZ…]`` as the corners to try."""
+    try:
+        corners = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise click.BadParameter(
+            f"expected corners in Hz separated by commas, got {text!r}",
+            param_hint="'--force-highpass'",
+        ) from None
+    if not all(0 < c < 75 for c in corners):
+        raise click.BadParameter(
+            f"corners must lie between 0 and 75 Hz, got {text!r}", param_hint="'--force-highpass'"
+        )
+    return corners
+
+
 def _statics_vehicle(path: Path | None) -> Vehicle | None:
     """The ``--vehicle`` file, loaded (None: each ride's own vehicle)."""
     from axlebox.vehicle import load_vehicle
@@ -728,6 +744,16 @@ def _statics_vehicle(path: Path | None) -> Vehicle | None:
     "standard deviations of the scale error, the cross-axis sensitivity and the mounting "
     "rotation (rad); 0,0,0 for a band valid only for the identification rides' sensors.",
 )
+@click.option(
+    "--force-highpass",
+    "force_highpass",
+    default="0.3,0.2",
+    show_default=True,
+    metavar="HZ[,HZ…]",
+    help="High-pass corners of the integrators tried for force inputs, the best held-out "
+    "score kept (irregularities: 0.3 Hz). 0.3 alone: one set of integrals for every input, "
+    "a cheaper reconstruction.",
+)
 @_STATICS_VEHICLE
 @ingest_options
 @_json()
@@ -743,6 +769,7 @@ def fit(
     validation: tuple[str, ...],
     blend: bool,
     sensor_tolerance: str,
+    force_highpass: str,
     vehicle_file: Path | None,
     ingest: IngestOptions,
     as_json: bool,
@@ -773,6 +800,7 @@ def fit(
         invert_method=invert_method,
         blend=blend,
         sensor_tolerance=_sensor_tolerance(sensor_tolerance),
+        force_highpass_hz=_corners(force_highpass),
     )
     read = _read_options(rides, ingest)
     with contextlib.ExitStack() as stack:

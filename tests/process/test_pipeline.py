@@ -95,6 +95,8 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
             "ws1_left.force.z",
             "--method",
             "miso",
+            "--force-highpass",
+            "0.15",
             "--out",
             str(tmp_path / "m.json"),
             "--json",
@@ -104,6 +106,8 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
     summary = json.loads(res.stdout)
     assert summary["targets"][0]["input"] == "ws1_left.force.z"
     assert summary["targets"][0]["pearson"] > 0.9
+    (target,) = load_model(tmp_path / "m.json").targets
+    assert target.highpass_hz == target.inverse.spec.highpass_hz == 0.15  # the corner asked
     res = runner.invoke(
         cli,
         [
@@ -119,6 +123,17 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
     assert "Vertical force" in res.output
     assert test[0].endswith("-r006.parquet")  # ride ids: fals-01-<tag>-r006
     assert (tmp_path / "recon" / Path(test[0]).name).exists()
+
+
+@pytest.mark.parametrize(("corners", "why"), [("0.3,x", "separated by commas"), ("0", "between")])
+def test_fit_refuses_malformed_corners_in_one_line(tmp_path, corners, why):
+    args = ["fit", str(tmp_path / "r.parquet"), "--input", "ws1_left.force.z"]
+    res = CliRunner().invoke(
+        cli, [*args, "--out", str(tmp_path / "m.json"), "--force-highpass", corners]
+    )
+    assert res.exit_code == 2
+    assert "--force-highpass" in res.output and why in res.output
+    assert "Traceback" not in res.output
 
 
 def test_cli_siso_fit_names_the_structure(demo, tmp_path):
