@@ -658,9 +658,9 @@ def _corners(text: str) -> tuple[float, ...]:
             f"expected corners in Hz separated by commas, got {text!r}",
             param_hint="'--force-highpass'",
         ) from None
-    if not all(0 < c < 75 for c in corners):
+    if not all(c > 0 for c in corners) or len(set(corners)) != len(corners):
         raise click.BadParameter(
-            f"corners must lie between 0 and 75 Hz, got {text!r}", param_hint="'--force-highpass'"
+            f"expected distinct positive corners, got {text!r}", param_hint="'--force-highpass'"
         )
     return corners
 

@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pytest
 
-from axlebox.errors import AxleboxWarning
+from axlebox.errors import AxleboxWarning, InputError
 from axlebox.process.fit import FitOptions, _Report, _uncertainty, fit_targets
 from axlebox.process.miso import SPEED_MAX
 from axlebox.process.modelfile import load_model, save_model
@@ -72,9 +72,24 @@ def test_a_force_keeps_the_high_pass_corner_that_scores_best(fitted) -> None:
         if c.method == "miso" and c.description.endswith("(as reported)")
     }
     assert set(reported) == set(FitOptions().force_highpass_hz) == {0.3, 0.2}
+    assert len(set(reported.values())) == 2  # each corner reached the features
     best = max(reported, key=reported.__getitem__)
     assert target.highpass_hz == best == target.inverse.spec.highpass_hz
     assert target.validation["pearson"] == pytest.approx(reported[best])
+
+
+def test_a_force_at_its_own_corner_has_that_corners_edge_zones(fitted) -> None:
+    _, rides = fitted
+    train = [rides(f"corner{i}") for i in range(3)]
+    opts = FitOptions(methods=("miso",), lags=(3,), force_highpass_hz=(0.2,))
+    (target,) = fit_targets(train, [TARGET], options=opts).targets
+    assert target.highpass_hz == target.inverse.spec.highpass_hz == 0.2
+    tau = np.sqrt(2) / (2 * np.pi * 0.2)  # the zero-phase high-pass's decay time at 0.2 Hz
+    assert target.uncertainty["edge_s"][-1] == pytest.approx(4 * tau)
+    with pytest.raises(InputError, match="Nyquist"):
+        fit_targets(train, [TARGET], options=FitOptions(force_highpass_hz=(80.0,)))
+    with pytest.raises(InputError, match="twice"):
+        FitOptions(force_highpass_hz=(0.3, 0.3))
 
 
 def test_a_ride_of_the_fitted_configuration_is_inside(fitted) -> None:

@@ -125,7 +125,10 @@ def test_cli_fit_then_reconstruct(demo, tmp_path):
     assert (tmp_path / "recon" / Path(test[0]).name).exists()
 
 
-@pytest.mark.parametrize(("corners", "why"), [("0.3,x", "separated by commas"), ("0", "between")])
+@pytest.mark.parametrize(
+    ("corners", "why"),
+    [("0.3,x", "separated by commas"), ("0", "positive"), ("0.3,0.2,0.3", "distinct")],
+)
 def test_fit_refuses_malformed_corners_in_one_line(tmp_path, corners, why):
     args = ["fit", str(tmp_path / "r.parquet"), "--input", "ws1_left.force.z"]
     res = CliRunner().invoke(

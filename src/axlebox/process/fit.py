@@ -409,9 +409,9 @@ def _corners(
     targets: Sequence[str], opts: FitOptions, method: str
 ) -> list[tuple[float, list[str]]]:
     """(high-pass corner, the targets ``method`` fits at it), ``opts.highpass_hz`` first:
-    irregularities at ``highpass_hz``, forces at each of ``force_highpass_hz`` (at its first
-    only where the method's features do not depend on the corner)."""
-    forces = opts.force_highpass_hz if METHODS[method].filtered else opts.force_highpass_hz[:1]
+    irregularities at ``highpass_hz``, forces at each of ``force_highpass_hz`` (at
+    ``highpass_hz`` too where the method's features do not depend on the corner: once)."""
+    forces = opts.force_highpass_hz if METHODS[method].filtered else (opts.highpass_hz,)
     groups: dict[float, list[str]] = {opts.highpass_hz: []}
     for name in targets:
         for corner in (opts.highpass_hz,) if is_irregularity(name) else forces:
@@ -420,8 +420,12 @@ def _corners(
 
 
 def _at_corner(ctx: FitContext, corner: float) -> FitContext:
-    """``ctx`` with its options' high-pass at ``corner``."""
-    return dataclasses.replace(ctx, options=dataclasses.replace(ctx.options, highpass_hz=corner))
+    """``ctx`` with its options' high-pass at ``corner`` (its progress lines saying so)."""
+    return dataclasses.replace(
+        ctx,
+        options=dataclasses.replace(ctx.options, highpass_hz=corner),
+        tick=lambda what: ctx.tick(f"{what}, high-pass {corner:g} Hz"),
+    )
 
 
 def candidate_count(options: FitOptions, targets: Sequence[str]) -> int:
@@ -514,6 +518,12 @@ def fit_targets(
     rates = {t.rate_hz for t in tables}
     if len(rates) != 1:
         raise InputError(f"rides must share one sample rate, got {sorted(rates)}")
+    top = max(opts.highpass_hz, *opts.force_highpass_hz)
+    if not top < 0.5 * tables[0].rate_hz:
+        raise InputError(
+            f"high-pass corner {top:g} Hz is not below the rides' Nyquist frequency "
+            f"({0.5 * tables[0].rate_hz:g} Hz)"
+        )
     if validation:
         names = {ride_name(t) for t in valid}
         folds: tuple[tuple[int, ...], ...] = (
@@ -558,8 +568,15 @@ def fit_targets(
                 ctx.tick(f"{method} skipped")
             continue
         for corner, group in corners:
-            at = ctx if corner == opts.highpass_hz else _at_corner(ctx, corner)
-            found = entry.fit(group, method, at, log)
+            if corner == opts.highpass_hz:
+                found = entry.fit(group, method, ctx, log)
+            else:  # its candidates logged with their corner
+                tried: list[Candidate] = []
+                found = entry.fit(group, method, _at_corner(ctx, corner), tried)
+                log += [
+                    dataclasses.replace(c, description=f"{c.description}, high-pass {corner:g} Hz")
+                    for c in tried
+                ]
             reports = _cv_report(found, tables, folds, highpass_hz=corner)
             for name, fit in found.items():
                 rep = reports[name]

@@ -44,7 +44,8 @@ class FitOptions:
     content below it (lateral guidance on long waves, load transfer) that the integrals can
     follow further down, so force targets are fitted at each corner of ``force_highpass_hz``
     and keep, per method, the one whose reported cross-validated score (against the raw
-    reference, the same for every corner) is best.
+    reference, the same for every corner) is best. ``highpass_hz`` alone does not move the
+    forces' corners: set ``force_highpass_hz`` too (``(c,)`` for one corner ``c``).
     """
 
     methods: tuple[str, ...] = DEFAULT_METHODS
@@ -102,6 +103,8 @@ class FitOptions:
                 raise InputError(f"high-pass corners must be positive, got {corner}")
         if not self.force_highpass_hz:
             raise InputError("force_highpass_hz must name at least one corner")
+        if len(set(self.force_highpass_hz)) != len(self.force_highpass_hz):
+            raise InputError(f"force_highpass_hz names a corner twice: {self.force_highpass_hz}")
         if not 1 <= self.max_order <= 50 or not 0 <= self.max_delay <= 50:
             raise InputError(
                 f"max_order must be 1 to 50 and max_delay 0 to 50, got {self.max_order} "
