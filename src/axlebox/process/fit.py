@@ -419,13 +419,23 @@ def _corners(
     return [(corner, names) for corner, names in groups.items() if names]
 
 
+def _at(corner: float) -> str:
+    """What a candidate's description or progress line adds to name its corner."""
+    return f", high-pass {corner:g} Hz"
+
+
 def _at_corner(ctx: FitContext, corner: float) -> FitContext:
     """``ctx`` with its options' high-pass at ``corner`` (its progress lines saying so)."""
     return dataclasses.replace(
         ctx,
         options=dataclasses.replace(ctx.options, highpass_hz=corner),
-        tick=lambda what: ctx.tick(f"{what}, high-pass {corner:g} Hz"),
+        tick=lambda what: ctx.tick(what + _at(corner)),
     )
+
+
+def _count(method: str, options: FitOptions, corners: list[tuple[float, list[str]]]) -> int:
+    """The candidates ``method`` scores over its ``corners`` (:func:`_corners`)."""
+    return sum(METHODS[method].candidates(method, options, len(names)) for _, names in corners)
 
 
 def candidate_count(options: FitOptions, targets: Sequence[str]) -> int:
@@ -433,11 +443,7 @@ def candidate_count(options: FitOptions, targets: Sequence[str]) -> int:
     ``candidates`` in :data:`~axlebox.process.methods.METHODS` per high-pass corner: per
     multi-channel method one per feature set, the corner's targets at once; per SISO target
     one per structure searched)."""
-    return sum(
-        METHODS[m].candidates(m, options, len(names))
-        for m in options.methods
-        for _, names in _corners(targets, options, m)
-    )
+    return sum(_count(m, options, _corners(targets, options, m)) for m in options.methods)
 
 
 def _ticker(progress: Callable[[int, int, str], None] | None, total: int) -> Callable[[str], None]:
@@ -564,7 +570,7 @@ def fit_targets(
             # a default method: left out where the channels cannot carry it
             for name in targets:
                 log.append(Candidate(name, method, f"skipped: no {', '.join(lacks)}", np.nan))
-            for _ in range(sum(entry.candidates(method, opts, len(n)) for _, n in corners)):
+            for _ in range(_count(method, opts, corners)):
                 ctx.tick(f"{method} skipped")
             continue
         for corner, group in corners:
@@ -574,13 +580,12 @@ def fit_targets(
                 tried: list[Candidate] = []
                 found = entry.fit(group, method, _at_corner(ctx, corner), tried)
                 log += [
-                    dataclasses.replace(c, description=f"{c.description}, high-pass {corner:g} Hz")
-                    for c in tried
+                    dataclasses.replace(c, description=c.description + _at(corner)) for c in tried
                 ]
             reports = _cv_report(found, tables, folds, highpass_hz=corner)
             for name, fit in found.items():
                 rep = reports[name]
-                what = f"selected: {fit.target.describe()}, high-pass {corner:g} Hz (as reported)"
+                what = f"selected: {fit.target.describe()}{_at(corner)} (as reported)"
                 log.append(Candidate(name, method, what, rep.score))
                 # per method its best corner (the blends pair methods), then the best overall
                 mine = per_method[name].get(method)

@@ -153,7 +153,7 @@ def fit_multichannel(
     )
     fs = tables[0].rate_hz
     moving = [np.abs(ride_speed(t)) for t in tables if np.isfinite(mean_speed(t))]
-    speeds = np.concatenate(moving) if moving else np.array([1.0, 100.0])
+    speeds = np.concatenate(moving) if moving else np.array([1.0, SPEED_MAX])
     # the 1/V scaling is held at the slowest fitted speed (a stop does not extrapolate it), not
     # at the fastest: Kalker's law holds on, and clamping there lost the faster rides' creep
     speed_range = (max(float(np.min(speeds)), 1.0), max(float(np.max(speeds)), SPEED_MAX))
