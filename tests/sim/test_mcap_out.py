@@ -48,7 +48,7 @@ def test_round_trip_gives_identical_values(tmp_path, short_ride, encoding):
     assert set(got) == {t.name for t in short_ride.topics}
     for topic in short_ride.topics:
         kind = "imu" if topic.kind == "accel" else topic.kind
-        rows = _rows(topic, short_ride)
+        rows = _rows(topic, short_ride, np.arange(topic.log_ns.size))
         messages = got[topic.name]
         assert len(messages) == rows.shape[0]
         decoded = np.array([[float(_get(d, f)) for f in KINDS[kind].fields] for _, d in messages])
@@ -133,3 +133,23 @@ def test_unknown_encoding_is_refused(tmp_path, short_ride):
     with pytest.raises(InputError, match="encoding must be one of ros2, protobuf, json"):
         write_ride(short_ride, tmp_path / "x.mcap", encoding="cbor")
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("encoding", ["ros2", "protobuf", "json"])
+def test_payloads_encoded_window_by_window_give_the_same_file(
+    tmp_path, monkeypatch, short_ride, encoding
+):
+    """The writer encodes a window of messages at a time (so a shift-long ride's payloads are
+    never all held); where the windows fall must not change a byte, and the file stays in
+    log-time order across them (the ride's latencies put topics out of step)."""
+    from axlebox.sim import mcap_out
+
+    monkeypatch.setattr(mcap_out, "WINDOW_MESSAGES", 1 << 40)
+    whole = write_ride(short_ride, tmp_path / "whole.mcap", encoding=encoding).read_bytes()
+    monkeypatch.setattr(mcap_out, "WINDOW_MESSAGES", 97)
+    path = write_ride(short_ride, tmp_path / "windows.mcap", encoding=encoding)
+    assert path.read_bytes() == whole
+    with open(path, "rb") as f:
+        log = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert len(log) == sum(t.log_ns.size for t in short_ride.topics)
+    assert np.all(np.diff(log) >= 0)

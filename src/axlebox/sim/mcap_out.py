@@ -27,23 +27,24 @@ __all__ = ["ENCODINGS", "write_ride"]
 ENCODINGS = ("ros2", "protobuf", "json")
 
 
-def _rows(topic: Topic, ride: SimulatedRide) -> NDArray[np.float64]:
-    """The topic's values expanded to every float64 field of its message kind."""
-    n = topic.values.shape[0]
+def _rows(topic: Topic, ride: SimulatedRide, at: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Messages ``at`` of the topic, expanded to every float64 field of its message kind."""
+    values = topic.values[at]
+    n = values.shape[0]
     kind = "imu" if topic.kind == "accel" else topic.kind
     rows = np.zeros((n, len(KINDS[kind].fields)))
     if kind != "imu":
-        rows[:, : topic.values.shape[1]] = topic.values
+        rows[:, : values.shape[1]] = values
         return rows
     s = ride.vehicle.sensors
     rows[:, 3] = 1.0  # orientation w (identity quaternion) ...
     rows[:, 4] = -1.0  # ... flagged "not provided" by covariance[0] = -1 (sensor_msgs/Imu)
-    rows[:, 13:16] = topic.values[:, :3]
+    rows[:, 13:16] = values[:, :3]
     if topic.kind == "accel":
         rows[:, 16] = -1.0  # no gyro on axle boxes
     else:
         rows[:, [16, 20, 24]] = s.gyro_noise**2
-    rows[:, 25:28] = topic.values[:, 3:6]
+    rows[:, 25:28] = values[:, 3:6]
     rows[:, [28, 32, 36]] = s.acc_noise**2
     return rows
 
@@ -67,44 +68,57 @@ def write_ride(ride: SimulatedRide, path: Path | str, *, encoding: str = "ros2")
     return path
 
 
+#: Messages encoded at a time: the payloads of a window, never of the whole ride, are held.
+WINDOW_MESSAGES = 1 << 18
+
+
 def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
     writer = Writer(stream, compression=CompressionType.ZSTD, enable_data_crcs=True)  # type: ignore[arg-type]
     writer.start(profile="ros2" if encoding == "ros2" else "", library=f"axlebox {__version__}")
     schema_ids: dict[str, int] = {}
-    all_log, all_pub, all_seq, all_chan, payloads = [], [], [], [], []
+    channels = []
     for topic in ride.topics:
         kind = "imu" if topic.kind == "accel" else topic.kind
-
         if kind not in schema_ids:
             schema_ids[kind] = _register_schema(writer, kind, encoding)
-        channel = writer.register_channel(
-            topic=topic.name,
-            message_encoding={"ros2": "cdr"}.get(encoding, encoding),
-            schema_id=schema_ids[kind],
+        channels.append(
+            writer.register_channel(
+                topic=topic.name,
+                message_encoding={"ros2": "cdr"}.get(encoding, encoding),
+                schema_id=schema_ids[kind],
+            )
         )
-        sec = (topic.stamp_ns // 1_000_000_000).astype(np.int32)
-        nsec = (topic.stamp_ns % 1_000_000_000).astype(np.uint32)
-        rows = _rows(topic, ride)
-        encode = _ENCODERS[encoding]
-        payloads.extend(encode(kind, sec, nsec, topic.frame_id, rows))
-        n = rows.shape[0]
-        all_log.append(topic.log_ns)
-        all_pub.append(topic.stamp_ns)
-        all_seq.append(np.arange(n))
-        all_chan.append(np.full(n, channel))
-    log = np.concatenate(all_log)
-    pub = np.concatenate(all_pub)
-    seq = np.concatenate(all_seq)
-    chan = np.concatenate(all_chan)
+    log = np.concatenate([t.log_ns for t in ride.topics])
+    pub = np.concatenate([t.stamp_ns for t in ride.topics])
+    seq = np.concatenate([np.arange(t.log_ns.size) for t in ride.topics])
+    which = np.concatenate(
+        [np.full(t.log_ns.size, i, dtype=np.int32) for i, t in enumerate(ride.topics)]
+    )
+    chan = np.asarray(channels, dtype=np.int64)[which]
     order = np.lexsort((seq, chan, log))  # by log time; ties by channel, then sequence
-    for i in order.tolist():
-        writer.add_message(
-            channel_id=int(chan[i]),
-            log_time=int(log[i]),
-            data=payloads[i],
-            publish_time=int(pub[i]),
-            sequence=int(seq[i]),
-        )
+    encode = _ENCODERS[encoding]
+    for start in range(0, order.size, WINDOW_MESSAGES):
+        at = order[start : start + WINDOW_MESSAGES]
+        payloads: list[bytes] = [b""] * at.size
+        for i in np.unique(which[at]).tolist():
+            topic = ride.topics[i]
+            kind = "imu" if topic.kind == "accel" else topic.kind
+            mine = np.flatnonzero(which[at] == i)
+            rows = seq[at[mine]]
+            sec = (pub[at[mine]] // 1_000_000_000).astype(np.int32)
+            nsec = (pub[at[mine]] % 1_000_000_000).astype(np.uint32)
+            encoded = encode(kind, sec, nsec, topic.frame_id, _rows(topic, ride, rows))
+            for j, data in zip(mine.tolist(), encoded, strict=True):
+                payloads[j] = data
+        for c, t, data, p, q in zip(
+            chan[at].tolist(),
+            log[at].tolist(),
+            payloads,
+            pub[at].tolist(),
+            seq[at].tolist(),
+            strict=True,
+        ):
+            writer.add_message(channel_id=c, log_time=t, data=data, publish_time=p, sequence=q)
     for name, data in ride.metadata.items():
         writer.add_metadata(name, data)
     writer.add_metadata(

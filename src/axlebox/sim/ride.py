@@ -187,7 +187,7 @@ def simulate_ride(
     params = pack_params(vehicle)
     state = static_state(vehicle)
     decim = Decimator(_N_CH)
-    blocks = []
+    out = np.empty((n_out_total, _N_CH))
     steps = _CHUNK_OUT * OVERSAMPLE
     for c in range(n_out_total // _CHUNK_OUT):
         t_half = (c * steps + 0.5 * np.arange(2 * steps + 1)) * dt
@@ -219,8 +219,9 @@ def simulate_ride(
             ],
             1,
         )
-        blocks.append(decim(_channels(rec, eta[k], lat[k], acc_lat, v[k], dv[k], s[k], vehicle)))
-    out = np.concatenate(blocks)[n_lead + DELAY_OUT : n_lead + DELAY_OUT + n_out_rec]
+        block = _channels(rec, eta[k], lat[k], acc_lat, v[k], dv[k], s[k], vehicle)
+        out[c * _CHUNK_OUT : (c + 1) * _CHUNK_OUT] = decim(block)
+    out = out[n_lead + DELAY_OUT : n_lead + DELAY_OUT + n_out_rec]
     return _assemble(spec, vehicle, out, sensors, track.track_class)
 
 
