@@ -960,6 +960,7 @@ _BATCH_KEYS = {
     "model_file": "model",
     "out_dir": "out",
     "workers": "workers",
+    "max_memory": "max_memory_gb",
     "scheduler": "scheduler",
     "viz": "viz",
     "viz_connect": "viz_connect",
@@ -999,6 +1000,14 @@ def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
     type=click.IntRange(1, 1024),
     help="Local worker processes, 1 to 1024 (default: CPU count).",
 )
+@click.option(
+    "--max-memory",
+    type=_Number(0.1, 1e6),
+    metavar="GB",
+    help="Memory the local pool's rides may take together, GB (default: 80 % of what is "
+    "available at the start). A ride is held whole on its worker, ~60 bytes per message: "
+    "rides wait for room, one larger than this runs alone.",
+)
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")
 @click.option(
@@ -1028,6 +1037,7 @@ def batch(
     model_file: tuple[Path, ...],
     out_dir: Path | None,
     workers: int | None,
+    max_memory: float | None,
     scheduler: str | None,
     viz: bool,
     viz_connect: str | None,
@@ -1055,8 +1065,8 @@ def batch(
     \b
     --config FILE: a TOML file with any of the keys
       logs = ["/data/logs"]  model = "model.json"  out = "/data/axlebox"
-      workers = 16  scheduler = "tcp://head:8786"  viz = true  verify = false
-      viz_connect = "rerun+http://host:9876/proxy"  segment_m = 200.0
+      workers = 16  max_memory_gb = 48  scheduler = "tcp://head:8786"  viz = true
+      verify = false  viz_connect = "rerun+http://host:9876/proxy"  segment_m = 200.0
       [ingest] mapping, rate_hz, time_source, max_gap_s, strict, lenient, require
       [thresholds.D1] std_m = 0.002, mean_to_peak_m = 0.010  (also D2, D3)
 
@@ -1120,6 +1130,7 @@ def batch(
             config.model,
             config.out,
             workers=config.workers,
+            max_memory_gb=config.max_memory_gb,
             scheduler=config.scheduler,
             viz=config.viz,
             viz_connect=config.viz_connect,

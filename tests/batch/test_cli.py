@@ -210,7 +210,8 @@ def test_config_file_errors_exit_2_in_one_line(fleet: dict[str, Path], tmp_path:
     assert (code, stdout) == (2, "")
     assert stderr == (
         f"axlebox: error: {conf}: unknown key 'workerz', expected some of logs, model, out, "
-        "workers, scheduler, viz, viz_connect, verify, segment_m, thresholds, ingest\n"
+        "workers, max_memory_gb, scheduler, viz, viz_connect, verify, segment_m, thresholds, "
+        "ingest\n"
     )
     conf.write_text("[ingest]\nrate_hz = 'fast'\n")
     code, _, stderr = _run("--config", conf)

@@ -26,6 +26,7 @@ logs = ["logs", "/abs/logs", "more/*.mcap"]
 model = "model.json"
 out = "../out"
 workers = 3
+max_memory_gb = 48
 scheduler = "tcp://head:8786"
 viz = true
 verify = true
@@ -50,6 +51,7 @@ std_m = 0.003
         model=(base / "model.json",),
         out=base / "../out",
         workers=3,
+        max_memory_gb=48.0,
         scheduler="tcp://head:8786",
         viz=True,
         verify=True,
@@ -66,8 +68,8 @@ std_m = 0.003
         source=p.resolve(),
     )
     assert keys == {
-        "logs", "model", "out", "workers", "scheduler", "viz", "verify", "segment_m",
-        "ingest", "thresholds",
+        "logs", "model", "out", "workers", "max_memory_gb", "scheduler", "viz", "verify",
+        "segment_m", "ingest", "thresholds",
     }  # fmt: skip
 
 
@@ -83,6 +85,8 @@ def test_an_empty_file_is_all_defaults(tmp_path: Path) -> None:
         ("workers = '3'", "workers must be an integer from 1 to 1024, got '3'"),
         ("workers = 0", "workers must be an integer from 1 to 1024, got 0"),
         ("workers = true", "workers must be an integer from 1 to 1024, got True"),
+        ("max_memory_gb = 0", "max_memory_gb must be a number from 0.1 to 1e+06 GB, got 0"),
+        ("max_memory_gb = '8'", "max_memory_gb must be a number from 0.1 to 1e+06 GB, got '8'"),
         ("viz = 1", "viz must be true or false, got 1"),
         ("logs = []", "logs must be a path or a list of paths, got []"),
         ("logs = [3]", "logs must be a path or a list of paths, got [3]"),

@@ -6,6 +6,7 @@ A TOML file with any of these keys (every one optional; command-line flags overr
     model = "model.json"                    # or one per build: ["empty.json", "loaded.json"]
     out = "/data/axlebox"
     workers = 16                            # local worker processes
+    max_memory_gb = 48                      # what their rides may take together, GB
     scheduler = "tcp://head:8786"           # a Dask scheduler instead
     viz = true                              # also a Rerun recording per ride
     viz_connect = "rerun+http://host:9876/proxy"  # and stream each ride to a viewer
@@ -48,8 +49,9 @@ from axlebox.ingest.options import IngestOptions
 
 __all__ = ["BatchConfig", "load_batch_config", "thresholds_from_dict"]
 
-#: Limits the command line also applies (``--workers``, ``--segment-m``).
+#: Limits the command line also applies (``--workers``, ``--max-memory``, ``--segment-m``).
 WORKERS_RANGE = (1, 1024)
+MEMORY_RANGE_GB = (0.1, 1e6)
 SEGMENT_RANGE = (1.0, 100_000.0)
 BANDS = ("D1", "D2", "D3")
 _LIMITS = ("std_m", "mean_to_peak_m")
@@ -67,6 +69,7 @@ class BatchConfig:
     model: tuple[Path, ...] = ()
     out: Path | None = None
     workers: int | None = None
+    max_memory_gb: float | None = None
     scheduler: str | None = None
     viz: bool = False
     viz_connect: str | None = None
@@ -147,6 +150,14 @@ def _check(doc: Mapping[str, Any], where: str, base: Path) -> dict[str, Any]:
                     f"{where}: workers must be an integer from {low} to {high}, got {v!r}"
                 )
             values[key] = v
+        elif key == "max_memory_gb":
+            low_gb, high_gb = MEMORY_RANGE_GB
+            if not (_is_number(v) and low_gb <= v <= high_gb):
+                raise ConfigError(
+                    f"{where}: max_memory_gb must be a number from {low_gb:g} to {high_gb:g} GB, "
+                    f"got {v!r}"
+                )
+            values[key] = float(v)
         elif key in ("scheduler", "viz_connect"):
             if not isinstance(v, str) or not v:
                 raise ConfigError(f"{where}: {key} must be an address string, got {v!r}")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import math
 import multiprocessing
 import os
 import select
@@ -40,6 +41,7 @@ from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
+from axlebox.batch.memory import available_memory, ride_memory
 from axlebox.batch.report import BatchReport, write_html, write_report
 from axlebox.batch.work import (
     DATASETS_DIR,
@@ -277,6 +279,9 @@ def _pool_results(
     workers: int,
     retries: int,
     work: Callable[[RideTask], RideResult] = process_ride,
+    *,
+    needs: Sequence[int] | None = None,
+    budget: int | None = None,
 ) -> Iterator[RideResult]:
     """Results in completion order, surviving workers that die.
 
@@ -285,9 +290,15 @@ def _pool_results(
     at a time; after a break there, each ride that was in flight is run alone in a pool of its
     own, up to ``1 + retries`` times, and only a ride that kills its worker every time is
     recorded as failed (``WorkerLost``). Rides that merely shared a pool with it are done.
+
+    With ``needs`` (each task's estimated peak bytes, :func:`.ride_memory`) and ``budget``,
+    rides are given to the pool one per free worker, and a ride starts only when its need and
+    those of the rides in flight fit in the budget, or when none is in flight; rides start in
+    their order (a large one is not overtaken for ever).
     """
+    need = list(needs) if needs is not None else [0] * len(tasks)
     with _one_thread_env():  # the forkserver, and so every worker, starts with it
-        yield from _pool_steps(tasks, workers, retries, work)
+        yield from _pool_steps(tasks, workers, retries, work, need, budget)
 
 
 def _pool_steps(
@@ -295,6 +306,8 @@ def _pool_steps(
     workers: int,
     retries: int,
     work: Callable[[RideTask], RideResult],
+    need: Sequence[int],
+    budget: int | None,
 ) -> Iterator[RideResult]:
     ctx = _forkserver()
     todo = deque(range(len(tasks)))
@@ -305,7 +318,13 @@ def _pool_steps(
             inflight: dict[Future[RideResult], int] = {}
             hit: list[int] = []
             while (todo or inflight) and not hit:
-                while todo and len(inflight) < window:
+                while todo and len(inflight) < (window if budget is None else workers):
+                    if (
+                        budget is not None
+                        and inflight
+                        and (sum(need[j] for j in inflight.values()) + need[todo[0]] > budget)
+                    ):
+                        break
                     i = todo.popleft()
                     inflight[pool.submit(work, tasks[i])] = i
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
@@ -380,6 +399,30 @@ def _dask_results(
             fut.release()
 
 
+def _memory_plan(
+    tasks: Sequence[RideTask],
+    stat: Mapping[str, RideFile],
+    workers: int,
+    max_memory_gb: float | None,
+    notes: list[str],
+) -> tuple[list[int] | None, int | None]:
+    """Each ride's estimated peak and the pool's budget, or ``(None, None)`` where ``workers``
+    of the largest rides fit together (then the pool is fed as before: nothing waits)."""
+    budget = int(max_memory_gb * 1e9) if max_memory_gb is not None else available_memory()
+    if budget is None or not tasks:
+        return None, None
+    needs = [ride_memory(t.source, stat[t.source].size) for t in tasks]
+    if sum(sorted(needs, reverse=True)[:workers]) <= budget:
+        return None, None
+    big = [(n, t) for n, t in zip(needs, tasks, strict=True) if n > budget]
+    notes.append(
+        f"memory: rides wait for room so that those in flight fit in {budget / 1e9:.1f} GB "
+        f"(largest ride ~{max(needs) / 1e9:.1f} GB on its worker)"
+        + (f"; {len(big)} larger than that ran alone" if big else "")
+    )
+    return needs, budget
+
+
 def _effective_config(
     *,
     logs: Iterable[str | PathLike[str]],
@@ -423,6 +466,7 @@ def run_batch(
     progress: Progress | None = None,
     ingest: IngestOptions | None = None,
     thresholds: Mapping[str, Mapping[str, float | None]] | None = None,
+    max_memory_gb: float | None = None,
     config_file: str | PathLike[str] | None = None,
 ) -> BatchReport:
     """Run the nightly batch over ``logs`` with ``model``; outputs, manifest and report in
@@ -476,6 +520,13 @@ def run_batch(
     thresholds : mapping, optional
         Exceedance limits of the export per band, ``{"D1": {"std_m": …, "mean_to_peak_m":
         …}}`` (a limit left out is not flagged); bands not given keep the defaults.
+    max_memory_gb : float, optional
+        Memory the rides in flight on the local pool may take together, GB (default: 80 % of
+        what the machine has available when the batch starts, :func:`.available_memory`). A
+        ride is held whole on its worker (~60 bytes per message, :func:`.ride_memory`): when
+        the estimates of ``workers`` rides would not fit, a ride waits for room, and one
+        larger than the budget runs alone. Ignored with ``scheduler`` (Dask's workers have
+        their own memory limits).
     config_file : path-like, optional
         The configuration file these options came from (recorded in the report).
 
@@ -498,6 +549,8 @@ def run_batch(
 
     if workers is not None and workers < 1:
         raise BatchError(f"workers must be at least 1, got {workers}")
+    if max_memory_gb is not None and not (max_memory_gb > 0 and math.isfinite(max_memory_gb)):
+        raise BatchError(f"max_memory_gb must be a positive number, got {max_memory_gb!r}")
     if retries < 0:
         raise BatchError(f"retries must be at least 0, got {retries}")
     if viz_connect is not None:
@@ -544,6 +597,7 @@ def run_batch(
         model=[str(p) for p in model_paths] if len(model_paths) > 1 else model_path,
         out=out,
         workers=None if scheduler else n_workers,
+        max_memory_gb=None if scheduler else max_memory_gb,
         scheduler=scheduler,
         viz=viz,
         viz_connect=viz_connect,
@@ -618,10 +672,16 @@ def run_batch(
             ]
             progress_cm = progress(len(tasks)) if progress else contextlib.nullcontext(None)
             with progress_cm as advance:
+                n_pool = min(n_workers, max(1, len(tasks)))
+                needs, budget = (
+                    _memory_plan(tasks, stat, n_pool, max_memory_gb, notes)
+                    if client is None
+                    else (None, None)
+                )
                 stream = (
                     _dask_results(tasks, client, retries)
                     if client is not None
-                    else _pool_results(tasks, min(n_workers, max(1, len(tasks))), retries)
+                    else _pool_results(tasks, n_pool, retries, needs=needs, budget=budget)
                 )
                 for res in stream if tasks else ():
                     ride = stat[res.source]

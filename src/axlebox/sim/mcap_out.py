@@ -108,9 +108,9 @@ def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
             sec = (pub[at[mine]] // 1_000_000_000).astype(np.int32)
             nsec = (pub[at[mine]] % 1_000_000_000).astype(np.uint32)
             encoded = encode(kind, sec, nsec, topic.frame_id, _rows(topic, ride, rows))
-            for j, data in zip(mine.tolist(), encoded, strict=True):
-                payloads[j] = data
-        for c, t, data, p, q in zip(
+            for j, payload in zip(mine.tolist(), encoded, strict=True):
+                payloads[j] = payload
+        for c, t, payload, p, q in zip(
             chan[at].tolist(),
             log[at].tolist(),
             payloads,
@@ -118,7 +118,7 @@ def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
             seq[at].tolist(),
             strict=True,
         ):
-            writer.add_message(channel_id=c, log_time=t, data=data, publish_time=p, sequence=q)
+            writer.add_message(channel_id=c, log_time=t, data=payload, publish_time=p, sequence=q)
     for name, data in ride.metadata.items():
         writer.add_metadata(name, data)
     writer.add_metadata(
