@@ -144,3 +144,25 @@ def test_a_batch_under_a_tight_budget_gives_the_same_outputs(
     for r in free.ok:
         out = r.outputs[0]
         assert (tmp_path / "tight" / out).read_bytes() == (tmp_path / "free" / out).read_bytes()
+
+
+def test_a_worker_hands_freed_memory_back(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What a ride freed goes back to the system (the allocator would keep it for the next
+    ride: an idle worker after a 1 h ride held 577 MB resident, 296 MB after this)."""
+    import numpy as np
+
+    from axlebox.batch import work
+
+    if not Path("/proc/self/statm").exists():
+        pytest.skip("not Linux")
+    monkeypatch.setattr(work, "_BASELINE", [work._resident()])
+    # 300 MB in 32 KB blocks (the heap's, not mmap's), then a block above them that keeps
+    # the heap's top: free() alone returns none of it, as after a ride
+    blocks = [np.ones(4096) for _ in range(9600)]
+    pin = np.ones(4096)
+    grown = work._resident()
+    del blocks
+    work._hand_back_memory()
+    assert work._resident() < grown - 200 * 2**20
+    assert abs(work._BASELINE[0] - work._resident()) < 16 * 2**20
+    del pin

@@ -4,8 +4,8 @@ A ride is held whole on its worker (ingest decodes every message before the grid
 its peak grows with the log: measured on the batch's benchmark rides (``bench/RESULTS.md``), a
 worker peaks at ~0.2 GB plus ~60 bytes per message (4.4 GB for an 8 h log of 69 M messages).
 The local pool starts a ride only when the estimates of the rides in flight and its own fit in
-the budget, so a night of shift-long logs on many cores waits instead of being killed by the
-kernel; a ride larger than the whole budget runs alone.
+the budget (less the pool's own memory), so a night of shift-long logs on many cores waits
+instead of being killed by the kernel; a ride larger than the whole budget runs alone.
 
 The count of messages is read from an MCAP file's summary (its Statistics record), or summed
 over the MCAP files of a bag directory. Without one (a truncated file, a ``.db3`` or ROS 1
@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["available_memory", "ride_memory"]
+__all__ = ["WORKER_BASE", "available_memory", "ride_memory"]
 
 #: A worker's resident memory before its ride (interpreter, libraries, the forkserver's pages)
 WORKER_BASE = 200 * 2**20

@@ -41,7 +41,7 @@ from axlebox import __version__
 from axlebox.batch.discover import RideFile, discover
 from axlebox.batch.errors import BatchError
 from axlebox.batch.manifest import MANIFEST_NAME, Manifest, ManifestEntry, ride_key
-from axlebox.batch.memory import available_memory, ride_memory
+from axlebox.batch.memory import WORKER_BASE, available_memory, ride_memory
 from axlebox.batch.report import BatchReport, write_html, write_report
 from axlebox.batch.work import (
     DATASETS_DIR,
@@ -406,21 +406,24 @@ def _memory_plan(
     max_memory_gb: float | None,
     notes: list[str],
 ) -> tuple[list[int] | None, int | None]:
-    """Each ride's estimated peak and the pool's budget, or ``(None, None)`` where ``workers``
-    of the largest rides fit together (then the pool is fed as before: nothing waits)."""
+    """Each ride's estimated growth of its worker and what the rides may take together: the
+    budget less the pool's own memory (each worker's, the forkserver's and this process's
+    :data:`.WORKER_BASE`); ``(None, None)`` where ``workers`` of the largest rides fit (then
+    the pool is fed as before: nothing waits)."""
     budget = int(max_memory_gb * 1e9) if max_memory_gb is not None else available_memory()
     if budget is None or not tasks:
         return None, None
-    needs = [ride_memory(t.source, stat[t.source].size) for t in tasks]
-    if sum(sorted(needs, reverse=True)[:workers]) <= budget:
+    room = budget - (workers + 2) * WORKER_BASE
+    needs = [ride_memory(t.source, stat[t.source].size) - WORKER_BASE for t in tasks]
+    if sum(sorted(needs, reverse=True)[:workers]) <= room:
         return None, None
-    big = [(n, t) for n, t in zip(needs, tasks, strict=True) if n > budget]
+    alone = sum(1 for n in needs if n > room)
     notes.append(
-        f"memory: rides wait for room so that those in flight fit in {budget / 1e9:.1f} GB "
-        f"(largest ride ~{max(needs) / 1e9:.1f} GB on its worker)"
-        + (f"; {len(big)} larger than that ran alone" if big else "")
+        f"memory: rides wait for room so that the pool fits in {budget / 1e9:.1f} GB "
+        f"(largest ride ~{(max(needs) + WORKER_BASE) / 1e9:.1f} GB on its worker)"
+        + (f"; {alone} larger than that ran alone" if alone else "")
     )
-    return needs, budget
+    return needs, room
 
 
 def _effective_config(

@@ -23,9 +23,11 @@ No output is written through a symbolic link inside the output directory
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import resource
 import socket
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping
@@ -38,6 +40,8 @@ from axlebox.atomic import atomic_path
 from axlebox.errors import AxleboxError
 from axlebox.ingest.options import IngestOptions
 from axlebox.paths import output_path
+
+_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 __all__ = [
     "DATASETS_DIR",
@@ -299,6 +303,44 @@ def process_ride(task: RideTask) -> RideResult:
         (and the timings of the stages that ran). Outputs written before a failure stay (each
         is whole: every write is atomic); the manifest does not mark the ride done.
     """
+    try:
+        return _ride(task)
+    finally:
+        _hand_back_memory()
+
+
+#: Resident bytes above the last hand-back at which a worker gives freed memory back
+_KEEP = 64 * 2**20
+_BASELINE = [0]
+
+
+def _resident() -> int:
+    with open("/proc/self/statm", "rb") as f:
+        return int(f.read().split()[1]) * _PAGE
+
+
+def _hand_back_memory() -> None:
+    """Give what the rides freed back to the system once the worker holds :data:`_KEEP` more
+    than after the last time. The allocators keep it otherwise: a worker idle after a 1 h ride
+    held 577 MB resident, 296 MB after this (``bench/RESULTS.md``), and the pool's memory plan
+    counts each ride's peak from a worker that starts without it. (After every 10 s ride it
+    would cost 1.3 ms of a 60 ms ride.)"""
+    try:
+        now = _resident()
+    except OSError:  # not Linux: no /proc, and no malloc_trim either
+        return
+    if now - _BASELINE[0] < _KEEP:
+        return
+    arrow = sys.modules.get("pyarrow")
+    if arrow is not None:
+        arrow.default_memory_pool().release_unused()
+    with contextlib.suppress(OSError, AttributeError):  # glibc; elsewhere nothing to call
+        ctypes.CDLL(None).malloc_trim(0)
+    _BASELINE[0] = _resident()
+
+
+def _ride(task: RideTask) -> RideResult:
+    """:func:`process_ride`'s work."""
     from axlebox.errors import DataError
     from axlebox.ingest import read_ride, write_ride_table
     from axlebox.process.reconstruct import choose_model, reconstruct_ride
