@@ -1004,9 +1004,9 @@ def _batch_failed(err: AxleboxError, *, debug: bool) -> NoReturn:
     "--max-memory",
     type=_Number(0.1, 1e6),
     metavar="GB",
-    help="Memory the local pool's rides may take together, GB (default: 80 % of what is "
-    "available at the start). A ride is held whole on its worker, ~60 bytes per message: "
-    "rides wait for room, one larger than this runs alone.",
+    help="Memory the batch may take on this machine, GB: its workers, forkserver and itself "
+    "(default: 80 % of what is available at the start). A ride is held whole on its worker, "
+    "~60 bytes per message: rides wait for room, one larger than this runs alone.",
 )
 @click.option("--scheduler", metavar="ADDRESS", help="Run on this Dask scheduler instead.")
 @click.option("--viz", is_flag=True, help="Also write a Rerun recording per ride.")

@@ -14,8 +14,11 @@ from axlebox.batch.memory import (
     BYTES_PER_MESSAGE,
     WORKER_BASE,
     available_memory,
+    cgroup_room,
     ride_memory,
 )
+
+GB = 10**9
 
 
 def _messages(path: Path) -> int:
@@ -59,6 +62,56 @@ def test_the_available_memory_is_a_share_of_the_kernel_s_figure() -> None:
     )
     got = available_memory()
     assert got is not None and 0 < got <= avail
+
+
+def _tree(root: Path, files: dict[str, object]) -> Path:
+    for rel, value in files.items():
+        f = root / rel
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(f"{value}\n")
+    return root
+
+
+def test_the_cgroup_s_room_is_its_tightest_limit_less_what_cannot_be_dropped(
+    tmp_path: Path,
+) -> None:
+    # v2: 8 GB, 7.9 GB charged of which 7 GB is page cache the kernel drops first
+    v2 = _tree(
+        tmp_path / "v2",
+        {"memory.max": 8 * GB, "memory.current": int(7.9 * GB), "memory.stat": "x"},
+    )
+    (v2 / "memory.stat").write_text(f"anon {GB}\ninactive_file {7 * GB}\nactive_file 1\n")
+    assert cgroup_room("0::/\n", v2) == 8 * GB - int(0.9 * GB)
+    # v2: the limit on a parent (a systemd slice, a pod), the ride's own group unlimited
+    nested = _tree(
+        tmp_path / "nested",
+        {
+            "batch.slice/memory.max": 4 * GB,
+            "batch.slice/memory.current": GB,
+            "batch.slice/run.service/memory.max": "max",
+            "batch.slice/run.service/memory.current": GB,
+        },
+    )
+    assert cgroup_room("0::/batch.slice/run.service\n", nested) == 3 * GB
+    # v1 in a container without a cgroup namespace: the host's path, the container's root
+    v1 = _tree(
+        tmp_path / "v1",
+        {"memory/memory.limit_in_bytes": 4 * GB, "memory/memory.usage_in_bytes": GB},
+    )
+    assert cgroup_room("4:memory:/docker/abc123\n0::/\n", v1) == 3 * GB
+    # no limit: v2's "max", v1's huge number; unreadable or odd lines
+    free = _tree(
+        tmp_path / "free",
+        {
+            "memory.max": "max",
+            "memory.current": GB,
+            "memory/memory.limit_in_bytes": 9223372036854771712,
+            "memory/memory.usage_in_bytes": GB,
+        },
+    )
+    assert cgroup_room("4:memory:/\n0::/\n", free) is None
+    assert cgroup_room("garbage\n7:cpu:/\n", free) is None
+    assert cgroup_room("0::/\n", tmp_path / "nowhere") is None
 
 
 def _overlaps(times: Path) -> list[set[str]]:
@@ -127,20 +180,33 @@ def test_without_a_budget_the_pool_takes_every_ride_at_once(tmp_path: Path) -> N
 
 
 def test_a_batch_under_a_tight_budget_gives_the_same_outputs(
-    logs: Path, fleet: dict[str, Path], tmp_path: Path
+    logs: Path, fleet: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A budget smaller than any ride: each runs alone, says the report, and the datasets are
-    the same bytes as without one."""
-    from axlebox.batch import run_batch
+    """A budget smaller than any ride: the pool gets each ride's estimate and the room, the
+    report says each runs alone, and the datasets are the same bytes as without a budget."""
+    from axlebox.batch import run, run_batch
 
+    plans: list[tuple[object, object]] = []
+    pool = run._pool_results
+
+    def spy(*args: object, **kw: object):  # type: ignore[no-untyped-def]
+        plans.append((kw.get("needs"), kw.get("budget")))
+        return pool(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(run, "_pool_results", spy)
     day = [str(logs / "day" / "*.mcap")]
     free = run_batch(day, fleet["model"], tmp_path / "free", workers=2, max_memory_gb=1e5)
-    tight = run_batch(day, fleet["model"], tmp_path / "tight", workers=2, max_memory_gb=0.1)
+    tight = run_batch(day, fleet["model"], tmp_path / "tight", workers=2, max_memory_gb=0.7)
     assert free.exit_code == tight.exit_code == 0 and len(tight.ok) == len(free.ok) > 1
+    assert plans[0] == (None, None)  # the plan cannot bind: the pool is fed as before
+    needs, room = plans[1]
+    assert room == int(0.7e9) - 2 * WORKER_BASE
+    assert isinstance(needs, list) and len(needs) == len(tight.ok)
+    assert all(n > room for n in needs)  # 0.3 GB + the messages each
     assert not any(n.startswith("memory:") for n in free.notes)
     note = next(n for n in tight.notes if n.startswith("memory:"))
-    assert note.endswith(f"; {len(tight.ok)} larger than that ran alone"), note
-    assert tight.config["max_memory_gb"] == 0.1
+    assert note.endswith(f"; {len(tight.ok)} larger than that run alone"), note
+    assert tight.config["max_memory_gb"] == 0.7
     for r in free.ok:
         out = r.outputs[0]
         assert (tmp_path / "tight" / out).read_bytes() == (tmp_path / "free" / out).read_bytes()
@@ -149,12 +215,14 @@ def test_a_batch_under_a_tight_budget_gives_the_same_outputs(
 def test_a_worker_hands_freed_memory_back(monkeypatch: pytest.MonkeyPatch) -> None:
     """What a ride freed goes back to the system (the allocator would keep it for the next
     ride: an idle worker after a 1 h ride held 577 MB resident, 296 MB after this)."""
+    import ctypes
+
     import numpy as np
 
     from axlebox.batch import work
 
-    if not Path("/proc/self/statm").exists():
-        pytest.skip("not Linux")
+    if not Path("/proc/self/statm").exists() or not hasattr(ctypes.CDLL(None), "malloc_trim"):
+        pytest.skip("no /proc or no malloc_trim (not glibc)")
     monkeypatch.setattr(work, "_BASELINE", [work._resident()])
     # 300 MB in 32 KB blocks (the heap's, not mmap's), then a block above them that keeps
     # the heap's top: free() alone returns none of it, as after a ride

@@ -197,8 +197,12 @@ def test_same_ride_id_from_two_files_gets_two_names(fleet: dict[str, Path], tmp_
     [
         ({"workers": 0}, "workers must be at least 1, got 0"),
         ({"retries": -1}, "retries must be at least 0, got -1"),
-        ({"max_memory_gb": 0}, "max_memory_gb must be a positive number, got 0"),
-        ({"max_memory_gb": float("nan")}, "max_memory_gb must be a positive number, got nan"),
+        ({"max_memory_gb": 0}, "max_memory_gb must be a number of GB in \\(0, 1e6\\], got 0"),
+        (
+            {"max_memory_gb": float("nan")},
+            "max_memory_gb must be a number of GB in \\(0, 1e6\\], got nan",
+        ),
+        ({"max_memory_gb": 1e300}, "max_memory_gb must be a number of GB"),
     ],
 )
 def test_bad_options(

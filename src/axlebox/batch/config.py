@@ -6,7 +6,7 @@ A TOML file with any of these keys (every one optional; command-line flags overr
     model = "model.json"                    # or one per build: ["empty.json", "loaded.json"]
     out = "/data/axlebox"
     workers = 16                            # local worker processes
-    max_memory_gb = 48                      # what their rides may take together, GB
+    max_memory_gb = 48                      # what the batch may take on this machine, GB
     scheduler = "tcp://head:8786"           # a Dask scheduler instead
     viz = true                              # also a Rerun recording per ride
     viz_connect = "rerun+http://host:9876/proxy"  # and stream each ride to a viewer

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import math
 import multiprocessing
 import os
 import select
@@ -311,7 +310,8 @@ def _pool_steps(
 ) -> Iterator[RideResult]:
     ctx = _forkserver()
     todo = deque(range(len(tasks)))
-    window = len(tasks)  # everything queued until the first break
+    # everything queued until the first break; under a budget, only what runs
+    window = len(tasks) if budget is None else workers
     suspects: list[int] = []
     while todo:
         with _pool(workers, ctx) as pool:
@@ -406,22 +406,21 @@ def _memory_plan(
     max_memory_gb: float | None,
     notes: list[str],
 ) -> tuple[list[int] | None, int | None]:
-    """Each ride's estimated growth of its worker and what the rides may take together: the
-    budget less the pool's own memory (each worker's, the forkserver's and this process's
-    :data:`.WORKER_BASE`); ``(None, None)`` where ``workers`` of the largest rides fit (then
-    the pool is fed as before: nothing waits)."""
+    """Each ride's estimated worker peak and what the rides in flight may take together: the
+    budget less the batch process's and the forkserver's :data:`.WORKER_BASE`; ``(None,
+    None)`` where ``workers`` of the largest rides fit (then the pool is fed as before)."""
     budget = int(max_memory_gb * 1e9) if max_memory_gb is not None else available_memory()
     if budget is None or not tasks:
         return None, None
-    room = budget - (workers + 2) * WORKER_BASE
-    needs = [ride_memory(t.source, stat[t.source].size) - WORKER_BASE for t in tasks]
+    room = budget - 2 * WORKER_BASE
+    needs = [ride_memory(t.source, stat[t.source].size) for t in tasks]
     if sum(sorted(needs, reverse=True)[:workers]) <= room:
         return None, None
     alone = sum(1 for n in needs if n > room)
     notes.append(
-        f"memory: rides wait for room so that the pool fits in {budget / 1e9:.1f} GB "
-        f"(largest ride ~{(max(needs) + WORKER_BASE) / 1e9:.1f} GB on its worker)"
-        + (f"; {alone} larger than that ran alone" if alone else "")
+        f"memory: rides wait for room so that the batch fits in {budget / 1e9:.1f} GB "
+        f"(largest ride ~{max(needs) / 1e9:.1f} GB on its worker)"
+        + (f"; {alone} larger than that run alone" if alone else "")
     )
     return needs, room
 
@@ -524,12 +523,13 @@ def run_batch(
         Exceedance limits of the export per band, ``{"D1": {"std_m": …, "mean_to_peak_m":
         …}}`` (a limit left out is not flagged); bands not given keep the defaults.
     max_memory_gb : float, optional
-        Memory the rides in flight on the local pool may take together, GB (default: 80 % of
-        what the machine has available when the batch starts, :func:`.available_memory`). A
-        ride is held whole on its worker (~60 bytes per message, :func:`.ride_memory`): when
-        the estimates of ``workers`` rides would not fit, a ride waits for room, and one
-        larger than the budget runs alone. Ignored with ``scheduler`` (Dask's workers have
-        their own memory limits).
+        Memory the batch may take on this machine, GB: its own process, the forkserver and
+        the workers of the rides in flight (default: 80 % of what is available when the batch
+        starts, :func:`.available_memory`). A ride is held whole on its worker (~60 bytes per
+        message, :func:`.ride_memory`): when the estimates of ``workers`` rides would not fit,
+        rides go to the pool one per free worker, each waiting for room (free workers may
+        idle meanwhile), and one larger than the budget runs alone. Ignored with
+        ``scheduler`` (Dask's workers have their own memory limits).
     config_file : path-like, optional
         The configuration file these options came from (recorded in the report).
 
@@ -552,8 +552,8 @@ def run_batch(
 
     if workers is not None and workers < 1:
         raise BatchError(f"workers must be at least 1, got {workers}")
-    if max_memory_gb is not None and not (max_memory_gb > 0 and math.isfinite(max_memory_gb)):
-        raise BatchError(f"max_memory_gb must be a positive number, got {max_memory_gb!r}")
+    if max_memory_gb is not None and not 0 < max_memory_gb <= 1e6:
+        raise BatchError(f"max_memory_gb must be a number of GB in (0, 1e6], got {max_memory_gb!r}")
     if retries < 0:
         raise BatchError(f"retries must be at least 0, got {retries}")
     if viz_connect is not None:
