@@ -187,11 +187,13 @@ def test_a_batch_under_a_tight_budget_gives_the_same_outputs(
     from axlebox.batch import run, run_batch
 
     plans: list[tuple[object, object]] = []
+    hand_back: list[set[bool]] = []
     pool = run._pool_results
 
-    def spy(*args: object, **kw: object):  # type: ignore[no-untyped-def]
+    def spy(tasks, *args, **kw):  # type: ignore[no-untyped-def]
         plans.append((kw.get("needs"), kw.get("budget")))
-        return pool(*args, **kw)  # type: ignore[arg-type]
+        hand_back.append({t.hand_back for t in tasks})
+        return pool(tasks, *args, **kw)
 
     monkeypatch.setattr(run, "_pool_results", spy)
     day = [str(logs / "day" / "*.mcap")]
@@ -199,6 +201,7 @@ def test_a_batch_under_a_tight_budget_gives_the_same_outputs(
     tight = run_batch(day, fleet["model"], tmp_path / "tight", workers=2, max_memory_gb=0.7)
     assert free.exit_code == tight.exit_code == 0 and len(tight.ok) == len(free.ok) > 1
     assert plans[0] == (None, None)  # the plan cannot bind: the pool is fed as before
+    assert hand_back == [{False}, {True}]  # workers give memory back only under the plan
     needs, room = plans[1]
     assert room == int(0.7e9) - 2 * WORKER_BASE
     assert isinstance(needs, list) and len(needs) == len(tight.ok)

@@ -681,6 +681,8 @@ def run_batch(
                     if client is None
                     else (None, None)
                 )
+                if needs is not None:  # idle workers must not keep a ride's memory
+                    tasks = [replace(t, hand_back=True) for t in tasks]
                 stream = (
                     _dask_results(tasks, client, retries)
                     if client is not None

@@ -71,7 +71,9 @@ class RideTask:
     when the batch started. ``thresholds``: ``(band, std_m, mean_to_peak_m)`` per band that
     differs from the export's defaults. ``alternatives``: further models ``(path, sha256)``;
     the ride goes through the first of the model and them whose identification domain holds
-    it (:func:`axlebox.process.reconstruct.choose_model`).
+    it (:func:`axlebox.process.reconstruct.choose_model`). ``hand_back``: the worker gives the
+    memory the ride freed back to the system after it (set where the batch's memory plan
+    binds: :func:`axlebox.batch.run.run_batch`'s ``max_memory_gb``).
     """
 
     source: str
@@ -92,6 +94,7 @@ class RideTask:
     mapping_sha256: str | None = None
     thresholds: tuple[tuple[str, float | None, float | None], ...] = ()
     alternatives: tuple[tuple[str, str], ...] = ()
+    hand_back: bool = False  # give freed memory back after the ride (the pool's memory plan)
 
 
 @dataclass(frozen=True)
@@ -306,7 +309,8 @@ def process_ride(task: RideTask) -> RideResult:
     try:
         return _ride(task)
     finally:
-        _hand_back_memory()
+        if task.hand_back:
+            _hand_back_memory()
 
 
 #: Resident bytes above the last hand-back at which a worker gives freed memory back
@@ -322,9 +326,10 @@ def _resident() -> int:
 def _hand_back_memory() -> None:
     """Give what the rides freed back to the system once the worker holds :data:`_KEEP` more
     than after the last time. The allocators keep it otherwise: a worker idle after a 1 h ride
-    held 577 MB resident, 296 MB after this (``bench/RESULTS.md``), and the pool's memory plan
-    counts each ride's peak from a worker that starts without it. (After every 10 s ride it
-    would cost 1.3 ms of a 60 ms ride.)"""
+    held 577 MB resident, 296 MB after this (``bench/RESULTS.md``), and a binding memory plan
+    counts each ride's peak from a worker that starts without it. Only then: the next large
+    ride faults the pages in again (0.1–0.3 s of system time per 1 h ride), and after every
+    10 s ride it would cost 1.3 ms of a 60 ms ride."""
     try:
         now = _resident()
     except OSError:  # not Linux: no /proc, and no malloc_trim either
