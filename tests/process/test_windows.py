@@ -144,3 +144,26 @@ def test_a_windows_bridged_signal_is_the_rides(seed: int) -> None:
         np.testing.assert_array_equal(wx, whole_x[w.rows])
         np.testing.assert_array_equal(wok, whole_ok[w.rows])
     assert not ride.memo.has(("filled", "a"))
+
+
+def test_a_ride_s_arrays_are_freed_when_it_is_done_not_at_a_collection(ride_and_targets) -> None:
+    """No reference cycle holds a reconstruction's caches: a cache that named itself as its
+    own ride kept every feature block of a ride alive until the next garbage collection (in
+    a batch worker, 250–560 MB of the last 1 h ride into the next one)."""
+    import gc
+    import weakref
+
+    table, targets = ride_and_targets
+    cache = RideCache(table)
+    windows = [weakref.ref(w) for w in cache.windows(WINDOW, 700)]
+    assert cache.ride is cache and not cache.is_window
+    gone = weakref.ref(cache)
+    del cache
+    gc.disable()
+    try:
+        assert gone() is None and all(w() is None for w in windows)
+        gc.collect()  # clear what other tests left, then count what a reconstruction leaves
+        reconstruct_targets(table, targets, window_rows=WINDOW)
+        assert gc.collect() == 0
+    finally:
+        gc.enable()

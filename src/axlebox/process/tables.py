@@ -137,14 +137,20 @@ class RideCache:
     def __init__(self, table: RideTable) -> None:
         self.table = table
         self.memo = Memo()
-        self.ride = self
+        self._ride: RideCache | None = None  # a window's ride (not ``self``: no cycle, so a
+        # ride's arrays are freed when it is done, not at the next garbage collection)
         self.rows = self.own = slice(0, len(table))
         self._windowing: tuple[int, int] | None = None
 
     @property
+    def ride(self) -> RideCache:
+        """The whole ride's cache: a window's ride, else this cache itself."""
+        return self if self._ride is None else self._ride
+
+    @property
     def is_window(self) -> bool:
         """Whether this cache holds a window of a ride, not a whole one."""
-        return self.ride is not self
+        return self._ride is not None
 
     def filled(self, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
         """:func:`filled` of the table, once per signal (a window's: its rows of the ride's,
@@ -181,7 +187,7 @@ class RideCache:
             b = min(a + size, n)
             lo, hi = max(a - margin, 0), min(b + margin, n)
             w = RideCache(table_rows(self.table, slice(lo, hi)))
-            w.ride, w.rows, w.own = self, slice(lo, hi), slice(a - lo, b - lo)
+            w._ride, w.rows, w.own = self, slice(lo, hi), slice(a - lo, b - lo)
             yield w
 
     def ride_mean(
