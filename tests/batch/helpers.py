@@ -21,7 +21,7 @@ def hold_a_while(task: RideTask) -> RideResult:
 
     with open(os.path.join(task.out_dir, "times"), "a") as f:
         f.write(f"start {task.key} {time.monotonic()!r}\n")
-    time.sleep(0.4)
+    time.sleep(0.8)  # long beside a worker start: rides that may overlap do
     with open(os.path.join(task.out_dir, "times"), "a") as f:
         f.write(f"end {task.key} {time.monotonic()!r}\n")
     return RideResult(task.key, task.source, task.name, "ok")
