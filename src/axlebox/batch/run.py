@@ -318,7 +318,7 @@ def _pool_steps(
             inflight: dict[Future[RideResult], int] = {}
             hit: list[int] = []
             while (todo or inflight) and not hit:
-                while todo and len(inflight) < (window if budget is None else workers):
+                while todo and len(inflight) < window:
                     if (
                         budget is not None
                         and inflight

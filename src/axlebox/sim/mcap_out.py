@@ -100,14 +100,15 @@ def _write(ride: SimulatedRide, stream: object, encoding: str) -> None:
     for start in range(0, order.size, WINDOW_MESSAGES):
         at = order[start : start + WINDOW_MESSAGES]
         payloads: list[bytes] = [b""] * at.size
-        for i in np.unique(which[at]).tolist():
+        topic_of = which[at]
+        for i in np.unique(topic_of).tolist():
             topic = ride.topics[i]
             kind = "imu" if topic.kind == "accel" else topic.kind
-            mine = np.flatnonzero(which[at] == i)
-            rows = seq[at[mine]]
-            sec = (pub[at[mine]] // 1_000_000_000).astype(np.int32)
-            nsec = (pub[at[mine]] % 1_000_000_000).astype(np.uint32)
-            encoded = encode(kind, sec, nsec, topic.frame_id, _rows(topic, ride, rows))
+            mine = np.flatnonzero(topic_of == i)
+            stamp = pub[at[mine]]
+            sec = (stamp // 1_000_000_000).astype(np.int32)
+            nsec = (stamp % 1_000_000_000).astype(np.uint32)
+            encoded = encode(kind, sec, nsec, topic.frame_id, _rows(topic, ride, seq[at[mine]]))
             for j, payload in zip(mine.tolist(), encoded, strict=True):
                 payloads[j] = payload
         for c, t, payload, p, q in zip(
