@@ -145,6 +145,20 @@ def test_memory_light_apply_equals_the_full_lagged_product(rows, monkeypatch):
     got = inv.apply_channels(x, v, fs=FS)
     np.testing.assert_allclose(got, full, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(got, one_chunk, rtol=1e-13, atol=1e-12)
+    # two inverses of one spec in one pass: each its own full lagged product
+    other = fit_miso([(x, v, np.sin(x["c0"]))], inv.spec, fs=FS)
+    both = miso.combine(miso.feature_blocks(x, v, inv.spec, fs=FS), [inv, other])
+    np.testing.assert_allclose(both[0], full, rtol=1e-12, atol=1e-9)
+    full_other = other.apply_features(feature_matrix(x, v, inv.spec, fs=FS))
+    np.testing.assert_allclose(both[1], full_other, rtol=1e-12, atol=1e-9)
+    with pytest.raises(InputError, match="share their feature spec"):
+        miso.combine(miso.feature_blocks(x, v, inv.spec, fs=FS), [inv, _other_spec(inv)])
+
+
+def _other_spec(inv):
+    spec = miso.FeatureSpec(inv.spec.channels, kinds=inv.spec.kinds, lags=inv.spec.lags + 1)
+    n = spec.n_features
+    return MisoInverse(spec, np.ones(n), np.ones(n), 0.0, 0.0, "u")
 
 
 def test_speed_scaling_is_clamped_to_the_identification_speeds():

@@ -167,3 +167,25 @@ def test_a_ride_s_arrays_are_freed_when_it_is_done_not_at_a_collection(ride_and_
         assert gc.collect() == 0
     finally:
         gc.enable()
+
+
+@pytest.mark.parametrize("window_rows", [WINDOW, 10**9])
+def test_targets_that_share_a_spec_share_one_pass_and_their_numbers(
+    ride_and_targets, window_rows, monkeypatch
+) -> None:
+    """Reconstructed together, the inverses of one feature spec (the narx members of the two
+    targets and of the blend) go through their features in one pass, in windows or over the
+    whole ride; each target's numbers are those it has alone, to rounding."""
+    table, targets = ride_and_targets
+    named = [dataclasses.replace(t, name=f"{t.name}.{t.method}") for t in targets]
+    passes: list[int] = []
+    real = miso.combine
+    monkeypatch.setattr(miso, "combine", lambda b, inv: passes.append(len(inv)) or real(b, inv))
+    together = reconstruct_targets(table, named, window_rows=window_rows)
+    assert max(passes) == 2  # narx of the force and of the irregularity (the blend's is the same)
+    for t in named:
+        alone = reconstruct_targets(table, [t], window_rows=window_rows)
+        name = recon_name(t.name)
+        np.testing.assert_array_equal(together.valid[name], alone.valid[name])
+        x, y = alone.signals[name], together.signals[name]
+        np.testing.assert_allclose(y, x, rtol=0, atol=1e-12 * float(np.nanstd(x)))

@@ -66,6 +66,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
@@ -108,8 +109,10 @@ FRAME_CHANNELS = ("frame.acc.z", "frame.gyro.y", "frame.gyro.x")
 #: Largest lever arm (m) and friction width (m/s) / stage offset (m) a spec may hold
 _MAX_ARM = 50.0
 _MAX_WIDTH = 1.0
-#: Rows per chunk of the inverse's matrix products (a few MB of features at a time)
+#: Most rows per chunk of the inverses' matrix products, and the numbers (float64) a chunk's
+#: features and products may hold together (4 MB: they stay in cache)
 _ROWS = 8192
+_PRODUCTS = 1 << 19
 #: Periods of the integrators' high-pass corner a window's context spans: their zero-phase
 #: filters forget the window's cut to below 1e-9 of the signal well within it
 SETTLE_PERIODS = 10.0
@@ -633,7 +636,9 @@ class MisoInverse:
         """Reconstructed target over the ride's grid, shape (n,) (gaps bridged linearly);
         ``cache``: the ride's, shared with the other targets (their common features once),
         or a window of it (:meth:`margin`)."""
-        return self._combine(ride_blocks(cache or RideCache(table), self.spec))
+        cache = cache or RideCache(table)
+        shared = cache.memo.take(("product", id(self)))  # made by share_products, if it ran
+        return combine(ride_blocks(cache, self.spec), [self])[0] if shared is None else shared
 
     def describe(self) -> str:
         """Lags, ridge, channels and feature kinds in one line."""
@@ -651,26 +656,7 @@ class MisoInverse:
         summed — the same numbers as :meth:`apply_features` of the full lagged matrix, which
         would hold (n, channels × kinds × (2L+1)) (≈ 13 GB for an hour of 18 channels).
         """
-        return self._combine(feature_blocks(channels, speed, self.spec, fs=fs))
-
-    def _combine(self, blocks: Sequence[FloatArray]) -> FloatArray:
-        n, k = blocks[0].shape[0], self.spec.base_width
-        n_lags = 2 * self.spec.lags + 1
-        weights = np.ascontiguousarray((self.coef / self.scale).reshape(n_lags, k).T)  # (k, lags)
-        chunk = np.empty((min(n, _ROWS), k))
-        u = np.full(n, self.offset)
-        for start in range(0, n, _ROWS):  # row chunks of the features side by side, in cache
-            stop = min(n, start + _ROWS)
-            np.concatenate(
-                [block[start:stop] for block in blocks], axis=1, out=chunk[: stop - start]
-            )
-            # z[i, t - start]: lag i's contribution to the output at t - lag_i, for t in the chunk
-            z = np.ascontiguousarray((chunk[: stop - start] @ weights).T)
-            for i, lag in enumerate(range(-self.spec.lags, self.spec.lags + 1)):
-                lo, hi = max(start, lag), min(stop, n + lag)
-                if lo < hi:  # every output's terms arrive in lag order, chunk after chunk
-                    u[lo - lag : hi - lag] += z[i, lo - start : hi - start]
-        return u
+        return combine(feature_blocks(channels, speed, self.spec, fs=fs), [self])[0]
 
     def apply_features(self, features: FloatArray) -> FloatArray:
         """Reconstructed target from a precomputed :func:`feature_matrix`."""
@@ -697,6 +683,66 @@ class MisoInverse:
                 f"{coef.shape} and {scale.shape}"
             )
         return cls(spec, coef, scale, float(d["offset"]), float(d["ridge"]), str(d["target"]))
+
+
+def combine(blocks: Sequence[FloatArray], inverses: Sequence[MisoInverse]) -> list[FloatArray]:
+    """Each inverse's output from the base feature ``blocks`` of their common spec.
+
+    The lagged features are never built. A row chunk of the blocks, with ``lags`` rows of
+    context either side (zeros past the ride's ends), is put side by side once for every
+    inverse and weighted once per lag (one matrix product, the inverses' weights stacked):
+    ``z[r, j·(2L+1) + i]`` is lag ``i``'s term of inverse ``j`` from feature row ``r``. Output
+    row ``s`` of the chunk sums ``z[s + i, j·(2L+1) + i]`` over ``i``: a diagonal of ``z``, read
+    as a strided view.
+    """
+    spec = inverses[0].spec
+    if any(inv.spec != spec for inv in inverses):
+        raise InputError("inverses combined in one pass must share their feature spec")
+    n, k, lags = blocks[0].shape[0], spec.base_width, spec.lags
+    n_lags = 2 * lags + 1
+    weights = np.concatenate(
+        [(inv.coef / inv.scale).reshape(n_lags, k).T for inv in inverses], axis=1
+    )
+    # row chunks small enough for the features and their products to stay in cache
+    rows = int(np.clip(_PRODUCTS // (k + weights.shape[1]), 64, _ROWS))
+    padded = np.empty((min(n, rows) + 2 * lags, k))
+    outs = [np.empty(n) for _ in inverses]
+    for start in range(0, n, rows):
+        stop = min(n, start + rows)
+        lo, hi = max(0, start - lags), min(n, stop + lags)
+        feats = padded[: stop - start + 2 * lags]  # feature rows start - lags … stop + lags
+        head = lo - (start - lags)
+        feats[:head] = 0.0
+        np.concatenate([b[lo:hi] for b in blocks], axis=1, out=feats[head : head + hi - lo])
+        feats[head + hi - lo :] = 0.0
+        z = feats @ weights
+        row, col = z.strides
+        for j, (inv, u) in enumerate(zip(inverses, outs, strict=True)):
+            terms = as_strided(
+                z[:, j * n_lags :], (stop - start, n_lags), (row, row + col), writeable=False
+            )
+            np.sum(terms, axis=1, out=u[start:stop])
+            u[start:stop] += inv.offset
+    return outs
+
+
+def share_products(cache: RideCache, inverses: Iterable[object]) -> None:
+    """Compute, in one pass per feature spec, the outputs of every :class:`MisoInverse` among
+    ``inverses`` and their blends' members that shares its spec with another, and leave them
+    in ``cache`` for their :meth:`MisoInverse.apply` (which takes its own, once)."""
+    groups: dict[FeatureSpec, dict[int, MisoInverse]] = {}
+    todo = list(inverses)
+    while todo:
+        inv = todo.pop()
+        if isinstance(inv, MisoInverse):
+            groups.setdefault(inv.spec, {})[id(inv)] = inv
+        else:
+            todo.extend(getattr(inv, "members", ()))
+    for spec, group in groups.items():
+        if len(group) > 1:
+            members = list(group.values())
+            for inv, out in zip(members, combine(ride_blocks(cache, spec), members), strict=True):
+                cache.memo.put(("product", id(inv)), out)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from axlebox.ingest import RideTable
 from axlebox.process.domain import check_domain
 from axlebox.process.invert import EN13848_BANDS, bandpass, fit_percent, observable_band, pearson
 from axlebox.process.measured import with_measured_forces
+from axlebox.process.miso import share_products
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.tables import (
     RideCache,
@@ -156,7 +157,9 @@ def _reconstructions(
     Where the ride is longer than ``window_rows`` and the widest context its inverses need
     (:meth:`~axlebox.process.targets.Reconstructor.margin`), those that run on windows go
     window by window, every target of a window sharing its features; the others, and every
-    target of a shorter ride, over the whole ride.
+    target of a shorter ride, over the whole ride. Multi-channel inverses of one feature spec
+    (the members of several targets' blends) go through their features in one pass
+    (:func:`~axlebox.process.miso.share_products`).
     """
     table = cache.table
     margins = {t.name: t.inverse.margin(table.rate_hz) for t in targets}
@@ -165,10 +168,12 @@ def _reconstructions(
     if len(table) <= window_rows + 2 * margin:
         windowed = []
     whole = {t.name for t in targets} - {t.name for t in windowed}
+    share_products(cache, [t.inverse for t in targets if t.name in whole])
     out = {t.name: t.reconstruct(table, cache) for t in targets if t.name in whole}
     if windowed:
         parts = {t.name: np.empty(len(table)) for t in windowed}
         for w in cache.windows(window_rows, margin):
+            share_products(w, [t.inverse for t in windowed])
             rows = slice(w.rows.start + w.own.start, w.rows.start + w.own.stop)
             for t in windowed:
                 parts[t.name][rows] = t.reconstruct(w.table, w)[w.own]

@@ -107,6 +107,14 @@ class Memo:
         """Whether ``key`` was computed."""
         return key in self._values
 
+    def put(self, key: Hashable, value: Any) -> None:
+        """Keep ``value`` under ``key`` (computed elsewhere, for one :meth:`take`)."""
+        self._values[key] = value
+
+    def take(self, key: Hashable) -> Any:
+        """The value under ``key``, removed from the memo; None if there is none."""
+        return self._values.pop(key, None)
+
 
 def table_rows(table: RideTable, rows: slice) -> RideTable:
     """Rows ``rows`` (a step-1 slice) of the table: views of its arrays, metadata unchanged."""
