@@ -24,7 +24,6 @@ import hashlib
 import io
 import os
 import struct
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from os import PathLike
@@ -32,6 +31,7 @@ from typing import Any
 
 import numba
 import numpy as np
+from isal.isal_zlib import crc32  # zlib's CRC-32, 5× faster (ISA-L's folding)
 from mcap.exceptions import EndOfFile
 from mcap.records import ChunkIndex, Statistics
 
@@ -424,7 +424,7 @@ class McapScanner:
         self.bytes_read += len(data)
         self._sha.update(data)
         if self._crc is not None:
-            self._crc = zlib.crc32(data, self._crc)
+            self._crc = crc32(data, self._crc)
         return data
 
     def _skip(self, f: Any, n: int) -> None:
@@ -458,7 +458,7 @@ class McapScanner:
                 f"the file ends with the MCAP magic, but no Footer record precedes it "
                 f"(byte {footer_at}: opcode 0x{op:02x}, length {length})"
             )
-            self._crc = zlib.crc32(MAGIC)  # where DataEnd is is unknown: check its CRC anyway
+            self._crc = crc32(MAGIC)  # where DataEnd is is unknown: check its CRC anyway
             return None
         self._footer = (footer_at, start)
         data_end = start or footer_at
@@ -466,7 +466,7 @@ class McapScanner:
             f.seek(data_end - _DATA_END.size)
             op_e, len_e, crc_e = _DATA_END.unpack(f.read(_DATA_END.size))
             if (op_e, len_e) != (OP_DATA_END, 4) or crc_e:
-                self._crc = zlib.crc32(MAGIC)
+                self._crc = crc32(MAGIC)
         if start == 0:
             return None
         if not len(MAGIC) < start < footer_at or footer_at - start > MAX_CHUNK_BYTES:
@@ -474,10 +474,10 @@ class McapScanner:
             return None
         f.seek(start)
         raw = f.read(footer_at + _FOOTER_CRC_PART - start)
-        if crc and zlib.crc32(raw) != crc:
+        if crc and crc32(raw) != crc:
             self._mismatch(
                 f"summary CRC mismatch: Footer stores 0x{crc:08x}, the summary from byte "
-                f"{start} gives 0x{zlib.crc32(raw):08x}; the summary is not used"
+                f"{start} gives 0x{crc32(raw):08x}; the summary is not used"
             )
             return None
         buf = np.frombuffer(raw, np.uint8)
@@ -763,7 +763,7 @@ class McapScanner:
             )
             return
         if self.verify_crc and ch.uncompressed_crc != 0:
-            crc = zlib.crc32(raw)
+            crc = crc32(raw)
             if crc != ch.uncompressed_crc:
                 self._skip_chunk(
                     CrcMismatchError(
