@@ -326,6 +326,20 @@ def test_unmapped_topics_are_listed(tmp_path: Path) -> None:
     assert not out.exists()
 
 
+
+def test_a_mapped_topic_that_gives_no_signal_is_named(tmp_path: Path) -> None:
+    """An Imu topic whose covariances mark acceleration and rate as absent in every message
+    is mapped and decoded but gives no signal: refused, naming it."""
+    msgs = make_messages(0.2, seed=1, topics={"/frame/imu": ("imu", 150.0)})
+    for m in msgs:
+        m.body["linear_acceleration_covariance"][0] = -1.0
+        m.body["angular_velocity_covariance"][0] = -1.0
+    p = write_ros2(tmp_path / "absent.mcap", msgs)
+    with pytest.raises(
+        NoSignalsError, match=r"absent\.mcap: the mapped topics \(/frame/imu\) gave no sample$"
+    ):
+        read_ride(p)
+
 # -- the simulator's own rides --------------------------------------------------------------
 sim = pytest.importorskip("axlebox.sim")
 

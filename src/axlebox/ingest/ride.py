@@ -141,29 +141,42 @@ def read_ride(
             + f"; mapped topics in the file: {', '.join(have[:8]) or 'none'}"
             + (" ..." if len(have) > 8 else ""),
         )
-    channels = dict(decoded.channels)  # popped topic by topic as they go onto the grid
-    timed, channel_reports = _timings(channels, time_source, max_gap_s)
-    grid = _grid(timed, decoded, policy, rate_hz, max_span_s)
+    channels = dict(decoded.channels)  # emptied topic by topic as each is timed
+    mapped = sorted(channels)
     head = replace(decoded, channels=MappingProxyType({}))  # the file's facts, not its samples
     del decoded
-    return _assemble(
-        head, channels, timed, channel_reports, grid, policy, rate_hz, time_source, max_gap_s
-    )
+    timed, channel_reports = _timings(channels, time_source, max_gap_s)
+    grid = _grid(timed, head, mapped, policy, rate_hz, max_span_s)
+    return _assemble(head, timed, channel_reports, grid, policy, rate_hz, time_source, max_gap_s)
 
 
 #: Per topic: its timing, the order of its kept samples (None: as they are), their sorted times,
-#: its gap threshold (ns) and its signal specs.
-_Timed = list[tuple[str, Any, np.ndarray | None, np.ndarray, float, list[SignalSpec]]]
+#: its gap threshold (ns), its signal specs and its decoded values (field → array).
+_Timed = list[
+    tuple[
+        str,
+        Any,
+        np.ndarray | None,
+        np.ndarray,
+        float,
+        list[SignalSpec],
+        MappingProxyType[str, np.ndarray],
+    ]
+]
 
 
 def _timings(
     channels: dict[str, ChannelData], time_source: str, max_gap_s: float
 ) -> tuple[_Timed, dict[str, dict[str, Any]]]:
     """Per channel: times, order, timing and the signals it gives (and the channel reports);
-    the values are scaled and ordered later, one topic at a time (:func:`_assemble`)."""
+    the values are scaled and ordered later, one topic at a time (:func:`_assemble`).
+    ``channels`` is emptied as it goes: a channel's log and publish times are released once it
+    is timed (only its sorted times and values are kept for the grid)."""
     timed: _Timed = []
     channel_reports: dict[str, dict[str, Any]] = {}
-    for topic, ch in channels.items():
+    while channels:
+        topic = next(iter(channels))  # in file order
+        ch = channels.pop(topic)
         t, used = choose_times(ch.header_time, ch.publish_time, ch.log_time, time_source)
         reference = ch.log_time if used != "log_time" else ch.publish_time
         order, tim = timing(t, reference, used)
@@ -174,9 +187,8 @@ def _timings(
             if spec.omit_if is None or not ch.flags.get(spec.omit_if[0], False)
         ]
         gap_ns = max(max_gap_s * 1e9, GAP_PERIODS * tim.median_period_s * 1e9)
-        timed.append(
-            (topic, tim, None if in_order else order, t if in_order else t[order], gap_ns, specs)
-        )
+        ts = t if in_order else t[order]
+        timed.append((topic, tim, None if in_order else order, ts, gap_ns, specs, ch.fields))
         channel_reports[topic] = {
             "schema": ch.schema_name,
             "encoding": ch.message_encoding,
@@ -187,17 +199,23 @@ def _timings(
             "failed_messages": ch.failed_messages,
             "signals": [s.name for s in specs],
         }
+        del ch, t, reference  # the record times: only the sorted times stay
     return timed, channel_reports
 
 
 def _grid(
-    timed: _Timed, decoded: DecodedFile, policy: Policy, rate_hz: float, max_span_s: float
+    timed: _Timed,
+    decoded: DecodedFile,
+    mapped: list[str],
+    policy: Policy,
+    rate_hz: float,
+    max_span_s: float,
 ) -> np.ndarray:
-    """The grid over every channel that yields signals."""
+    """The grid over every channel that yields signals (``mapped``: the decoded topics)."""
     p = decoded.path
-    spans = [(ts[0], ts[-1]) for _, _, _, ts, _, specs in timed if specs and ts.size]
+    spans = [(ts[0], ts[-1]) for _, _, _, ts, _, specs, _ in timed if specs and ts.size]
     if not spans:
-        raise NoSignalsError(p, _nothing_mapped(decoded, policy))
+        raise NoSignalsError(p, _nothing_mapped(decoded, mapped, policy))
     start = int(min(s for s, _ in spans))
     stop = int(max(e for _, e in spans))
     if (stop - start) * 1e-9 > max_span_s:
@@ -211,7 +229,6 @@ def _grid(
 
 def _assemble(
     decoded: DecodedFile,
-    channels: dict[str, ChannelData],
     timed: _Timed,
     channel_reports: dict[str, dict[str, Any]],
     grid: np.ndarray,
@@ -220,7 +237,7 @@ def _assemble(
     time_source: str,
     max_gap_s: float,
 ) -> RideTable:
-    """The ride table: each topic of ``channels`` scaled, ordered, interpolated onto ``grid``
+    """The ride table: each topic of ``timed`` scaled, ordered, interpolated onto ``grid``
     and released before the next (the peak is not samples + grid), then distance and metadata
     (``decoded``: the file's facts; its channels are not read)."""
     p = decoded.path
@@ -231,8 +248,7 @@ def _assemble(
     sig_meta: dict[str, dict[str, Any]] = {}
     timed.reverse()  # pop() from the end, in file order
     while timed:
-        topic, _tim, order, ts, gap_ns, specs = timed.pop()
-        ch = channels.pop(topic)
+        topic, _tim, order, ts, gap_ns, specs, fields = timed.pop()
         fresh: list[tuple[SignalSpec, np.ndarray]] = []
         for spec in specs:
             if spec.name in signals or any(spec.name == f.name for f, _ in fresh):
@@ -243,7 +259,7 @@ def _assemble(
                     f"{first!r}; the first is kept",
                 )
                 continue
-            raw = ch.fields[spec.field] if order is None else ch.fields[spec.field][order]
+            raw = fields[spec.field] if order is None else fields[spec.field][order]
             values = raw * spec.scale + spec.offset if (spec.scale, spec.offset) != (1, 0) else raw
             fresh.append((spec, values))
         aligned = interpolate_many(
@@ -260,7 +276,7 @@ def _assemble(
                 "interp": spec.interp,
                 "valid_fraction": float(ok.mean()) if ok.size else 0.0,
             }
-        del ch, ts, specs, fresh, aligned  # this topic's samples: only the grid's copy stays
+        del fields, ts, specs, fresh, aligned  # this topic's samples: only the grid's copy stays
     order_names = sorted(signals)
     # 4. distance
     if SPEED in signals:
@@ -327,15 +343,15 @@ def _assemble(
     )
 
 
-def _nothing_mapped(decoded: DecodedFile, policy: Policy, shown: int = 8) -> str:
+def _nothing_mapped(decoded: DecodedFile, mapped: list[str], policy: Policy, shown: int = 8) -> str:
     """Why no signal came out: the unmapped topics and their types, and the problems."""
     unmapped = [
         f"{u.topic} ({u.schema_name or u.message_encoding or 'no schema'})"
         for u in decoded.unmapped
     ]
     more = f", ... ({len(unmapped) - shown} more)" if len(unmapped) > shown else ""
-    if decoded.channels:
-        what = f"the mapped topics ({', '.join(sorted(decoded.channels))}) gave no sample"
+    if mapped:
+        what = f"the mapped topics ({', '.join(mapped)}) gave no sample"
     elif not policy.problems or unmapped:
         what = "no topic matched a signal rule"
     else:
