@@ -326,7 +326,6 @@ def test_unmapped_topics_are_listed(tmp_path: Path) -> None:
     assert not out.exists()
 
 
-
 def test_a_mapped_topic_that_gives_no_signal_is_named(tmp_path: Path) -> None:
     """An Imu topic whose covariances mark acceleration and rate as absent in every message
     is mapped and decoded but gives no signal: refused, naming it."""
@@ -339,6 +338,7 @@ def test_a_mapped_topic_that_gives_no_signal_is_named(tmp_path: Path) -> None:
         NoSignalsError, match=r"absent\.mcap: the mapped topics \(/frame/imu\) gave no sample$"
     ):
         read_ride(p)
+
 
 # -- the simulator's own rides --------------------------------------------------------------
 sim = pytest.importorskip("axlebox.sim")
