@@ -153,6 +153,45 @@ def test_memory_light_apply_equals_the_full_lagged_product(rows, monkeypatch):
     np.testing.assert_allclose(both[1], full_other, rtol=1e-12, atol=1e-9)
     with pytest.raises(InputError, match="share their feature spec"):
         miso.combine(miso.feature_blocks(x, v, inv.spec, fs=FS), [inv, _other_spec(inv)])
+    monkeypatch.setattr(miso, "_WIDTH", 9)  # one inverse per pass (9 lags): the same numbers
+    split = miso.combine(miso.feature_blocks(x, v, inv.spec, fs=FS), [inv, other])
+    np.testing.assert_allclose(split[0], both[0], rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(split[1], both[1], rtol=1e-13, atol=1e-12)
+
+
+def test_a_product_left_under_a_reused_id_is_not_taken() -> None:
+    """The memo's key is an inverse's id: a product another inverse left under it (its id
+    reused) is not taken as this inverse's."""
+    from axlebox.process.tables import RideCache
+
+    x, v = _rides(n_rides=1, n=400, seed=3)[0]
+    spec = FeatureSpec(("c0", "c1", "c2"), lags=2)
+    a = fit_miso([(x, v, x["c0"])], spec, fs=FS)
+    b = fit_miso([(x, v, x["c2"])], spec, fs=FS)
+    table = _table(x, v)
+    cache = RideCache(table)
+    cache.memo.put(("product", id(b)), (a, np.full(400, 1e9)))  # as if id(b) had been a's
+    got = b.apply(table, cache)
+    np.testing.assert_allclose(got, b.apply(table), rtol=1e-13)
+    assert np.max(np.abs(got)) < 1e9
+
+
+def _table(x, v):
+    from types import MappingProxyType
+
+    from axlebox.ingest import RideTable
+
+    n = len(v)
+    signals = {**x, "vehicle.speed": np.asarray(v, float)}
+    return RideTable(
+        np.arange(n, dtype=np.int64) * 6_666_667,
+        np.cumsum(signals["vehicle.speed"]) / FS,
+        MappingProxyType(signals),
+        MappingProxyType({c: np.ones(n, bool) for c in signals}),
+        MappingProxyType(dict.fromkeys(signals, "m/s^2")),
+        FS,
+        MappingProxyType({"ride_id": "ids"}),
+    )
 
 
 def _other_spec(inv):

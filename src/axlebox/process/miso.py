@@ -110,9 +110,11 @@ FRAME_CHANNELS = ("frame.acc.z", "frame.gyro.y", "frame.gyro.x")
 _MAX_ARM = 50.0
 _MAX_WIDTH = 1.0
 #: Most rows per chunk of the inverses' matrix products, and the numbers (float64) a chunk's
-#: features and products may hold together (4 MB: they stay in cache)
+#: features and products may hold together (4 MB: they stay in cache); at most _WIDTH product
+#: columns (inverses × lags) per pass
 _ROWS = 8192
 _PRODUCTS = 1 << 19
+_WIDTH = 512
 #: Periods of the integrators' high-pass corner a window's context spans: their zero-phase
 #: filters forget the window's cut to below 1e-9 of the signal well within it
 SETTLE_PERIODS = 10.0
@@ -638,7 +640,9 @@ class MisoInverse:
         or a window of it (:meth:`margin`)."""
         cache = cache or RideCache(table)
         shared = cache.memo.take(("product", id(self)))  # made by share_products, if it ran
-        return combine(ride_blocks(cache, self.spec), [self])[0] if shared is None else shared
+        if shared is not None and shared[0] is self:  # (an id alone could be another's, reused)
+            return np.asarray(shared[1])
+        return combine(ride_blocks(cache, self.spec), [self])[0]
 
     def describe(self) -> str:
         """Lags, ridge, channels and feature kinds in one line."""
@@ -693,18 +697,27 @@ def combine(blocks: Sequence[FloatArray], inverses: Sequence[MisoInverse]) -> li
     inverse and weighted once per lag (one matrix product, the inverses' weights stacked):
     ``z[r, j·(2L+1) + i]`` is lag ``i``'s term of inverse ``j`` from feature row ``r``. Output
     row ``s`` of the chunk sums ``z[s + i, j·(2L+1) + i]`` over ``i``: a diagonal of ``z``, read
-    as a strided view.
+    as a strided view. Inverses with long lags go a few per pass (at most :data:`_WIDTH`
+    product columns), so the products of a chunk stay small.
     """
     spec = inverses[0].spec
     if any(inv.spec != spec for inv in inverses):
         raise InputError("inverses combined in one pass must share their feature spec")
     n, k, lags = blocks[0].shape[0], spec.base_width, spec.lags
     n_lags = 2 * lags + 1
+    per_pass = max(1, _WIDTH // n_lags)  # long lags: fewer inverses per product
+    if len(inverses) > per_pass:
+        return [
+            out
+            for a in range(0, len(inverses), per_pass)
+            for out in combine(blocks, inverses[a : a + per_pass])
+        ]
     weights = np.concatenate(
         [(inv.coef / inv.scale).reshape(n_lags, k).T for inv in inverses], axis=1
     )
-    # row chunks small enough for the features and their products to stay in cache
-    rows = int(np.clip(_PRODUCTS // (k + weights.shape[1]), 64, _ROWS))
+    # row chunks small enough for the features and their products to stay in cache, and
+    # long enough that the 2L rows of context each carries add at most a quarter
+    rows = int(min(_ROWS, max(_PRODUCTS // (k + weights.shape[1]), 8 * lags, 64)))
     padded = np.empty((min(n, rows) + 2 * lags, k))
     outs = [np.empty(n) for _ in inverses]
     for start in range(0, n, rows):
@@ -742,7 +755,7 @@ def share_products(cache: RideCache, inverses: Iterable[object]) -> None:
         if len(group) > 1:
             members = list(group.values())
             for inv, out in zip(members, combine(ride_blocks(cache, spec), members), strict=True):
-                cache.memo.put(("product", id(inv)), out)
+                cache.memo.put(("product", id(inv)), (inv, out))
 
 
 @dataclass(frozen=True)
