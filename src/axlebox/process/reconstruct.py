@@ -30,9 +30,10 @@ from axlebox.process.miso import share_products
 from axlebox.process.modelfile import ModelFile
 from axlebox.process.tables import (
     RideCache,
-    filled,
+    bridged,
     ride_name,
     ride_speed,
+    usable,
     with_signals,
     within_reach,
 )
@@ -301,12 +302,13 @@ def score_ride(
             continue
         if not (np.any(table.valid[name]) and np.any(table.valid[reference])):
             continue  # nothing to compare
-        u, ok_u = filled(table, reference)
-        r, ok_r = filled(table, name)
+        u, ok_u = usable(table, reference)  # bridged only where a filter needs it
+        r, ok_r = usable(table, name)
         ok = ok_u & ok_r
         if not ok.any():
             continue
         if is_irregularity(target):
+            (u, _), (r, _) = bridged(u, ok_u), bridged(r, ok_r)
             dist = table.distance
             coverage = (table.reconstruction.get("observable") or {}).get("coverage", {})
             if not np.isfinite(dist).all() or coverage.get("D1", 0.0) < 0.95:
