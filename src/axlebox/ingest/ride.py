@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, replace
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -150,29 +150,26 @@ def read_ride(
     return _assemble(head, timed, channel_reports, grid, policy, rate_hz, time_source, max_gap_s)
 
 
-#: Per topic: its timing, the order of its kept samples (None: as they are), their sorted times,
-#: its gap threshold (ns), its signal specs and its decoded values (field → array).
-_Timed = list[
-    tuple[
-        str,
-        Any,
-        np.ndarray | None,
-        np.ndarray,
-        float,
-        list[SignalSpec],
-        MappingProxyType[str, np.ndarray],
-    ]
-]
+class _Timed(NamedTuple):
+    """One topic, timed: the order of its kept samples (None: as they are), their sorted
+    times, its gap threshold (ns), its signal specs and its decoded values (field → array)."""
+
+    topic: str
+    order: np.ndarray | None
+    times: np.ndarray
+    gap_ns: float
+    specs: list[SignalSpec]
+    fields: MappingProxyType[str, np.ndarray]
 
 
 def _timings(
     channels: dict[str, ChannelData], time_source: str, max_gap_s: float
-) -> tuple[_Timed, dict[str, dict[str, Any]]]:
+) -> tuple[list[_Timed], dict[str, dict[str, Any]]]:
     """Per channel: times, order, timing and the signals it gives (and the channel reports);
     the values are scaled and ordered later, one topic at a time (:func:`_assemble`).
     ``channels`` is emptied as it goes: a channel's log and publish times are released once it
     is timed (only its sorted times and values are kept for the grid)."""
-    timed: _Timed = []
+    timed: list[_Timed] = []
     channel_reports: dict[str, dict[str, Any]] = {}
     while channels:
         topic = next(iter(channels))  # in file order
@@ -188,7 +185,7 @@ def _timings(
         ]
         gap_ns = max(max_gap_s * 1e9, GAP_PERIODS * tim.median_period_s * 1e9)
         ts = t if in_order else t[order]
-        timed.append((topic, tim, None if in_order else order, ts, gap_ns, specs, ch.fields))
+        timed.append(_Timed(topic, None if in_order else order, ts, gap_ns, specs, ch.fields))
         channel_reports[topic] = {
             "schema": ch.schema_name,
             "encoding": ch.message_encoding,
@@ -204,7 +201,7 @@ def _timings(
 
 
 def _grid(
-    timed: _Timed,
+    timed: list[_Timed],
     decoded: DecodedFile,
     mapped: list[str],
     policy: Policy,
@@ -213,7 +210,7 @@ def _grid(
 ) -> np.ndarray:
     """The grid over every channel that yields signals (``mapped``: the decoded topics)."""
     p = decoded.path
-    spans = [(ts[0], ts[-1]) for _, _, _, ts, _, specs, _ in timed if specs and ts.size]
+    spans = [(t.times[0], t.times[-1]) for t in timed if t.specs and t.times.size]
     if not spans:
         raise NoSignalsError(p, _nothing_mapped(decoded, mapped, policy))
     start = int(min(s for s, _ in spans))
@@ -229,7 +226,7 @@ def _grid(
 
 def _assemble(
     decoded: DecodedFile,
-    timed: _Timed,
+    timed: list[_Timed],
     channel_reports: dict[str, dict[str, Any]],
     grid: np.ndarray,
     policy: Policy,
@@ -248,7 +245,7 @@ def _assemble(
     sig_meta: dict[str, dict[str, Any]] = {}
     timed.reverse()  # pop() from the end, in file order
     while timed:
-        topic, _tim, order, ts, gap_ns, specs, fields = timed.pop()
+        topic, order, ts, gap_ns, specs, fields = timed.pop()
         fresh: list[tuple[SignalSpec, np.ndarray]] = []
         for spec in specs:
             if spec.name in signals or any(spec.name == f.name for f, _ in fresh):

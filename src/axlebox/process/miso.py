@@ -640,7 +640,7 @@ class MisoInverse:
         or a window of it (:meth:`margin`)."""
         cache = cache or RideCache(table)
         shared = cache.memo.take(("product", id(self)))  # made by share_products, if it ran
-        if shared is not None and shared[0] is self:  # (an id alone could be another's, reused)
+        if shared is not None and shared[0] is self:  # stored with it: its id is not reused
             return np.asarray(shared[1])
         return combine(ride_blocks(cache, self.spec), [self])[0]
 

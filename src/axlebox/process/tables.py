@@ -48,10 +48,10 @@ def filled(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
 def usable(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
     """A signal as float64 and where it is valid and finite (at least one sample: else a
     :class:`~axlebox.errors.DataError`); the values at the other samples are the table's."""
-    ok = _valid_finite(table, name)
+    x, ok = _usable(table, name)
     if not ok.any():
         raise DataError(f"ride {ride_name(table)}: signal {name!r} has no valid sample")
-    return np.asarray(table.signals[name], dtype=np.float64), ok
+    return x, ok
 
 
 def bridged(x: FloatArray, ok: NDArray[np.bool_]) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -63,12 +63,12 @@ def bridged(x: FloatArray, ok: NDArray[np.bool_]) -> tuple[FloatArray, NDArray[n
     return np.interp(idx, idx[ok], x[ok]), ok
 
 
-def _valid_finite(table: RideTable, name: str) -> NDArray[np.bool_]:
-    """Where a signal is valid and finite (possibly nowhere)."""
+def _usable(table: RideTable, name: str) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A signal as float64 and where it is valid and finite (possibly nowhere)."""
     if name not in table.signals:
         raise InputError(f"ride {ride_name(table)} has no signal {name!r}")
     x = np.asarray(table.signals[name], dtype=np.float64)
-    return np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
+    return x, np.asarray(table.valid[name], dtype=bool) & np.isfinite(x)
 
 
 def _filled_rows(
@@ -190,7 +190,7 @@ class RideCache:
         """Where a signal is valid and finite (:func:`filled`'s mask), once per signal."""
         if self.is_window:
             return self.ride.usable(name)[self.rows]
-        return self.memo(("usable", name), lambda: _valid_finite(self.table, name))
+        return self.memo(("usable", name), lambda: _usable(self.table, name)[1])
 
     def ride_channel_mean(self, name: str) -> float:
         """The whole ride's mean of a signal with its gaps bridged (:func:`filled`), once per
