@@ -10,10 +10,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from axlebox.ingest import RideTable
-from axlebox.process.invert import EN13848_BANDS, butter_sos
+from axlebox.process.invert import EN13848_BANDS, butter_sos, zero_phase
 from axlebox.process.miso import LaggedFeatures
 from axlebox.process.tables import filled, ride_speed
 from axlebox.process.targets import Target, target_highpass
@@ -182,9 +181,9 @@ def bandpass_rows(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatA
     (the numbers of one call for all)."""
     sos = butter_sos(4, band, "bandpass", fs)
     if x.ndim == 1:
-        return np.asarray(signal.sosfiltfilt(sos, x))
+        return zero_phase(sos, x)
     out = np.empty(x.shape)
     for j in range(0, x.shape[1], _BAND_COLUMNS):
         cols = slice(j, j + _BAND_COLUMNS)
-        out[:, cols] = signal.sosfiltfilt(sos, x[:, cols], axis=0)
+        out[:, cols] = zero_phase(sos, x[:, cols], axis=0)
     return out

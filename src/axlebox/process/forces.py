@@ -51,10 +51,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from axlebox.errors import DataError, InputError
-from axlebox.process.invert import butter_sos
+from axlebox.process.invert import butter_sos, zero_phase
 from axlebox.vehicle import Vehicle
 
 __all__ = [
@@ -322,5 +321,5 @@ def wheel_forces(
                 f"lowpass_hz must lie in (0, fs/2) with fs given, got {lowpass_hz} and fs={fs}"
             )
         sos = butter_sos(4, lowpass_hz, "lowpass", fs)
-        q, y, p = (signal.sosfiltfilt(sos, s) for s in (q, y, p))
+        q, y, p = (zero_phase(sos, s) for s in (q, y, p))
     return WheelForces(vertical=q, lateral=y, journal=p)

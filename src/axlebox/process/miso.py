@@ -68,12 +68,11 @@ from typing import Any
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from axlebox.errors import InputError
 from axlebox.ingest import RideTable
 from axlebox.process.crossval import ride_stats
-from axlebox.process.invert import butter_sos
+from axlebox.process.invert import butter_sos, zero_phase
 from axlebox.process.tables import Memo, RideCache, ride_speed
 from axlebox.signals import AXLEBOXES, SPEED
 
@@ -322,7 +321,7 @@ def _by_column(
     step = max(1, _FILTER_SAMPLES // max(x.shape[0], 1))
     for j in range(0, x.shape[1], step):
         cols = slice(j, j + step)
-        out[:, cols] = signal.sosfiltfilt(sos, first(x[:, cols]), axis=0, padlen=padlen)
+        out[:, cols] = zero_phase(sos, first(x[:, cols]), axis=0, padlen=padlen)
     return out
 
 

@@ -17,10 +17,9 @@ from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from axlebox.ingest import RideTable
-from axlebox.process.invert import butter_sos
+from axlebox.process.invert import butter_sos, zero_phase
 from axlebox.process.tables import RideCache, edge_distance
 from axlebox.signals import SPEED
 
@@ -71,7 +70,7 @@ class Reconstructor(Protocol):
 def target_highpass(u: FloatArray, *, fs: float, highpass_hz: float) -> FloatArray:
     """Zero-phase high-pass of an irregularity: the long waves no accelerometer sees."""
     sos = butter_sos(2, highpass_hz, "highpass", fs)
-    return np.asarray(signal.sosfiltfilt(sos, u, padlen=min(u.size - 1, int(3 * fs / highpass_hz))))
+    return zero_phase(sos, u, padlen=min(u.size - 1, int(3 * fs / highpass_hz)))
 
 
 def edge_factor(d: FloatArray, zones: Sequence[float], factors: ArrayLike) -> FloatArray:

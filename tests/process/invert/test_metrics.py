@@ -85,16 +85,3 @@ def test_spectra_peak_coherence_and_db() -> None:
 def test_bad_metric_inputs(call, match: str) -> None:
     with pytest.raises(InputError, match=match):
         call()
-
-
-def test_butter_sos_is_scipys_design_and_a_fresh_copy_each_call():
-    from scipy.signal import butter
-
-    from axlebox.process.invert import butter_sos
-
-    for args in ((4, (0.1, 0.3), "bandpass", 2.0), (2, 0.3, "highpass", 150.0)):
-        want = butter(args[0], args[1], btype=args[2], fs=args[3], output="sos")
-        got = butter_sos(*args)
-        np.testing.assert_array_equal(got, want)
-        got[:] = 0.0  # a caller that writes into its copy cannot change the next one
-        np.testing.assert_array_equal(butter_sos(*args), want)

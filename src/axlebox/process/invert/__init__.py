@@ -34,6 +34,7 @@ from axlebox.process.invert.estimators import (
     realise,
     tikhonov_deconvolve,
 )
+from axlebox.process.invert.filters import butter_sos, zero_phase
 from axlebox.process.invert.fixed_point import (
     FORMATS,
     FixedPointSOS,
@@ -54,7 +55,6 @@ from axlebox.process.invert.metrics import (
     Score,
     Spectra,
     bandpass,
-    butter_sos,
     fit_percent,
     pearson,
     score,
@@ -102,4 +102,5 @@ __all__ = [
     "state_size",
     "tikhonov_deconvolve",
     "wavelength_band",
+    "zero_phase",
 ]

@@ -13,21 +13,20 @@ r"""Scores of a reconstructed input against the true/measured one (the paper's T
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import butter, coherence, sosfiltfilt, welch
+from scipy.signal import coherence, welch
 
 from axlebox.errors import InputError
 from axlebox.process.arrays import FloatArray, as_signal, positive
+from axlebox.process.invert.filters import butter_sos, zero_phase
 from axlebox.process.sysid.criteria import fit_percent
 
 __all__ = [
     "Score",
     "Spectra",
     "bandpass",
-    "butter_sos",
     "fit_percent",
     "pearson",
     "score",
@@ -70,24 +69,9 @@ def wavelength_band(speed: float, wavelengths: tuple[float, float]) -> tuple[flo
     return v / hi, v / lo
 
 
-def butter_sos(
-    order: int, cutoff: float | tuple[float, float], btype: str, fs: float
-) -> FloatArray:
-    """``scipy.signal.butter(..., output="sos")``, designed once per set of arguments (a design
-    costs more than filtering a 10 s ride; the rides of a night share a handful); a fresh copy
-    each call."""
-    return _butter_sos(order, cutoff, btype, fs).copy()
-
-
-@lru_cache(maxsize=256)
-def _butter_sos(
-    order: int, cutoff: float | tuple[float, float], btype: str, fs: float
-) -> FloatArray:
-    return np.asarray(butter(order, cutoff, btype=btype, fs=fs, output="sos"))
-
-
 def bandpass(x: ArrayLike, *, fs: float, band: tuple[float, float], order: int = 4) -> FloatArray:
-    """Zero-phase Butterworth band-pass (``sosfiltfilt``) of ``x`` to ``band`` in Hz.
+    """Zero-phase Butterworth band-pass of ``x`` to ``band`` in Hz
+    (:func:`~axlebox.process.invert.filters.zero_phase`).
 
     Parameters
     ----------
@@ -115,8 +99,7 @@ def bandpass(x: ArrayLike, *, fs: float, band: tuple[float, float], order: int =
         sos = butter_sos(order, lo, "highpass", rate)
     else:
         sos = butter_sos(order, (lo, hi), "bandpass", rate)
-    out: FloatArray = sosfiltfilt(sos, arr)
-    return out
+    return zero_phase(sos, arr)
 
 
 @dataclass(frozen=True)
