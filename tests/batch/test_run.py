@@ -300,6 +300,36 @@ def test_a_failing_dataset_step_fails_the_batch_but_keeps_the_rides(
     assert sum(1 for e in _manifest_lines(out) if e["status"] == "ok") == RIDES
 
 
+def test_the_batch_leaves_the_pass_tables_of_routes_it_did_not_touch(
+    logs: Path, fleet: dict[str, Path], tmp_path: Path
+) -> None:
+    """A route of earlier nights that tonight's rides do not add to is not read again."""
+    from axlebox.export import export_rides
+    from tests.export.conftest import T0, make_ride, random_profile
+
+    out = tmp_path / "out"
+    base = random_profile(5)
+    earlier = [
+        make_ride(base, ride_id=f"old-{k}", duration_s=20.0, start_ns=T0 + k) for k in (0, 1)
+    ]
+    export_rides(earlier, out / "datasets")
+    tables = sorted((out / "datasets").glob("*/route=route-a/*.parquet"))
+    assert len(tables) == 2
+    stamps = [p.stat().st_mtime_ns for p in tables]
+    report = run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
+    assert report.exit_code == 0 and len(report.ok) == RIDES
+    assert [p.stat().st_mtime_ns for p in tables] == stamps
+    assert "multi-pass tables: 0 files" in " ".join(report.notes)
+    # the route gets a new pass: its tables are rebuilt by the next batch
+    export_rides(
+        [make_ride(base, ride_id="old-2", duration_s=20.0, start_ns=T0 + 2)],
+        out / "datasets",
+        passes=False,
+    )
+    run_batch([logs / "day" / "*.mcap"], fleet["model"], out, workers=1)
+    assert all(p.stat().st_mtime_ns != t for p, t in zip(tables, stamps, strict=True))
+
+
 def _task(path: Path, i: int, fleet: dict[str, Path], tmp_path: Path) -> RideTask:
     return RideTask(
         source=str(path),

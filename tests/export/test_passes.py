@@ -208,3 +208,44 @@ def test_an_empty_route_row_already_in_the_dataset_does_not_stop_the_passes(tmp_
     with pytest.warns(AxleboxWarning, match="1 rides with an empty route id left out of the pass"):
         written = update_passes(tmp_path)
     assert [p.parent.name for p in written] == ["route=route-a"] * 2
+
+
+def test_changed_only_rebuilds_just_the_routes_whose_inputs_changed(tmp_path):
+    base = random_profile(4)
+    a = [make_ride(base, ride_id=f"a{k}", duration_s=30.0, start_ns=T0 + k * DAY) for k in (0, 1)]
+    b = make_ride(base, ride_id="b0", route_id="route-b", duration_s=20.0)
+    export_rides([*a, b], tmp_path)
+    files = sorted(tmp_path.glob("passes/*/*.parquet")) + sorted(
+        tmp_path.glob("alignments/*/*.parquet")
+    )
+    assert len(files) == 4
+    stamps = {f: f.stat().st_mtime_ns for f in files}
+    # nothing changed: nothing is read or written
+    assert update_passes(tmp_path, changed_only=True) == []
+    assert {f: f.stat().st_mtime_ns for f in files} == stamps
+    # a ride of route-a exported again (its samples file is new): route-a only
+    export_ride(make_ride(base, ride_id="a1", duration_s=30.0, start_ns=T0 + DAY), tmp_path)
+    assert update_passes(tmp_path, changed_only=True) == [
+        tmp_path / "passes/route=route-a/passes.parquet",
+        tmp_path / "alignments/route=route-a/alignments.parquet",
+    ]
+    # other options, or a table missing, rebuild the route
+    assert len(update_passes(tmp_path, changed_only=True, segment_m=100.0)) == 4
+    (tmp_path / "alignments/route=route-b/alignments.parquet").unlink()
+    assert update_passes(tmp_path, changed_only=True, segment_m=100.0) == [
+        tmp_path / "passes/route=route-b/passes.parquet",
+        tmp_path / "alignments/route=route-b/alignments.parquet",
+    ]
+    # a new pass of route-b
+    export_ride(make_ride(base, ride_id="b1", route_id="route-b", duration_s=20.0), tmp_path)
+    assert [p.parent.name for p in update_passes(tmp_path, changed_only=True)] == [
+        "route=route-a",  # segment_m back to 200 m
+        "route=route-a",
+        "route=route-b",
+        "route=route-b",
+    ]
+    assert update_passes(tmp_path, changed_only=True) == []
+    # what a rebuild of unchanged inputs gives is what was kept
+    kept = pq.read_table(tmp_path / "passes/route=route-b/passes.parquet")
+    update_passes(tmp_path, routes=["route-b"])
+    assert pq.read_table(tmp_path / "passes/route=route-b/passes.parquet").equals(kept)

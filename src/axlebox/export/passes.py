@@ -30,6 +30,8 @@ trend over pass start time (m per day). Passes where the band is not observable 
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import warnings
 from collections.abc import Sequence
@@ -45,9 +47,10 @@ import pyarrow.parquet as pq
 from numpy.typing import NDArray
 from scipy.signal import correlate, correlation_lags
 
+from axlebox import __version__
 from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
-from axlebox.export.schema import ALIGNMENTS_COLUMNS, PASSES_COLUMNS, arrow_schema
+from axlebox.export.schema import ALIGNMENTS_COLUMNS, METADATA_KEY, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
     DX_M,
     IRREGULARITY,
@@ -439,6 +442,7 @@ def _route_tables(
     *,
     segment_m: float,
     max_shift_m: float,
+    inputs_sha256: str,
 ) -> tuple[pa.Table, pa.Table]:
     priors = {p.ride_id: p.distance + (p.prior_start_m or 0.0) for p in passes}
     ref, aligns, against = _align_all(passes, priors, max_shift_m=max_shift_m)
@@ -504,7 +508,12 @@ def _route_tables(
                 "ride_ids": [v[3] for v in vals],
             }
         )
-    about = {"route_id": route, "segment_m": segment_m, "reference_ride_id": ref.ride_id}
+    about = {
+        "route_id": route,
+        "segment_m": segment_m,
+        "reference_ride_id": ref.ride_id,
+        "inputs_sha256": inputs_sha256,
+    }
     passes_table = pa.Table.from_pylist(
         rows, schema=arrow_schema("passes", PASSES_COLUMNS, about=about)
     )
@@ -531,12 +540,43 @@ def _route_tables(
     return passes_table, align_table
 
 
+def _inputs_sha256(
+    root: Path, rides: list[tuple[dict[str, Any], Path]], segment_m: float, max_shift_m: float
+) -> str:
+    """SHA-256 of what a route's tables are made from: its rides' rows, the size and
+    modification time of their samples files, the options and the software version."""
+    items = []
+    for row, samples in rides:
+        try:
+            st = samples.stat()
+            stamp: list[int] | None = [st.st_size, st.st_mtime_ns]
+        except FileNotFoundError:
+            stamp = None
+        items.append([row, samples.relative_to(root).as_posix(), stamp])
+    text = json.dumps([__version__, segment_m, max_shift_m, items], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _built_from(*paths: Path) -> set[str | None]:
+    """The ``inputs_sha256`` the files' metadata give (``{None}`` if one is missing or
+    unreadable: it is rebuilt)."""
+    found: set[str | None] = set()
+    for path in paths:
+        try:
+            meta = json.loads((pq.read_schema(path).metadata or {})[METADATA_KEY])
+        except (KeyError, ValueError, OSError, pa.ArrowInvalid):
+            return {None}
+        found.add(meta.get("inputs_sha256") if isinstance(meta, dict) else None)
+    return found
+
+
 def update_passes(
     dataset_dir: str | PathLike[str],
     *,
     segment_m: float = 200.0,
     routes: Sequence[str] | None = None,
     max_shift_m: float = 50.0,
+    changed_only: bool = False,
 ) -> list[Path]:
     """Rebuild the multi-pass tables of every route (or of ``routes``) from the dataset.
 
@@ -556,11 +596,17 @@ def update_passes(
         Only these route ids (default all).
     max_shift_m : float
         Largest odometry offset searched, m.
+    changed_only : bool
+        Leave a route's tables as they are when they were made from the same inputs: the same
+        rows of its rides in ``rides/``, their ``samples/`` files unchanged (size and
+        modification time), the same options and software version. Each table's metadata
+        holds the SHA-256 of those inputs (``inputs_sha256``). The nightly batch sets it, so a
+        night that adds no ride to a route does not read that route's history again.
 
     Returns
     -------
     list of Path
-        Files written, two per route.
+        Files written, two per route rebuilt.
 
     Raises
     ------
@@ -575,17 +621,22 @@ def update_passes(
     wanted = sorted(by_route) if routes is None else [str(r) for r in routes]
     written: list[Path] = []
     for route in wanted:
-        passes = [p for row, f in by_route.get(route, []) if (p := _read_pass(row, f))]
+        rides = by_route.get(route, [])
+        if not rides:
+            continue
+        part = f"route={safe_name(route, what='route id')}"
+        targets = (
+            output_path(root, "passes", part, "passes.parquet"),
+            output_path(root, "alignments", part, "alignments.parquet"),
+        )
+        inputs = _inputs_sha256(root, rides, L, max_shift_m)
+        if changed_only and _built_from(*targets) == {inputs}:
+            continue
+        passes = [p for row, f in rides if (p := _read_pass(row, f))]
         if not passes:
             continue
-        passes_table, align_table = _route_tables(
-            route, passes, segment_m=L, max_shift_m=max_shift_m
+        tables = _route_tables(
+            route, passes, segment_m=L, max_shift_m=max_shift_m, inputs_sha256=inputs
         )
-        part = f"route={safe_name(route, what='route id')}"
-        written.append(
-            write_atomic(passes_table, output_path(root, "passes", part, "passes.parquet"))
-        )
-        written.append(
-            write_atomic(align_table, output_path(root, "alignments", part, "alignments.parquet"))
-        )
+        written.extend(write_atomic(t, path) for t, path in zip(tables, targets, strict=True))
     return written
