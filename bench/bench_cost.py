@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python -m bench.bench_cost [--cases 10s,10min,1h] [--workers 1] [--keep]
+    .venv/bin/python -m bench.bench_cost [--cases 10s,10min,1h] [--workers 1] [--keep] [--rerun]
     .venv/bin/python -m bench.bench_cost --scaling
     .venv/bin/python -m bench.bench_cost --startup
 
@@ -29,6 +29,10 @@ rides):
 
 Also prints, from ``report.json``, the worker seconds per stage. The command's exit code must be
 0. Prints Markdown for ``bench/RESULTS.md`` and writes ``bench/out/cost/results.json``.
+
+``--rerun``: after each case, the same batch again into the same output — every ride skipped,
+as a night rerun after a crash or with nothing new: the batch's fixed costs alone (the row
+``<case>, rerun``; its core-seconds per ride-hour are per hour of the logs it skipped).
 
 ``--startup``: ``axlebox ingest`` of a 1-hour single-IMU log (540 000 Imu messages, the
 ingest benchmark's generator with one topic) as a whole process (median of 5, wall and CPU)
@@ -171,12 +175,16 @@ def measure(cmd: list[str], *, quiet: bool = False) -> dict[str, float]:
     }
 
 
-def run_case(name: str, model: Path, workers: int | str, keep: bool) -> dict[str, Any]:
-    """One batch over case ``name``'s logs; ``workers`` a count or ``"dask"``."""
+def run_case(
+    name: str, model: Path, workers: int | str, keep: bool, *, again: bool = False
+) -> dict[str, Any]:
+    """One batch over case ``name``'s logs; ``workers`` a count or ``"dask"``; ``again``: the
+    same batch a second time into the same output (every ride skipped, as a rerun night)."""
     rides, duration, _ = CASES[name]
     logs = _logs(name)
     out = OUT / f"run-{name}"
-    shutil.rmtree(out, ignore_errors=True)
+    if not again:
+        shutil.rmtree(out, ignore_errors=True)
     cmd = ["batch", str(logs), "--model", str(model), "--out", str(out), "-q"]
     if workers == "dask":
         got: dict[str, Any] = dict(measure([sys.executable, "-c", DASK_DRIVER, *cmd[1:]]))
@@ -185,7 +193,7 @@ def run_case(name: str, model: Path, workers: int | str, keep: bool) -> dict[str
     report = json.loads((out / "report.json").read_text())
     ride_h = rides * duration / 3600
     got.update(
-        case=name,
+        case=f"{name}, rerun" if again else name,
         rides=rides,
         duration_s=duration,
         workers=workers,
@@ -292,6 +300,11 @@ def main() -> None:
     parser.add_argument("--keep", action="store_true", help="keep the batch outputs")
     parser.add_argument("--startup", action="store_true", help="the start-up case only")
     parser.add_argument(
+        "--rerun",
+        action="store_true",
+        help="after each case, the same batch again into its output (every ride skipped)",
+    )
+    parser.add_argument(
         "--scaling",
         action="store_true",
         help="200 × 10 s and 4 × 1 h rides on 1 and 2 workers and a Dask LocalCluster",
@@ -308,7 +321,11 @@ def main() -> None:
     if args.scaling:
         print("\n".join(scaling(model)))
         return
-    rows = [run_case(c, model, args.workers, args.keep) for c in args.cases.split(",")]
+    rows = []
+    for c in args.cases.split(","):
+        rows.append(run_case(c, model, args.workers, args.keep or args.rerun))
+        if args.rerun:
+            rows.append(run_case(c, model, args.workers, args.keep, again=True))
     (OUT / "results.json").write_text(json.dumps(rows, indent=2))
     print(
         f"\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.platform()}, "
