@@ -8,6 +8,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from axlebox.errors import AxleboxWarning, InputError
 from axlebox.export import (
@@ -249,3 +251,40 @@ def test_changed_only_rebuilds_just_the_routes_whose_inputs_changed(tmp_path):
     kept = pq.read_table(tmp_path / "passes/route=route-b/passes.parquet")
     update_passes(tmp_path, routes=["route-b"])
     assert pq.read_table(tmp_path / "passes/route=route-b/passes.parquet").equals(kept)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(5, 300), st.integers(-60, 60), st.integers(0, 40))
+def test_the_windowed_correlation_is_scipys_full_correlation_cut_to_its_lags(seed, size, lag, half):
+    """The direct sums against scipy's FFT correlation of the whole arrays with b's mask cut
+    to the span: the same lags, ρ and overlap counts (also where the lags run off the ends)."""
+    from scipy.signal import correlate, correlation_lags
+
+    from axlebox.export.passes import _ncc, _sums
+
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=size), rng.normal(size=size)
+    ma = (rng.random(size) > 0.2).astype(float)
+    mb = (rng.random(size) > 0.2).astype(float)
+    s0 = int(rng.integers(0, size))
+    s1 = int(rng.integers(s0, size + 1))
+    lags, rho, n = _ncc(_sums(a, ma, b, mb), (s0, s1), (lag - half, lag + half))
+    cut = np.zeros(size)
+    cut[s0:s1] = mb[s0:s1]
+    full = correlation_lags(size, size, mode="full")
+    num = correlate(b * cut, a * ma, mode="full", method="direct")
+    ea = correlate(cut, a * a * ma, mode="full", method="direct")
+    eb = correlate(b * b * cut, ma, mode="full", method="direct")
+    cnt = correlate(cut, ma, mode="full", method="direct")
+    np.testing.assert_array_equal(lags, np.arange(lag - half, lag + half + 1))
+    for i, ell in enumerate(lags):
+        j = np.flatnonzero(full == ell)
+        if not j.size:  # beyond any overlap: nothing counts
+            assert n[i] == 0 and rho[i] == -np.inf
+            continue
+        assert n[i] == cnt[j[0]]
+        den = np.sqrt(max(ea[j[0]], 0) * max(eb[j[0]], 0))
+        if den > 0:
+            assert rho[i] == pytest.approx(num[j[0]] / den, rel=1e-12, abs=1e-12)
+        else:
+            assert rho[i] == -np.inf

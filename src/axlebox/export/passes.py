@@ -38,14 +38,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
-from scipy.signal import correlate, correlation_lags
 
 from axlebox import __version__
 from axlebox.errors import AxleboxWarning, DataError, InputError
@@ -96,18 +95,55 @@ class Alignment:
     aligned: bool
 
 
+class _Sums(NamedTuple):
+    """The products :func:`_ncc` sums, on the common grid: a·ma, a²·ma, ma of the reference,
+    b·mb, b²·mb, mb of the pass."""
+
+    am: FloatArray
+    aam: FloatArray
+    ma: FloatArray
+    bm: FloatArray
+    bbm: FloatArray
+    mb: FloatArray
+
+
+def _sums(a: FloatArray, ma: FloatArray, b: FloatArray, mb: FloatArray) -> _Sums:
+    return _Sums(a * ma, a * a * ma, ma, b * mb, b * b * mb, mb)
+
+
 def _ncc(
-    a: FloatArray, ma: FloatArray, b: FloatArray, mb: FloatArray
+    p: _Sums, span: tuple[int, int], lags: tuple[int, int]
 ) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
-    """Lags ℓ (samples), ρ(ℓ) of a(x) against b(x+ℓ), and overlap counts (same-length arrays)."""
-    num = correlate(b * mb, a * ma, mode="full", method="fft")
-    ea = correlate(mb, a * a * ma, mode="full", method="fft")
-    eb = correlate(b * b * mb, ma, mode="full", method="fft")
-    n = correlate(mb, ma, mode="full", method="fft")
-    lags = correlation_lags(b.size, a.size, mode="full")
+    """Lags ℓ (samples, ``lags[0]..lags[1]``), ρ(ℓ) of a(x) against b(x+ℓ) over the samples
+    x+ℓ of b in ``span`` (``[start, stop)``; none elsewhere counts), and the overlap counts.
+    Direct sums, one dot product per lag (``numpy.correlate``): the lags searched are few, so
+    this is cheaper than a full FFT correlation, and exact where no sample overlaps."""
+    lo, hi = lags
+    s0, s1 = span
+    size = p.am.size
+    i0, i1 = s0 - hi, s1 - lo  # x = m - ℓ for m in span, ℓ = hi .. lo
+
+    if s1 <= s0:  # no sample of b: no overlap at any lag
+        return np.arange(lo, hi + 1), np.full(hi - lo + 1, -np.inf), np.zeros(hi - lo + 1)
+
+    def shifted(x: FloatArray) -> FloatArray:
+        if i0 >= 0 and i1 <= size:
+            return x[i0:i1]
+        out = np.zeros(i1 - i0)
+        j0, j1 = max(0, i0), min(size, i1)
+        if j1 > j0:
+            out[j0 - i0 : j1 - i0] = x[j0:j1]
+        return out
+
+    ma = shifted(p.ma)
+    bm, mb = p.bm[s0:s1], p.mb[s0:s1]
+    num = np.correlate(shifted(p.am), bm, mode="valid")[::-1]
+    ea = np.correlate(shifted(p.aam), mb, mode="valid")[::-1]
+    eb = np.correlate(ma, p.bbm[s0:s1], mode="valid")[::-1]
+    n = np.correlate(ma, mb, mode="valid")[::-1]
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = num / np.sqrt(np.clip(ea, 0, None) * np.clip(eb, 0, None))
-    return lags, np.where(np.isfinite(rho), rho, -np.inf), np.round(n)
+    return np.arange(lo, hi + 1), np.where(np.isfinite(rho), rho, -np.inf), np.round(n)
 
 
 def _peak(
@@ -187,11 +223,11 @@ def align_profiles(
     ov1 = min(ir[-1], ip[-1]) - lo + shift
     if ov1 - ov0 < min_overlap_m / dx:
         return none
-    head = np.zeros(size)
     h0 = max(ov0, ip[0] - lo)
-    head[h0 : h0 + round(max(head_m, 2 * min_overlap_m) / dx)] = 1.0
-    lags, rho, n = _ncc(a, ma, b, mb * head)
-    allowed = (np.abs(lags) <= shift) & (n * dx >= min_overlap_m)
+    h1 = min(size, h0 + round(max(head_m, 2 * min_overlap_m) / dx))
+    sums = _sums(a, ma, b, mb)
+    lags, rho, n = _ncc(sums, (h0, max(h1, h0)), (-shift, shift))
+    allowed = n * dx >= min_overlap_m
     found = _peak(lags, rho, allowed)
     if found is None or found[1] < min_correlation:
         return Alignment(0.0, 0.0, float("nan") if found is None else found[1], 0.0, False)
@@ -206,12 +242,9 @@ def align_profiles(
     def window(w: int, guess: float) -> tuple[float, float] | None:
         s0 = int(starts[w])
         s1 = min(s0 + win, size)
-        g = round(guess)
-        r0, r1 = max(0, min(s0, s0 - g - k)), min(size, max(s1, s1 - g + k))
-        mbw = np.zeros(r1 - r0)
-        mbw[s0 - r0 : s1 - r0] = mb[s0:s1]
-        lw, rw, nw = _ncc(a[r0:r1], ma[r0:r1], b[r0:r1], mbw)
-        ok = (np.abs(lw - guess) <= k) & (nw >= 0.5 * win)
+        near = (math.ceil(guess - k), math.floor(guess + k))  # |ℓ - guess| ≤ k
+        lw, rw, nw = _ncc(sums, (s0, s1), near)
+        ok = nw >= 0.5 * win
         pk = _peak(lw, rw, ok)
         if pk is None or pk[1] < min_correlation:
             return None
