@@ -3,6 +3,8 @@ passes (mean, spread, trend)."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -212,7 +214,7 @@ def test_an_empty_route_row_already_in_the_dataset_does_not_stop_the_passes(tmp_
     assert [p.parent.name for p in written] == ["route=route-a"] * 2
 
 
-def test_changed_only_rebuilds_just_the_routes_whose_inputs_changed(tmp_path):
+def test_incremental_updates_just_the_routes_whose_inputs_changed(tmp_path):
     base = random_profile(4)
     a = [make_ride(base, ride_id=f"a{k}", duration_s=30.0, start_ns=T0 + k * DAY) for k in (0, 1)]
     b = make_ride(base, ride_id="b0", route_id="route-b", duration_s=20.0)
@@ -223,30 +225,30 @@ def test_changed_only_rebuilds_just_the_routes_whose_inputs_changed(tmp_path):
     assert len(files) == 4
     stamps = {f: f.stat().st_mtime_ns for f in files}
     # nothing changed: nothing is read or written
-    assert update_passes(tmp_path, changed_only=True) == []
+    assert update_passes(tmp_path, incremental=True) == []
     assert {f: f.stat().st_mtime_ns for f in files} == stamps
     # a ride of route-a exported again (its samples file is new): route-a only
     export_ride(make_ride(base, ride_id="a1", duration_s=30.0, start_ns=T0 + DAY), tmp_path)
-    assert update_passes(tmp_path, changed_only=True) == [
+    assert update_passes(tmp_path, incremental=True) == [
         tmp_path / "passes/route=route-a/passes.parquet",
         tmp_path / "alignments/route=route-a/alignments.parquet",
     ]
     # other options, or a table missing, rebuild the route
-    assert len(update_passes(tmp_path, changed_only=True, segment_m=100.0)) == 4
+    assert len(update_passes(tmp_path, incremental=True, segment_m=100.0)) == 4
     (tmp_path / "alignments/route=route-b/alignments.parquet").unlink()
-    assert update_passes(tmp_path, changed_only=True, segment_m=100.0) == [
+    assert update_passes(tmp_path, incremental=True, segment_m=100.0) == [
         tmp_path / "passes/route=route-b/passes.parquet",
         tmp_path / "alignments/route=route-b/alignments.parquet",
     ]
     # a new pass of route-b
     export_ride(make_ride(base, ride_id="b1", route_id="route-b", duration_s=20.0), tmp_path)
-    assert [p.parent.name for p in update_passes(tmp_path, changed_only=True)] == [
+    assert [p.parent.name for p in update_passes(tmp_path, incremental=True)] == [
         "route=route-a",  # segment_m back to 200 m
         "route=route-a",
         "route=route-b",
         "route=route-b",
     ]
-    assert update_passes(tmp_path, changed_only=True) == []
+    assert update_passes(tmp_path, incremental=True) == []
     # what a rebuild of unchanged inputs gives is what was kept
     kept = pq.read_table(tmp_path / "passes/route=route-b/passes.parquet")
     update_passes(tmp_path, routes=["route-b"])
@@ -288,3 +290,101 @@ def test_the_windowed_correlation_is_scipys_full_correlation_cut_to_its_lags(see
             assert rho[i] == pytest.approx(num[j[0]] / den, rel=1e-12, abs=1e-12)
         else:
             assert rho[i] == -np.inf
+
+
+def _pass_tables(root):
+    """The route's two tables, their metadata without the inputs' digest (which holds the
+    samples files' modification times: another dataset's differ)."""
+    out = []
+    for kind in ("passes", "alignments"):
+        t = pq.read_table(root / kind / "route=route-a" / f"{kind}.parquet")
+        meta = json.loads(t.schema.metadata[b"axlebox"])
+        assert len(meta.pop("inputs_sha256")) == 64
+        out.append(t.replace_schema_metadata({b"axlebox": json.dumps(meta)}))
+    return out
+
+
+#: (day, true start, start error, duration, profile seed or None for the route's): passes of
+#: route-a in the order nights bring them. Day 1 overlaps the reference by < 50 m and is
+#: placed only through day 2 (a later sweep); day 5 lies on another track (never aligned);
+#: day 3 comes after day 8 (a rebuild); day 12 is longer than the reference (a rebuild);
+#: day 14 meets its first candidate only in a later sweep.
+_NIGHTS = [
+    [(0, 0.0, 0.0, 100.0, None)],
+    [(1, 2150.0, -9.0, 20.0, None)],
+    [(2, 1700.0, 3.0, 30.0, None), (4, 300.0, 6.5, 50.0, None)],
+    [(5, 500.0, 2.0, 30.0, 11)],
+    [],
+    [(7, 900.0, -17.25, 40.0, None)],
+    [(8, 100.0, 2.0, 20.0, None)],
+    [(3, 1200.0, 1.0, 20.0, None)],
+    [(10, 1500.0, 4.0, 30.0, None), (12, 0.0, 5.0, 130.0, None)],
+    [(13, 600.0, -3.0, 20.0, None)],
+    [(14, 2750.0, 0.0, 20.0, 12)],  # past the reference's end, another track: no candidate
+    [(15, 2400.0, 0.0, 35.0, None)],  # overlaps it: day 14 is first tried in sweep 2
+    [(16, 2700.0, 0.0, 30.0, None)],  # overlaps day 14 more: its first try is against this
+]
+
+
+def test_incremental_tables_are_those_of_a_rebuild_bit_for_bit(tmp_path, monkeypatch):
+    """Night after night, the incremental update gives the tables a rebuild from every pass
+    gives, metadata included; it reads the new passes and a few candidates, not the route."""
+    from axlebox.export import passes as passes_module
+
+    base = random_profile(2)
+    read: list[str] = []
+    real = passes_module._read_pass
+
+    def counting(row, f):
+        read.append(str(row["ride_id"]))
+        return real(row, f)
+
+    monkeypatch.setattr(passes_module, "_read_pass", counting)
+    nightly, rebuilt = tmp_path / "nightly", tmp_path / "rebuilt"
+    for night, rides in enumerate(_NIGHTS):
+        tables = []
+        for day, start, err, dur, seed in rides:
+            prof = base if seed is None else random_profile(seed)
+
+            def z(x, prof=prof, day=day):
+                return (1 + 0.05 * day) * prof(x)
+
+            kw = {"true_start_m": start, "start_error_m": err, "duration_s": dur}
+            tables.append(make_ride(z, ride_id=f"d{day}", start_ns=T0 + day * DAY, **kw))
+        for root in (nightly, rebuilt):
+            export_rides(tables, root, passes=False)
+        read.clear()
+        update_passes(nightly, incremental=True)
+        seen = sorted(set(read))
+        update_passes(rebuilt)
+        for got, want in zip(_pass_tables(nightly), _pass_tables(rebuilt), strict=True):
+            assert got.equals(want, check_metadata=True), f"night {night}"
+        so_far = sum(map(len, _NIGHTS[: night + 1]))
+        if night == 4:  # nothing new: nothing read
+            assert seen == []
+        if night in (7, 8):  # a pass before earlier ones, one longer than the reference
+            assert len(seen) == so_far  # rebuilt
+        if night == 9:  # day 13, its candidates and day 5 (never aligned: tried again)
+            assert seen == ["d0", "d12", "d13", "d4", "d5"] and so_far == 11
+    al = pq.read_table(nightly / "alignments/route=route-a/alignments.parquet").to_pandas()
+    assert al.set_index("ride_id").loc["d5", "aligned"] == False  # noqa: E712
+    assert al.set_index("ride_id").loc["d1", "aligned"] == True  # noqa: E712
+
+
+def test_a_cache_that_does_not_match_is_not_used(tmp_path):
+    from axlebox.export.pass_cache import cache_file
+
+    base = random_profile(3)
+    rides = [
+        make_ride(base, ride_id=f"r{k}", duration_s=30.0, start_ns=T0 + k * DAY) for k in (0, 1)
+    ]
+    export_rides(rides, tmp_path)
+    want = _pass_tables(tmp_path)
+    cache = cache_file(tmp_path, "route-a")
+    assert cache.is_file()
+    cache.write_bytes(b"not parquet")  # an unreadable cache: a rebuild
+    export_ride(make_ride(base, ride_id="r1", duration_s=30.0, start_ns=T0 + DAY), tmp_path)
+    update_passes(tmp_path, incremental=True)
+    for got, expect in zip(_pass_tables(tmp_path), want, strict=True):
+        assert got.equals(expect, check_metadata=True)
+    assert cache.read_bytes()[:4] == b"PAR1"  # written anew

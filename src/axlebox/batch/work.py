@@ -286,12 +286,12 @@ def check_model(path: str) -> str:
 
 def update_passes(datasets_dir: str, segment_m: float) -> int:
     """:func:`axlebox.export.update_passes` of the batch's datasets (in a pool worker, as
-    :func:`check_model`), for the routes whose inputs changed (``changed_only``: a night's
+    :func:`check_model`), for the routes whose inputs changed (``incremental``: a night's
     batch does not read again the history of a route it added no ride to); the number of
     files written."""
     from axlebox.export import update_passes as update
 
-    return len(update(Path(datasets_dir), segment_m=segment_m, changed_only=True))
+    return len(update(Path(datasets_dir), segment_m=segment_m, incremental=True))
 
 
 def process_ride(task: RideTask) -> RideResult:

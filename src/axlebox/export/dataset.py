@@ -4,7 +4,8 @@ A ride's rows of a dataset are one file, ``<dataset>/vehicle=<v>/date=<YYYY-MM-D
 Exporting the ride again writes that file anew (temporary file in the same directory, fsync,
 ``os.replace``): readers see the old rows or the new ones, never both, never half. Different rides
 write different files, so worker processes can export rides in parallel without locks. Temporary
-files start with a dot, which pyarrow, DuckDB (``*.parquet`` globs) and Polars skip.
+files are ``.<name>.<hex>.tmp``: no ``*.parquet`` glob matches them (DuckDB's globs do match
+dot-files), and pyarrow's and Polars' dataset readers skip names that start with a dot.
 
 Ids come from the files being exported and are not trusted: they become path components only
 through :func:`axlebox.paths.safe_name` (never a leading ``.`` or ``_``, so every file is

@@ -162,5 +162,9 @@ def export_files(
         if progress:
             progress(src.name)
     routes = sorted({d.route_id for d in done if d.route_id and d.reconstructed})
-    written = update_passes(dataset_dir, segment_m=L, routes=routes) if passes and routes else []
+    written = (
+        update_passes(dataset_dir, segment_m=L, routes=routes, incremental=True)
+        if passes and routes
+        else []
+    )
     return done, written

@@ -34,8 +34,8 @@ import hashlib
 import json
 import math
 import warnings
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -49,6 +49,7 @@ from numpy.typing import NDArray
 from axlebox import __version__
 from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
+from axlebox.export.pass_cache import Entry, KeptRoute, cache_file, read_kept, write_kept
 from axlebox.export.schema import ALIGNMENTS_COLUMNS, METADATA_KEY, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
     DX_M,
@@ -424,88 +425,171 @@ def _extent(x: FloatArray) -> tuple[float, float]:
     return (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
 
 
+def _prior(p: _Pass) -> FloatArray:
+    """The pass's prior route positions: track start (0 if unknown) + distance."""
+    return p.distance + (p.prior_start_m or 0.0)
+
+
+def _corrected(p: _Pass, prior: FloatArray, al: Alignment) -> FloatArray:
+    return prior + al.offset_m + al.drift * (p.distance - p.distance[0])
+
+
+Profile = tuple[FloatArray, FloatArray]
+
+
+@dataclass
+class _Route:
+    """The alignment of a route's passes as it goes (:func:`_align_all`), and the segment
+    statistics of each pass on its corrected positions."""
+
+    ref: str
+    ref_size: int
+    placed: dict[str, tuple[float, float]]  # corrected extent, in the order placed
+    sweep: dict[str, int]  # the sweep that placed each pass (the reference: 0)
+    aligns: dict[str, Alignment]
+    against: dict[str, str]
+    first_try: dict[str, Alignment] = field(default_factory=dict)
+    first_sweep: dict[str, int] = field(default_factory=dict)
+    segments: dict[str, list[Entry]] = field(default_factory=dict)
+
+
 def _align_all(
-    passes: list[_Pass], priors: dict[str, FloatArray], *, max_shift_m: float, tries: int = 3
-) -> tuple[_Pass, dict[str, Alignment], dict[str, str]]:
-    """Align every pass: to the reference first, else to an aligned pass it overlaps (chain)."""
-    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
-    ref = max(passes, key=lambda p: (profiles[p.ride_id][0].size, -p.start_time))
-    aligns = {ref.ride_id: Alignment(0.0, 0.0, 1.0, float(np.ptp(ref.distance)), True)}
-    against = {ref.ride_id: ref.ride_id}
-    placed = {ref.ride_id: (profiles[ref.ride_id], _extent(priors[ref.ride_id]))}
-    pending = [p for p in passes if p is not ref]
-    first_try: dict[str, Alignment] = {}
-    progress = True
-    while pending and progress:
+    todo: list[_Pass],
+    priors: dict[str, FloatArray],
+    profiles: dict[str, Profile],
+    *,
+    route: _Route | None,
+    fresh: set[str],
+    load: Callable[[str], _Pass],
+    max_shift_m: float,
+    tries: int = 3,
+) -> _Route:
+    """Align passes: to the reference first, else to an aligned pass they overlap (chained),
+    sweep after sweep while one places a pass.
+
+    ``route`` None: ``todo`` is every pass of the route (in its order) and the longest is the
+    reference. Else ``route`` is the state after an earlier update's first sweep
+    (:func:`_resume`) and ``todo`` the passes that sweep left unplaced followed by the
+    ``fresh`` ones, which come after every earlier pass: the first sweep goes on with the
+    fresh passes, then the sweeps run as they would over all of them, so the result is the
+    one of aligning every pass at once. ``load(ride_id)`` reads a pass already placed whose
+    profile a candidate alignment needs."""
+    memo: dict[str, Profile] = {}
+    if route is None:
+        ref = max(todo, key=lambda p: (profiles[p.ride_id][0].size, -p.start_time))
+        r = ref.ride_id
+        route = _Route(
+            r,
+            int(profiles[r][0].size),
+            {r: _extent(priors[r])},
+            {r: 0},
+            {r: Alignment(0.0, 0.0, 1.0, float(np.ptp(ref.distance)), True)},
+            {r: r},
+        )
+        memo[r] = profiles[r]
+        pending = [p for p in todo if p is not ref]
+    else:
+        pending = list(todo)
+
+    def placed_profile(rid: str) -> Profile:
+        if rid not in memo:
+            p = load(rid)
+            prior = _prior(p)
+            at = prior if rid == route.ref else _corrected(p, prior, route.aligns[rid])
+            memo[rid] = _alignment_profile(p, at)
+        return memo[rid]
+
+    def sweep(batch: list[_Pass], k: int) -> bool:
         progress = False
-        for p in list(pending):
+        for p in batch:
             lo, hi = _extent(priors[p.ride_id])
             overlap = {
                 rid: min(hi, e[1]) - max(lo, e[0]) + 2 * max_shift_m
-                for rid, (_, e) in placed.items()
+                for rid, e in route.placed.items()
             }
             candidates = sorted(
                 (rid for rid in overlap if overlap[rid] > 0), key=lambda r: overlap[r]
             )
             best: tuple[str, Alignment] | None = None
             for rid in [*candidates[::-1][:tries]]:
-                (rg, rz), _ = placed[rid]
-                al = align_profiles(rg, rz, *profiles[p.ride_id], max_shift_m=max_shift_m)
-                first_try.setdefault(p.ride_id, al)
+                al = align_profiles(
+                    *placed_profile(rid), *profiles[p.ride_id], max_shift_m=max_shift_m
+                )
+                if p.ride_id not in route.first_try:
+                    route.first_try[p.ride_id], route.first_sweep[p.ride_id] = al, k
                 if al.aligned and (best is None or al.correlation > best[1].correlation):
                     best = (rid, al)
             if best is None:
                 continue
             rid, al = best
-            aligns[p.ride_id], against[p.ride_id] = al, rid
-            d = p.distance - p.distance[0]
-            corrected = priors[p.ride_id] + al.offset_m + al.drift * d
-            placed[p.ride_id] = (_alignment_profile(p, corrected), _extent(corrected))
+            route.aligns[p.ride_id], route.against[p.ride_id] = al, rid
+            corrected = _corrected(p, priors[p.ride_id], al)
+            memo[p.ride_id] = _alignment_profile(p, corrected)
+            route.placed[p.ride_id] = _extent(corrected)
+            route.sweep[p.ride_id] = k
             pending.remove(p)
             progress = True
+        return progress
+
+    progress = any(k == 1 for k in route.sweep.values())
+    progress = sweep([p for p in pending if p.ride_id in fresh], 1) or progress
+    k = 2
+    while pending and progress:
+        progress = sweep(list(pending), k)
+        k += 1
     for p in pending:
-        aligns[p.ride_id] = first_try.get(p.ride_id, Alignment(0.0, 0.0, float("nan"), 0.0, False))
-        against[p.ride_id] = ref.ride_id
-    return ref, aligns, against
+        route.aligns[p.ride_id] = route.first_try.get(
+            p.ride_id, Alignment(0.0, 0.0, float("nan"), 0.0, False)
+        )
+        route.against[p.ride_id] = route.ref
+    return route
+
+
+def _segment_entries(p: _Pass, prior: FloatArray, al: Alignment, segment_m: float) -> list[Entry]:
+    """Per (signal, band, segment): σ and mean-to-peak of the pass on its corrected positions."""
+    corrected = _corrected(p, prior, al)
+    out: list[Entry] = []
+    for name, (values, ok) in p.profiles.items():
+        cols = profile_segments(
+            corrected,
+            values,
+            ok,
+            time=p.time,
+            speed=p.speed,
+            band_coverage=p.coverage,
+            segment_m=segment_m,
+            thresholds=DEFAULT_THRESHOLDS,
+        )
+        if cols is None:
+            continue
+        rows = zip(
+            cols["band"].to_pylist(),
+            cols["segment_index"].to_pylist(),
+            cols["std_m"].to_pylist(),
+            cols["mean_to_peak_m"].to_pylist(),
+            strict=True,
+        )
+        out.extend((name, b, k, s, m) for b, k, s, m in rows)
+    return out
 
 
 def _route_tables(
-    route: str,
-    passes: list[_Pass],
+    route_id: str,
+    route: _Route,
+    facts: dict[str, dict[str, Any]],
     *,
     segment_m: float,
-    max_shift_m: float,
     inputs_sha256: str,
 ) -> tuple[pa.Table, pa.Table]:
-    priors = {p.ride_id: p.distance + (p.prior_start_m or 0.0) for p in passes}
-    ref, aligns, against = _align_all(passes, priors, max_shift_m=max_shift_m)
-    # per pass, per (signal, band, segment): std and mean-to-peak on corrected positions
+    """The passes and alignments tables of a route from its state (``facts``: each pass's
+    ride row, in the route's order)."""
     acc: dict[tuple[str, str, int], list[tuple[int, float, float, str]]] = {}
-    for p in passes:
-        al = aligns[p.ride_id]
-        d = p.distance - p.distance[0]
-        corrected = priors[p.ride_id] + al.offset_m + al.drift * d
-        for name, (values, ok) in p.profiles.items():
-            cols = profile_segments(
-                corrected,
-                values,
-                ok,
-                time=p.time,
-                speed=p.speed,
-                band_coverage=p.coverage,
-                segment_m=segment_m,
-                thresholds=DEFAULT_THRESHOLDS,
-            )
-            if cols is None:
-                continue
-            bands = cols["band"].to_pylist()
-            idx = cols["segment_index"].to_pylist()
-            std = cols["std_m"].to_pylist()
-            ptp = cols["mean_to_peak_m"].to_pylist()
-            for b, k, s, m in zip(bands, idx, std, ptp, strict=True):
-                entry = acc.setdefault((name, b, k), [])
-                if s is not None:
-                    entry.append((p.start_time, s, m, p.ride_id))
+    for rid, row in facts.items():
+        start = int(row["start_time"])
+        for name, band, k, std, ptp in route.segments[rid]:
+            entry = acc.setdefault((name, band, k), [])
+            if std is not None:
+                entry.append((start, std, ptp, rid))  # type: ignore[arg-type]
     band_order = list(EN13848_BANDS)
     rows = []
     for (name, band, k), vals in sorted(
@@ -542,42 +626,78 @@ def _route_tables(
             }
         )
     about = {
-        "route_id": route,
+        "route_id": route_id,
         "segment_m": segment_m,
-        "reference_ride_id": ref.ride_id,
+        "reference_ride_id": route.ref,
         "inputs_sha256": inputs_sha256,
     }
     passes_table = pa.Table.from_pylist(
         rows, schema=arrow_schema("passes", PASSES_COLUMNS, about=about)
     )
-    align_rows = [
-        {
-            "ride_id": p.ride_id,
-            "vehicle_id": p.vehicle_id,
-            "start_time": p.start_time,
-            "reference_ride_id": against[p.ride_id],
-            "aligned": aligns[p.ride_id].aligned,
-            "offset_m": aligns[p.ride_id].offset_m,
-            "drift": aligns[p.ride_id].drift,
-            "correlation": aligns[p.ride_id].correlation
-            if math.isfinite(aligns[p.ride_id].correlation)
-            else None,
-            "overlap_m": aligns[p.ride_id].overlap_m,
-            "prior_start_m": p.prior_start_m,
-        }
-        for p in sorted(passes, key=lambda p: p.start_time)
-    ]
+    align_rows = []
+    for rid, row in sorted(facts.items(), key=lambda kv: int(kv[1]["start_time"])):
+        al = route.aligns[rid]
+        align_rows.append(
+            {
+                "ride_id": rid,
+                "vehicle_id": row.get("vehicle_id"),
+                "start_time": int(row["start_time"]),
+                "reference_ride_id": route.against[rid],
+                "aligned": al.aligned,
+                "offset_m": al.offset_m,
+                "drift": al.drift,
+                "correlation": al.correlation if math.isfinite(al.correlation) else None,
+                "overlap_m": al.overlap_m,
+                "prior_start_m": row.get("track_start_m"),
+            }
+        )
     align_table = pa.Table.from_pylist(
         align_rows, schema=arrow_schema("alignments", ALIGNMENTS_COLUMNS, about=about)
     )
     return passes_table, align_table
 
 
-def _inputs_sha256(
-    root: Path, rides: list[tuple[dict[str, Any], Path]], segment_m: float, max_shift_m: float
-) -> str:
-    """SHA-256 of what a route's tables are made from: its rides' rows, the size and
-    modification time of their samples files, the options and the software version."""
+def _kept(route: _Route, options: dict[str, Any], inputs: list[Any]) -> KeptRoute:
+    """What the next update resumes from (:mod:`axlebox.export.pass_cache`)."""
+
+    def plain(al: Alignment) -> tuple[float, float, float, float, bool]:
+        return (al.offset_m, al.drift, al.correlation, al.overlap_m, al.aligned)
+
+    return KeptRoute(
+        options=options,
+        inputs=inputs,
+        ref=route.ref,
+        ref_size=route.ref_size,
+        placed=dict(route.placed),
+        sweep=dict(route.sweep),
+        aligns={r: plain(a) for r, a in route.aligns.items()},
+        against=dict(route.against),
+        first_try={r: plain(a) for r, a in route.first_try.items() if route.first_sweep[r] == 1},
+        segments=route.segments,
+    )
+
+
+def _resume(kept: KeptRoute) -> tuple[_Route, list[str]]:
+    """The state after the kept update's first sweep, and the passes that sweep left unplaced
+    (placed later, or never), in the route's order."""
+    early = {r for r, k in kept.sweep.items() if k <= 1}
+    route = _Route(
+        kept.ref,
+        kept.ref_size,
+        placed={r: e for r, e in kept.placed.items() if r in early},
+        sweep={r: k for r, k in kept.sweep.items() if r in early},
+        aligns={r: Alignment(*a) for r, a in kept.aligns.items() if r in early},
+        against={r: a for r, a in kept.against.items() if r in early},
+        first_try={r: Alignment(*a) for r, a in kept.first_try.items()},
+        first_sweep=dict.fromkeys(kept.first_try, 1),
+        segments={r: e for r, e in kept.segments.items() if r in early},
+    )
+    return route, [r for r in kept.segments if r not in early]
+
+
+def _inputs(root: Path, rides: list[tuple[dict[str, Any], Path]]) -> list[Any]:
+    """What a route's tables are made from, as plain JSON values: per ride row of the route
+    (in its order), the row, its samples file and that file's size and modification time."""
     items = []
     for row, samples in rides:
         try:
@@ -586,8 +706,75 @@ def _inputs_sha256(
         except FileNotFoundError:
             stamp = None
         items.append([row, samples.relative_to(root).as_posix(), stamp])
-    text = json.dumps([__version__, segment_m, max_shift_m, items], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
+    out: list[Any] = json.loads(json.dumps(items, sort_keys=True, default=str))
+    return out
+
+
+def _update_route(
+    rides: list[tuple[dict[str, Any], Path]],
+    inputs: list[Any],
+    kept: KeptRoute | None,
+    options: dict[str, Any],
+) -> tuple[_Route, dict[str, dict[str, Any]]] | None:
+    """A route's state and its passes' ride rows (in its order): resumed from ``kept`` when
+    it was made from the same options and from the first of ``inputs``, with none of the
+    new passes longer than its reference; else made from every pass. None: no pass."""
+    rows = {str(row["ride_id"]): (row, f) for row, f in rides}
+
+    def load(rid: str) -> _Pass:
+        p = _read_pass(*rows[rid])
+        if p is None:  # its file went since the inputs were taken
+            raise DataError(f"{rows[rid][1]}: the pass's samples file is gone")
+        return p
+
+    n = len(kept.inputs) if kept is not None else 0
+    usable = (
+        kept is not None
+        and json.dumps(kept.options, sort_keys=True) == json.dumps(options, sort_keys=True)
+        and json.dumps(kept.inputs, sort_keys=True) == json.dumps(inputs[:n], sort_keys=True)
+    )
+    if kept is not None and usable:
+        new = [p for row, f in rides[n:] if (p := _read_pass(row, f))]
+        route, late_ids = _resume(kept)
+        todo = [load(r) for r in late_ids] + new
+        priors = {p.ride_id: _prior(p) for p in todo}
+        profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in todo}
+        if all(profiles[p.ride_id][0].size <= kept.ref_size for p in new):
+            ids = [*kept.segments, *(p.ride_id for p in new)]
+            fresh = {p.ride_id for p in new}
+            route = _align_all(
+                todo,
+                priors,
+                profiles,
+                route=route,
+                fresh=fresh,
+                load=load,
+                max_shift_m=options["max_shift_m"],
+            )
+            for p in todo:
+                route.segments[p.ride_id] = _segment_entries(
+                    p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
+                )
+            return route, {r: rows[r][0] for r in ids}
+    passes = [p for row, f in rides if (p := _read_pass(row, f))]
+    if not passes:
+        return None
+    priors = {p.ride_id: _prior(p) for p in passes}
+    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
+    route = _align_all(
+        passes,
+        priors,
+        profiles,
+        route=None,
+        fresh={p.ride_id for p in passes},
+        load=load,
+        max_shift_m=options["max_shift_m"],
+    )
+    for p in passes:
+        route.segments[p.ride_id] = _segment_entries(
+            p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
+        )
+    return route, {p.ride_id: rows[p.ride_id][0] for p in passes}
 
 
 def _built_from(*paths: Path) -> set[str | None]:
@@ -609,7 +796,7 @@ def update_passes(
     segment_m: float = 200.0,
     routes: Sequence[str] | None = None,
     max_shift_m: float = 50.0,
-    changed_only: bool = False,
+    incremental: bool = False,
 ) -> list[Path]:
     """Rebuild the multi-pass tables of every route (or of ``routes``) from the dataset.
 
@@ -629,17 +816,21 @@ def update_passes(
         Only these route ids (default all).
     max_shift_m : float
         Largest odometry offset searched, m.
-    changed_only : bool
-        Leave a route's tables as they are when they were made from the same inputs: the same
-        rows of its rides in ``rides/``, their ``samples/`` files unchanged (size and
-        modification time), the same options and software version. Each table's metadata
-        holds the SHA-256 of those inputs (``inputs_sha256``). The nightly batch sets it, so a
-        night that adds no ride to a route does not read that route's history again.
+    incremental : bool
+        Update from what the last update kept (:mod:`axlebox.export.pass_cache`): a route
+        whose tables were made from the same inputs (its rides' rows in ``rides/``, their
+        ``samples/`` files unchanged in size and modification time, the same options and
+        software version: each table's metadata holds their SHA-256, ``inputs_sha256``) is
+        left as it is, unread; a route with new rides after its earlier ones has only those
+        passes read and aligned, the earlier ones taken from the cache (as needed, a few are
+        read again as candidates of an alignment): the same tables as a rebuild, bit for bit.
+        A route whose earlier rides changed, or whose new pass is longer than its reference,
+        is rebuilt. The nightly batch sets it, so a night does not read the route's history.
 
     Returns
     -------
     list of Path
-        Files written, two per route rebuilt.
+        Files written, two per route updated.
 
     Raises
     ------
@@ -652,24 +843,27 @@ def update_passes(
     root = Path(dataset_dir)
     by_route = _rides_by_route(root, routes)
     wanted = sorted(by_route) if routes is None else [str(r) for r in routes]
+    options = {"version": __version__, "segment_m": L, "max_shift_m": max_shift_m}
     written: list[Path] = []
-    for route in wanted:
-        rides = by_route.get(route, [])
+    for route_id in wanted:
+        rides = by_route.get(route_id, [])
         if not rides:
             continue
-        part = f"route={safe_name(route, what='route id')}"
+        part = f"route={safe_name(route_id, what='route id')}"
         targets = (
             output_path(root, "passes", part, "passes.parquet"),
             output_path(root, "alignments", part, "alignments.parquet"),
         )
-        inputs = _inputs_sha256(root, rides, L, max_shift_m)
-        if changed_only and _built_from(*targets) == {inputs}:
+        inputs = _inputs(root, rides)
+        digest = hashlib.sha256(json.dumps([options, inputs], sort_keys=True).encode()).hexdigest()
+        if incremental and _built_from(*targets) == {digest}:
             continue
-        passes = [p for row, f in rides if (p := _read_pass(row, f))]
-        if not passes:
+        cache = cache_file(root, route_id)
+        done = _update_route(rides, inputs, read_kept(cache) if incremental else None, options)
+        if done is None:
             continue
-        tables = _route_tables(
-            route, passes, segment_m=L, max_shift_m=max_shift_m, inputs_sha256=inputs
-        )
+        route, facts = done
+        tables = _route_tables(route_id, route, facts, segment_m=L, inputs_sha256=digest)
         written.extend(write_atomic(t, path) for t, path in zip(tables, targets, strict=True))
+        write_kept(cache, _kept(route, options, inputs))
     return written

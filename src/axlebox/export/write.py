@@ -168,5 +168,7 @@ def export_rides(
         if table.route_id:
             routes.add(str(table.route_id))
     if passes and routes:
-        written += update_passes(dataset_dir, segment_m=segment_m, routes=sorted(routes))
+        written += update_passes(
+            dataset_dir, segment_m=segment_m, routes=sorted(routes), incremental=True
+        )
     return written

@@ -1,0 +1,145 @@
+"""What one update of a route's pass tables keeps for the next: ``.cache/passes/route=<r>.parquet``.
+
+A route's multi-pass tables are made from every pass of the route; rebuilt from the dataset
+each night they would read the route's whole history again (0.5–1.5 s of CPU per ride-hour of
+it, measured in ``bench/RESULTS.md``). The update keeps, per route, what it would otherwise
+recompute for the passes it has seen (:func:`axlebox.export.update_passes` with
+``incremental=True`` reads it back):
+
+- the inputs it was made from: each ride row of the route in ``rides/`` and the size and
+  modification time of its ``samples/`` file, in the route's order, with the options and the
+  software version (a cache that does not match them is not used);
+- the alignment state: the reference pass and its profile length, the passes placed with their
+  corrected extents in the order they were placed, the sweep that placed each, the alignment
+  and its partner per pass, the first alignment tried in the first sweep;
+- per pass, its segment statistics on its corrected positions (signal, band, segment index,
+  σ, mean-to-peak): the rows the passes table aggregates.
+
+The file is Parquet (the segment rows) with the rest as JSON in its metadata; floats go
+through JSON as their shortest repr, which reads back to the same number. It sits outside the
+``passes/`` and ``alignments/`` datasets, so no reader of them sees it; deleting it only
+makes the next update a rebuild.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from axlebox.atomic import atomic_write
+from axlebox.paths import output_path, safe_name
+
+__all__ = ["CACHE_VERSION", "Entry", "KeptRoute", "cache_file", "read_kept", "write_kept"]
+
+CACHE_VERSION = 1
+
+#: One pass's statistics of one segment: (signal, band, segment index, σ, mean-to-peak)
+Entry = tuple[str, str, int, float | None, float | None]
+#: An alignment as kept: (offset_m, drift, correlation, overlap_m, aligned)
+Kept = tuple[float, float, float, float, bool]
+
+_SCHEMA = pa.schema(
+    [
+        ("ride_id", pa.string()),
+        ("signal", pa.string()),
+        ("band", pa.string()),
+        ("segment_index", pa.int64()),
+        ("std_m", pa.float64()),
+        ("mean_to_peak_m", pa.float64()),
+    ]
+)
+_KEY = b"axlebox.pass_cache"
+
+
+@dataclass
+class KeptRoute:
+    """A route's state after an update (module docstring). ``inputs``: ``[row, stamp]`` per
+    ride row of the route, in its order; ``options``: version and options it was made with."""
+
+    options: dict[str, Any]
+    inputs: list[Any]
+    ref: str
+    ref_size: int
+    placed: dict[str, tuple[float, float]]  # corrected extent, in the order placed
+    sweep: dict[str, int]  # the sweep that placed each pass (the reference: 0)
+    aligns: dict[str, Kept]
+    against: dict[str, str]
+    first_try: dict[str, Kept]  # the first alignment tried, for the passes tried in sweep 1
+    segments: dict[str, list[Entry]] = field(default_factory=dict)
+
+
+def cache_file(root: Path, route: str) -> Path:
+    """``<root>/.cache/passes/route=<r>.parquet`` (no symbolic link inside ``root``)."""
+    return output_path(
+        root, ".cache", "passes", f"route={safe_name(route, what='route id')}.parquet"
+    )
+
+
+def write_kept(path: Path, kept: KeptRoute) -> None:
+    """Write ``kept`` atomically (directory created)."""
+    cols: dict[str, list[Any]] = {name: [] for name in _SCHEMA.names}
+    for rid, entries in kept.segments.items():
+        for signal, band, k, std, ptp in entries:
+            cols["ride_id"].append(rid)
+            cols["signal"].append(signal)
+            cols["band"].append(band)
+            cols["segment_index"].append(k)
+            cols["std_m"].append(std)
+            cols["mean_to_peak_m"].append(ptp)
+    meta = {
+        "cache_version": CACHE_VERSION,
+        "options": kept.options,
+        "inputs": kept.inputs,
+        "ref": kept.ref,
+        "ref_size": kept.ref_size,
+        "placed": [[rid, lo, hi] for rid, (lo, hi) in kept.placed.items()],
+        "sweep": kept.sweep,
+        "aligns": kept.aligns,
+        "against": kept.against,
+        "first_try": kept.first_try,
+        "passes": list(kept.segments),
+    }
+    table = pa.table(cols, schema=_SCHEMA.with_metadata({_KEY: json.dumps(meta)}))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as f:
+        pq.write_table(table, f, compression="zstd")
+
+
+def read_kept(path: Path) -> KeptRoute | None:
+    """The state kept in ``path``; None when there is none or it cannot be read (the route is
+    then rebuilt)."""
+    try:
+        table = pq.read_table(path)
+        meta = json.loads((table.schema.metadata or {})[_KEY])
+        if meta.get("cache_version") != CACHE_VERSION:
+            return None
+        segments: dict[str, list[Entry]] = {rid: [] for rid in meta["passes"]}
+        rows = zip(*(table.column(n).to_pylist() for n in _SCHEMA.names), strict=True)
+        for rid, signal, band, k, std, ptp in rows:
+            segments[rid].append((signal, band, k, std, ptp))
+
+        def kept(d: dict[str, list[Any]]) -> dict[str, Kept]:
+            return {
+                r: (float(a), float(b), float(c), float(o), bool(ok))
+                for r, (a, b, c, o, ok) in d.items()
+            }
+
+        return KeptRoute(
+            options=meta["options"],
+            inputs=meta["inputs"],
+            ref=str(meta["ref"]),
+            ref_size=int(meta["ref_size"]),
+            placed={str(r): (float(lo), float(hi)) for r, lo, hi in meta["placed"]},
+            sweep={str(r): int(k) for r, k in meta["sweep"].items()},
+            aligns=kept(meta["aligns"]),
+            against={str(r): str(a) for r, a in meta["against"].items()},
+            first_try=kept(meta["first_try"]),
+            segments=segments,
+        )
+    except (OSError, KeyError, ValueError, TypeError, pa.ArrowInvalid):
+        return None
