@@ -321,8 +321,11 @@ _NIGHTS = [
     [(10, 1500.0, 4.0, 30.0, None), (12, 0.0, 5.0, 130.0, None)],
     [(13, 600.0, -3.0, 20.0, None)],
     [(14, 2750.0, 0.0, 20.0, 12)],  # past the reference's end, another track: no candidate
-    [(15, 2400.0, 0.0, 35.0, None)],  # overlaps it: day 14 is first tried in sweep 2
+    [(15, 2400.0, 0.0, 35.0, None), ("14x", 1500.0, 1.0, 20.0, None)],  # day 14 tried in
+    # sweep 2 as it overlaps day 15; day 14x starts with day 14 (a tie: the ride ids order them)
     [(16, 2700.0, 0.0, 30.0, None)],  # overlaps day 14 more: its first try is against this
+    [(17, 800.0, 2.0, 30.0, None)],
+    [(18, 1000.0, -2.0, 30.0, None)],
 ]
 
 
@@ -346,11 +349,14 @@ def test_incremental_tables_are_those_of_a_rebuild_bit_for_bit(tmp_path, monkeyp
         for day, start, err, dur, seed in rides:
             prof = base if seed is None else random_profile(seed)
 
-            def z(x, prof=prof, day=day):
-                return (1 + 0.05 * day) * prof(x)
+            k = int(str(day).rstrip("x"))
+
+            def z(x, prof=prof, k=k):
+                return (1 + 0.05 * k) * prof(x)
 
             kw = {"true_start_m": start, "start_error_m": err, "duration_s": dur}
-            tables.append(make_ride(z, ride_id=f"d{day}", start_ns=T0 + day * DAY, **kw))
+            start_ns = T0 + int(str(day).rstrip("x")) * DAY
+            tables.append(make_ride(z, ride_id=f"d{day}", start_ns=start_ns, **kw))
         for root in (nightly, rebuilt):
             export_rides(tables, root, passes=False)
         read.clear()

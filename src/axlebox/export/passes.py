@@ -740,7 +740,6 @@ def _update_route(
         priors = {p.ride_id: _prior(p) for p in todo}
         profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in todo}
         if all(profiles[p.ride_id][0].size <= kept.ref_size for p in new):
-            ids = [*kept.segments, *(p.ride_id for p in new)]
             fresh = {p.ride_id for p in new}
             route = _align_all(
                 todo,
@@ -755,7 +754,7 @@ def _update_route(
                 route.segments[p.ride_id] = _segment_entries(
                     p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
                 )
-            return route, {r: rows[r][0] for r in ids}
+            return _in_order(route, rides)
     passes = [p for row, f in rides if (p := _read_pass(row, f))]
     if not passes:
         return None
@@ -774,7 +773,17 @@ def _update_route(
         route.segments[p.ride_id] = _segment_entries(
             p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
         )
-    return route, {p.ride_id: rows[p.ride_id][0] for p in passes}
+    return _in_order(route, rides)
+
+
+def _in_order(
+    route: _Route, rides: list[tuple[dict[str, Any], Path]]
+) -> tuple[_Route, dict[str, dict[str, Any]]]:
+    """The route with its passes' statistics in the route's order (as a rebuild has them, so
+    ties of start time come out the same), and the passes' ride rows in that order."""
+    facts = {str(row["ride_id"]): row for row, _ in rides if str(row["ride_id"]) in route.segments}
+    route.segments = {r: route.segments[r] for r in facts}
+    return route, facts
 
 
 def _built_from(*paths: Path) -> set[str | None]:
