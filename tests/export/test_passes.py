@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from axlebox.errors import AxleboxWarning, InputError
+from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export import (
     ALIGNMENTS_COLUMNS,
     PASSES_COLUMNS,
@@ -394,3 +394,105 @@ def test_a_cache_that_does_not_match_is_not_used(tmp_path):
     for got, expect in zip(_pass_tables(tmp_path), want, strict=True):
         assert got.equals(expect, check_metadata=True)
     assert cache.read_bytes()[:4] == b"PAR1"  # written anew
+
+
+def _two_nights(root, base):
+    """A reference pass, then four shorter ones along it."""
+    export_rides([make_ride(base, ride_id="r0", duration_s=40.0)], root)
+    for k in range(1, 5):
+        start = T0 + k * DAY
+        ride = make_ride(
+            base, ride_id=f"r{k}", true_start_m=150.0 * k, duration_s=10.0, start_ns=start
+        )
+        export_ride(ride, root)
+    update_passes(root, incremental=True)
+
+
+@pytest.mark.parametrize("where", ["data", "metadata"])
+def test_a_damaged_cache_is_not_resumed(tmp_path, where, monkeypatch):
+    """A flipped byte in the cache's rows (page checksums) or in its JSON (its SHA-256): the
+    route is rebuilt from every pass, not resumed from the damaged numbers."""
+    from axlebox.export import passes as passes_module
+    from axlebox.export.pass_cache import cache_file
+
+    base = random_profile(6)
+    _two_nights(tmp_path, base)
+    cache = cache_file(tmp_path, "route-a")
+    raw = bytes(cache.read_bytes())
+    if where == "data":  # a flip in the σ column's page that reads back as other numbers
+        rows = pq.read_table(cache)
+        chunk = pq.ParquetFile(cache).metadata.row_group(0).column(4)
+        assert chunk.path_in_schema == "std_m"
+        for k in range(
+            chunk.data_page_offset, chunk.data_page_offset + chunk.total_compressed_size
+        ):
+            cache.write_bytes(raw[:k] + bytes([raw[k] ^ 0x01]) + raw[k + 1 :])
+            try:
+                if not pq.read_table(cache).equals(rows):
+                    break
+            except (OSError, pa.ArrowInvalid):
+                continue
+        else:
+            pytest.fail("no flip of the page changed its numbers silently")
+    else:  # the last digit of a number of the JSON: still JSON, another number
+        i = raw.index(b'"ref_size": ') + len(b'"ref_size": ')
+        while raw[i + 1 : i + 2].isdigit():
+            i += 1
+        cache.write_bytes(raw[:i] + bytes([raw[i] ^ 0x01]) + raw[i + 1 :])
+    read: list[str] = []
+    real = passes_module._read_pass
+    monkeypatch.setattr(
+        passes_module, "_read_pass", lambda r, f: read.append(r["ride_id"]) or real(r, f)
+    )
+    new = make_ride(base, ride_id="r5", true_start_m=40.0, duration_s=10.0, start_ns=T0 + 5 * DAY)
+    export_ride(new, tmp_path)
+    want = tmp_path.parent / f"want-{where}"
+    _two_nights(want, base)
+    export_ride(new, want)
+    read.clear()
+    update_passes(want, incremental=True)
+    assert len(set(read)) < 6  # resumed where the cache is whole
+    update_passes(want)
+    read.clear()
+    update_passes(tmp_path, incremental=True)
+    assert sorted(set(read)) == [f"r{k}" for k in range(6)]  # rebuilt
+    for got, expect in zip(_pass_tables(tmp_path), _pass_tables(want), strict=True):
+        assert got.equals(expect, check_metadata=True)
+
+
+def test_a_cache_of_other_code_is_not_resumed(tmp_path, monkeypatch):
+    from axlebox.export import pass_cache
+    from axlebox.export import passes as passes_module
+
+    base = random_profile(7)
+    _two_nights(tmp_path, base)
+    other = {**pass_cache.numerics(), "code_sha256": "0" * 64}
+    monkeypatch.setattr(passes_module, "numerics", lambda: other)
+    read: list[str] = []
+    real = passes_module._read_pass
+    monkeypatch.setattr(
+        passes_module, "_read_pass", lambda r, f: read.append(r["ride_id"]) or real(r, f)
+    )
+    assert len(update_passes(tmp_path, incremental=True)) == 2  # other code: the tables anew
+    assert sorted(set(read)) == [f"r{k}" for k in range(5)]  # from every pass
+
+
+def test_two_rides_of_a_route_with_one_ride_id_are_refused_the_others_updated(tmp_path):
+    base = random_profile(8)
+    export_rides(
+        [
+            make_ride(base, ride_id="r0", vehicle="veh-1", duration_s=30.0),
+            make_ride(base, ride_id="r0", vehicle="veh-2", duration_s=20.0, start_ns=T0 + DAY),
+            make_ride(base, ride_id="b0", route_id="route-b", duration_s=20.0),
+        ],
+        tmp_path,
+        passes=False,
+    )
+    with pytest.raises(
+        DataError,
+        match=r"pass tables not updated for route 'route-a': ride id 'r0' belongs to rides of "
+        r"vehicles veh-1, veh-2; .* \(the other routes were updated\)",
+    ):
+        update_passes(tmp_path, incremental=True)
+    assert (tmp_path / "passes/route=route-b/passes.parquet").is_file()
+    assert not (tmp_path / "passes/route=route-a").exists()

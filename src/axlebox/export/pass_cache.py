@@ -15,16 +15,22 @@ recompute for the passes it has seen (:func:`axlebox.export.update_passes` with
 - per pass, its segment statistics on its corrected positions (signal, band, segment index,
   σ, mean-to-peak): the rows the passes table aggregates.
 
-The file is Parquet (the segment rows) with the rest as JSON in its metadata; floats go
-through JSON as their shortest repr, which reads back to the same number. It sits outside the
-``passes/`` and ``alignments/`` datasets, so no reader of them sees it; deleting it only
-makes the next update a rebuild.
+The file is Parquet (the segment rows, its data pages checksummed) with the rest as JSON in
+its metadata, with the JSON's SHA-256: a cache that fails either check is not used. Floats go
+through JSON as their shortest repr, which reads back to the same number. The options it was
+made with include :func:`numerics`: the code's hash and the numeric libraries' versions. It
+sits outside the ``passes/`` and ``alignments/`` datasets, so no reader of them sees it;
+deleting it only makes the next update a rebuild.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +40,15 @@ import pyarrow.parquet as pq
 from axlebox.atomic import atomic_write
 from axlebox.paths import output_path, safe_name
 
-__all__ = ["CACHE_VERSION", "Entry", "KeptRoute", "cache_file", "read_kept", "write_kept"]
+__all__ = [
+    "CACHE_VERSION",
+    "Entry",
+    "KeptRoute",
+    "cache_file",
+    "numerics",
+    "read_kept",
+    "write_kept",
+]
 
 CACHE_VERSION = 1
 
@@ -54,6 +68,38 @@ _SCHEMA = pa.schema(
     ]
 )
 _KEY = b"axlebox.pass_cache"
+_SHA = b"axlebox.pass_cache.sha256"
+
+#: The modules whose code makes the tables' numbers
+_CODE = (
+    "axlebox.export.passes",
+    "axlebox.export.segments",
+    "axlebox.export.thresholds",
+    "axlebox.export.pass_cache",
+    "axlebox.process.invert.filters",
+    "axlebox.process.invert.metrics",
+)
+
+
+@lru_cache(maxsize=1)
+def numerics() -> dict[str, str]:
+    """What the numbers depend on besides the inputs and options: the SHA-256 of the code that
+    computes them, numpy's and scipy's versions and OpenBLAS's forced core type. A cache made
+    with other ones is not resumed (the kept numbers would be another code's). The CPU's own
+    BLAS kernels are not in it: on another machine a resumed update and a rebuild agree to
+    rounding (~1e-14), not bit for bit."""
+    import numpy
+    import scipy
+
+    code = hashlib.sha256()
+    for name in _CODE:
+        code.update(Path(str(import_module(name).__file__)).read_bytes())
+    return {
+        "code_sha256": code.hexdigest(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE", ""),
+    }
 
 
 @dataclass
@@ -104,18 +150,24 @@ def write_kept(path: Path, kept: KeptRoute) -> None:
         "first_try": kept.first_try,
         "passes": list(kept.segments),
     }
-    table = pa.table(cols, schema=_SCHEMA.with_metadata({_KEY: json.dumps(meta)}))
+    text = json.dumps(meta).encode()
+    sha = hashlib.sha256(text).hexdigest().encode()
+    table = pa.table(cols, schema=_SCHEMA.with_metadata({_KEY: text, _SHA: sha}))
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path) as f:
-        pq.write_table(table, f, compression="zstd")
+    with atomic_write(path) as f:  # the data pages checksummed, the metadata hashed
+        pq.write_table(table, f, compression="zstd", write_page_checksum=True)
 
 
 def read_kept(path: Path) -> KeptRoute | None:
-    """The state kept in ``path``; None when there is none or it cannot be read (the route is
-    then rebuilt)."""
+    """The state kept in ``path``; None when there is none, it cannot be read or it fails its
+    checks (a data page's checksum, the metadata's SHA-256): the route is then rebuilt."""
     try:
-        table = pq.read_table(path)
-        meta = json.loads((table.schema.metadata or {})[_KEY])
+        with pq.ParquetFile(path, page_checksum_verification=True) as f:
+            kv = f.metadata.metadata or {}  # the file's own key-value metadata
+            table = f.read()
+        if hashlib.sha256(kv[_KEY]).hexdigest().encode() != kv[_SHA]:
+            return None
+        meta = json.loads(kv[_KEY])
         if meta.get("cache_version") != CACHE_VERSION:
             return None
         segments: dict[str, list[Entry]] = {rid: [] for rid in meta["passes"]}

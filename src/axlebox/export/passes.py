@@ -49,7 +49,14 @@ from numpy.typing import NDArray
 from axlebox import __version__
 from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
-from axlebox.export.pass_cache import Entry, KeptRoute, cache_file, read_kept, write_kept
+from axlebox.export.pass_cache import (
+    Entry,
+    KeptRoute,
+    cache_file,
+    numerics,
+    read_kept,
+    write_kept,
+)
 from axlebox.export.schema import ALIGNMENTS_COLUMNS, METADATA_KEY, PASSES_COLUMNS, arrow_schema
 from axlebox.export.segments import (
     DX_M,
@@ -845,6 +852,9 @@ def update_passes(
     ------
     InputError
         If ``dataset_dir`` has no ``rides/`` dataset or an option is invalid.
+    DataError
+        The rides dataset cannot be read, or two rides of a route share a ride id (the tables
+        name passes by ride id): raised after every other route is updated.
     """
     L = check_segment_m(segment_m)
     if not (math.isfinite(max_shift_m) and max_shift_m > 0):
@@ -852,11 +862,21 @@ def update_passes(
     root = Path(dataset_dir)
     by_route = _rides_by_route(root, routes)
     wanted = sorted(by_route) if routes is None else [str(r) for r in routes]
-    options = {"version": __version__, "segment_m": L, "max_shift_m": max_shift_m}
+    options = {
+        "version": __version__,
+        **numerics(),
+        "segment_m": L,
+        "max_shift_m": max_shift_m,
+    }
     written: list[Path] = []
+    refused: list[str] = []
     for route_id in wanted:
         rides = by_route.get(route_id, [])
         if not rides:
+            continue
+        twice = _shared_ride_id(rides)
+        if twice is not None:  # the tables name a pass by its ride id alone
+            refused.append(f"route {route_id!r}: {twice}")
             continue
         part = f"route={safe_name(route_id, what='route id')}"
         targets = (
@@ -875,4 +895,22 @@ def update_passes(
         tables = _route_tables(route_id, route, facts, segment_m=L, inputs_sha256=digest)
         written.extend(write_atomic(t, path) for t, path in zip(tables, targets, strict=True))
         write_kept(cache, _kept(route, options, inputs))
+    if refused:
+        more = f" (and {len(refused) - 1} more routes)" if len(refused) > 1 else ""
+        raise DataError(
+            f"{root}: pass tables not updated for {refused[0]}{more}; the pass tables name "
+            "a pass by its ride id: give those rides distinct ride ids (the other routes "
+            "were updated)"
+        )
     return written
+
+
+def _shared_ride_id(rides: list[tuple[dict[str, Any], Path]]) -> str | None:
+    """``ride id 'x' belongs to rides of vehicles a, b`` when two rides of a route share one."""
+    seen: dict[str, list[str]] = {}
+    for row, _ in rides:
+        seen.setdefault(str(row["ride_id"]), []).append(str(row.get("vehicle")))
+    for rid, vehicles in seen.items():
+        if len(vehicles) > 1:
+            return f"ride id {rid!r} belongs to rides of vehicles {', '.join(sorted(vehicles))}"
+    return None
