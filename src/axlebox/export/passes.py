@@ -498,10 +498,14 @@ def _align_all(
     else:
         pending = list(todo)
 
+    here = {p.ride_id: p for p in todo}
+
     def placed_profile(rid: str) -> Profile:
+        """A placed pass's profile on its corrected positions, made when a pass is first
+        aligned to it (a pass no later one overlaps never needs it)."""
         if rid not in memo:
-            p = load(rid)
-            prior = _prior(p)
+            p = here[rid] if rid in here else load(rid)
+            prior = priors[rid] if rid in here else _prior(p)
             at = prior if rid == route.ref else _corrected(p, prior, route.aligns[rid])
             memo[rid] = _alignment_profile(p, at)
         return memo[rid]
@@ -530,9 +534,7 @@ def _align_all(
                 continue
             rid, al = best
             route.aligns[p.ride_id], route.against[p.ride_id] = al, rid
-            corrected = _corrected(p, priors[p.ride_id], al)
-            memo[p.ride_id] = _alignment_profile(p, corrected)
-            route.placed[p.ride_id] = _extent(corrected)
+            route.placed[p.ride_id] = _extent(_corrected(p, priors[p.ride_id], al))
             route.sweep[p.ride_id] = k
             pending.remove(p)
             progress = True
