@@ -224,6 +224,9 @@ def test_incremental_updates_just_the_routes_whose_inputs_changed(tmp_path):
     )
     assert len(files) == 4
     stamps = {f: f.stat().st_mtime_ns for f in files}
+    caches = sorted(tmp_path.glob(".cache/passes/*"))  # a glob of the datasets never meets them
+    assert [c.name for c in caches] == ["route=route-a.cache", "route=route-b.cache"]
+    assert not [f for f in tmp_path.rglob("*.parquet") if ".cache" in f.parts]
     # nothing changed: nothing is read or written
     assert update_passes(tmp_path, incremental=True) == []
     assert {f: f.stat().st_mtime_ns for f in files} == stamps

@@ -1,4 +1,4 @@
-"""What one update of a route's pass tables keeps for the next: ``.cache/passes/route=<r>.parquet``.
+"""What one update of a route's pass tables keeps for the next: ``.cache/passes/route=<r>.cache``.
 
 A route's multi-pass tables are made from every pass of the route; rebuilt from the dataset
 each night they would read the route's whole history again (0.5–1.5 s of CPU per ride-hour of
@@ -120,10 +120,10 @@ class KeptRoute:
 
 
 def cache_file(root: Path, route: str) -> Path:
-    """``<root>/.cache/passes/route=<r>.parquet`` (no symbolic link inside ``root``)."""
-    return output_path(
-        root, ".cache", "passes", f"route={safe_name(route, what='route id')}.parquet"
-    )
+    """``<root>/.cache/passes/route=<r>.cache`` (no symbolic link inside ``root``): a Parquet
+    file, named so that no ``*.parquet`` glob over the datasets picks it up."""
+    name = f"route={safe_name(route, what='route id')}.cache"
+    return output_path(root, ".cache", "passes", name)
 
 
 def write_kept(path: Path, kept: KeptRoute) -> None:
