@@ -309,16 +309,16 @@ def _pass_tables(root):
 
 #: (day, true start, start error, duration, profile seed or None for the route's): passes of
 #: route-a in the order nights bring them. Day 1 overlaps the reference by < 50 m and is
-#: placed only through day 2 (a later sweep); day 5 lies on another track (never aligned);
-#: day 3 comes after day 8 (a rebuild); day 12 is longer than the reference (a rebuild);
-#: day 14 meets its first candidate only in a later sweep.
+#: placed only through day 2 (a later sweep), then better through day 6; day 5 lies on another
+#: track (never aligned); day 3 comes after day 8 (a rebuild); day 12 is longer than the
+#: reference (a rebuild); day 14 meets its first candidate only in a later sweep.
 _NIGHTS = [
     [(0, 0.0, 0.0, 100.0, None)],
     [(1, 2150.0, -9.0, 20.0, None)],
     [(2, 1700.0, 3.0, 30.0, None), (4, 300.0, 6.5, 50.0, None)],
     [(5, 500.0, 2.0, 30.0, 11)],
     [],
-    [(7, 900.0, -17.25, 40.0, None)],
+    [(6, 2000.0, 1.5, 25.0, None), (7, 900.0, -17.25, 40.0, None)],  # day 6 overlaps day 1
     [(8, 100.0, 2.0, 20.0, None)],
     [(3, 1200.0, 1.0, 20.0, None)],
     [(10, 1500.0, 4.0, 30.0, None), (12, 0.0, 5.0, 130.0, None)],
@@ -374,7 +374,7 @@ def test_incremental_tables_are_those_of_a_rebuild_bit_for_bit(tmp_path, monkeyp
         if night in (7, 8):  # a pass before earlier ones, one longer than the reference
             assert len(seen) == so_far  # rebuilt
         if night == 9:  # day 13, its candidates and day 5 (never aligned: tried again)
-            assert seen == ["d0", "d12", "d13", "d4", "d5"] and so_far == 11
+            assert seen == ["d0", "d12", "d13", "d4", "d5"] and so_far == 12
     al = pq.read_table(nightly / "alignments/route=route-a/alignments.parquet").to_pandas()
     assert al.set_index("ride_id").loc["d5", "aligned"] == False  # noqa: E712
     assert al.set_index("ride_id").loc["d1", "aligned"] == True  # noqa: E712

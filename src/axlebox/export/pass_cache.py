@@ -28,7 +28,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import import_module
 from pathlib import Path
@@ -43,7 +42,6 @@ from axlebox.paths import output_path, safe_name
 __all__ = [
     "CACHE_VERSION",
     "Entry",
-    "KeptRoute",
     "cache_file",
     "numerics",
     "read_kept",
@@ -54,8 +52,6 @@ CACHE_VERSION = 1
 
 #: One pass's statistics of one segment: (signal, band, segment index, σ, mean-to-peak)
 Entry = tuple[str, str, int, float | None, float | None]
-#: An alignment as kept: (offset_m, drift, correlation, overlap_m, aligned)
-Kept = tuple[float, float, float, float, bool]
 
 _SCHEMA = pa.schema(
     [
@@ -102,23 +98,6 @@ def numerics() -> dict[str, str]:
     }
 
 
-@dataclass
-class KeptRoute:
-    """A route's state after an update (module docstring). ``inputs``: ``[row, stamp]`` per
-    ride row of the route, in its order; ``options``: version and options it was made with."""
-
-    options: dict[str, Any]
-    inputs: list[Any]
-    ref: str
-    ref_size: int
-    placed: dict[str, tuple[float, float]]  # corrected extent, in the order placed
-    sweep: dict[str, int]  # the sweep that placed each pass (the reference: 0)
-    aligns: dict[str, Kept]
-    against: dict[str, str]
-    first_try: dict[str, Kept]  # the first alignment tried, for the passes tried in sweep 1
-    segments: dict[str, list[Entry]] = field(default_factory=dict)
-
-
 def cache_file(root: Path, route: str) -> Path:
     """``<root>/.cache/passes/route=<r>.cache`` (no symbolic link inside ``root``): a Parquet
     file, named so that no ``*.parquet`` glob over the datasets picks it up."""
@@ -126,10 +105,11 @@ def cache_file(root: Path, route: str) -> Path:
     return output_path(root, ".cache", "passes", name)
 
 
-def write_kept(path: Path, kept: KeptRoute) -> None:
-    """Write ``kept`` atomically (directory created)."""
+def write_kept(path: Path, state: dict[str, Any], segments: dict[str, list[Entry]]) -> None:
+    """Write a route's ``state`` (JSON values, with ``options`` and ``inputs``) and its passes'
+    ``segments`` (in the route's order) atomically (directory created)."""
     cols: dict[str, list[Any]] = {name: [] for name in _SCHEMA.names}
-    for rid, entries in kept.segments.items():
+    for rid, entries in segments.items():
         for signal, band, k, std, ptp in entries:
             cols["ride_id"].append(rid)
             cols["signal"].append(signal)
@@ -137,19 +117,7 @@ def write_kept(path: Path, kept: KeptRoute) -> None:
             cols["segment_index"].append(k)
             cols["std_m"].append(std)
             cols["mean_to_peak_m"].append(ptp)
-    meta = {
-        "cache_version": CACHE_VERSION,
-        "options": kept.options,
-        "inputs": kept.inputs,
-        "ref": kept.ref,
-        "ref_size": kept.ref_size,
-        "placed": [[rid, lo, hi] for rid, (lo, hi) in kept.placed.items()],
-        "sweep": kept.sweep,
-        "aligns": kept.aligns,
-        "against": kept.against,
-        "first_try": kept.first_try,
-        "passes": list(kept.segments),
-    }
+    meta = {"cache_version": CACHE_VERSION, **state, "passes": list(segments)}
     text = json.dumps(meta).encode()
     sha = hashlib.sha256(text).hexdigest().encode()
     table = pa.table(cols, schema=_SCHEMA.with_metadata({_KEY: text, _SHA: sha}))
@@ -158,40 +126,23 @@ def write_kept(path: Path, kept: KeptRoute) -> None:
         pq.write_table(table, f, compression="zstd", write_page_checksum=True)
 
 
-def read_kept(path: Path) -> KeptRoute | None:
-    """The state kept in ``path``; None when there is none, it cannot be read or it fails its
-    checks (a data page's checksum, the metadata's SHA-256): the route is then rebuilt."""
+def read_kept(path: Path) -> tuple[dict[str, Any], dict[str, list[Entry]]] | None:
+    """The state and the segments kept in ``path`` (as :func:`write_kept` was given them);
+    None when there is none, it cannot be read or it fails its checks (a data page's
+    checksum, the metadata's SHA-256, the cache version): the route is then rebuilt."""
     try:
         with pq.ParquetFile(path, page_checksum_verification=True) as f:
             kv = f.metadata.metadata or {}  # the file's own key-value metadata
             table = f.read()
         if hashlib.sha256(kv[_KEY]).hexdigest().encode() != kv[_SHA]:
             return None
-        meta = json.loads(kv[_KEY])
-        if meta.get("cache_version") != CACHE_VERSION:
+        state = json.loads(kv[_KEY])
+        if state.pop("cache_version", None) != CACHE_VERSION:
             return None
-        segments: dict[str, list[Entry]] = {rid: [] for rid in meta["passes"]}
+        segments: dict[str, list[Entry]] = {str(rid): [] for rid in state.pop("passes")}
         rows = zip(*(table.column(n).to_pylist() for n in _SCHEMA.names), strict=True)
         for rid, signal, band, k, std, ptp in rows:
             segments[rid].append((signal, band, k, std, ptp))
-
-        def kept(d: dict[str, list[Any]]) -> dict[str, Kept]:
-            return {
-                r: (float(a), float(b), float(c), float(o), bool(ok))
-                for r, (a, b, c, o, ok) in d.items()
-            }
-
-        return KeptRoute(
-            options=meta["options"],
-            inputs=meta["inputs"],
-            ref=str(meta["ref"]),
-            ref_size=int(meta["ref_size"]),
-            placed={str(r): (float(lo), float(hi)) for r, lo, hi in meta["placed"]},
-            sweep={str(r): int(k) for r, k in meta["sweep"].items()},
-            aligns=kept(meta["aligns"]),
-            against={str(r): str(a) for r, a in meta["against"].items()},
-            first_try=kept(meta["first_try"]),
-            segments=segments,
-        )
-    except (OSError, KeyError, ValueError, TypeError, pa.ArrowInvalid):
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, pa.ArrowInvalid):
         return None
+    return state, segments

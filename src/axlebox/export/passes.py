@@ -51,7 +51,6 @@ from axlebox.errors import AxleboxWarning, DataError, InputError
 from axlebox.export.dataset import write_atomic
 from axlebox.export.pass_cache import (
     Entry,
-    KeptRoute,
     cache_file,
     numerics,
     read_kept,
@@ -666,42 +665,77 @@ def _route_tables(
     return passes_table, align_table
 
 
-def _kept(route: _Route, options: dict[str, Any], inputs: list[Any]) -> KeptRoute:
-    """What the next update resumes from (:mod:`axlebox.export.pass_cache`)."""
+def _kept(route: _Route, options: dict[str, Any], inputs: list[Any]) -> dict[str, Any]:
+    """What the next update resumes from, as JSON values (:mod:`axlebox.export.pass_cache`,
+    with ``route.segments``)."""
 
-    def plain(al: Alignment) -> tuple[float, float, float, float, bool]:
-        return (al.offset_m, al.drift, al.correlation, al.overlap_m, al.aligned)
+    def plain(al: Alignment) -> list[Any]:
+        return [al.offset_m, al.drift, al.correlation, al.overlap_m, al.aligned]
 
-    return KeptRoute(
-        options=options,
-        inputs=inputs,
-        ref=route.ref,
-        ref_size=route.ref_size,
-        placed=dict(route.placed),
-        sweep=dict(route.sweep),
-        aligns={r: plain(a) for r, a in route.aligns.items()},
-        against=dict(route.against),
-        first_try={r: plain(a) for r, a in route.first_try.items() if route.first_sweep[r] == 1},
-        segments=route.segments,
-    )
+    return {
+        "options": options,
+        "inputs": inputs,
+        "ref": route.ref,
+        "ref_size": route.ref_size,
+        "placed": [[r, lo, hi] for r, (lo, hi) in route.placed.items()],
+        "sweep": route.sweep,
+        "aligns": {r: plain(a) for r, a in route.aligns.items()},
+        "against": route.against,
+        "first_try": {r: plain(a) for r, a in route.first_try.items() if route.first_sweep[r] == 1},
+    }
 
 
-def _resume(kept: KeptRoute) -> tuple[_Route, list[str]]:
+def _resume(state: dict[str, Any], segments: dict[str, list[Entry]]) -> tuple[_Route, list[str]]:
     """The state after the kept update's first sweep, and the passes that sweep left unplaced
-    (placed later, or never), in the route's order."""
-    early = {r for r, k in kept.sweep.items() if k <= 1}
+    (placed later, or never), in the route's order.
+
+    Raises
+    ------
+    KeyError, TypeError, ValueError
+        A state of another shape.
+    """
+
+    def alignment(v: list[Any]) -> Alignment:
+        offset, drift, rho, overlap, ok = v
+        return Alignment(float(offset), float(drift), float(rho), float(overlap), bool(ok))
+
+    sweep = {str(r): int(k) for r, k in state["sweep"].items()}
+    early = {r for r, k in sweep.items() if k <= 1}
     route = _Route(
-        kept.ref,
-        kept.ref_size,
-        placed={r: e for r, e in kept.placed.items() if r in early},
-        sweep={r: k for r, k in kept.sweep.items() if r in early},
-        aligns={r: Alignment(*a) for r, a in kept.aligns.items() if r in early},
-        against={r: a for r, a in kept.against.items() if r in early},
-        first_try={r: Alignment(*a) for r, a in kept.first_try.items()},
-        first_sweep=dict.fromkeys(kept.first_try, 1),
-        segments={r: e for r, e in kept.segments.items() if r in early},
+        str(state["ref"]),
+        int(state["ref_size"]),
+        placed={str(r): (float(lo), float(hi)) for r, lo, hi in state["placed"] if r in early},
+        sweep={r: k for r, k in sweep.items() if r in early},
+        aligns={str(r): alignment(a) for r, a in state["aligns"].items() if r in early},
+        against={str(r): str(a) for r, a in state["against"].items() if r in early},
+        first_try={str(r): alignment(a) for r, a in state["first_try"].items()},
+        first_sweep=dict.fromkeys(map(str, state["first_try"]), 1),
+        segments={r: e for r, e in segments.items() if r in early},
     )
-    return route, [r for r in kept.segments if r not in early]
+    return route, [r for r in segments if r not in early]
+
+
+def _resumable(
+    kept: tuple[dict[str, Any], dict[str, list[Entry]]] | None,
+    options: dict[str, Any],
+    inputs: list[Any],
+) -> tuple[_Route, list[str], int] | None:
+    """From a kept update (:func:`axlebox.export.pass_cache.read_kept`): the state to resume
+    from, the passes to try again and how many of ``inputs`` it covers. None: no cache, one
+    made with other options or from other first inputs, or of another shape."""
+    if kept is None:
+        return None
+    state, segments = kept
+    try:
+        n = len(state["inputs"])
+        if json.dumps(state["options"], sort_keys=True) != json.dumps(options, sort_keys=True):
+            return None
+        if json.dumps(state["inputs"], sort_keys=True) != json.dumps(inputs[:n], sort_keys=True):
+            return None
+        route, late = _resume(state, segments)
+    except (KeyError, TypeError, ValueError):
+        return None
+    return route, late, n
 
 
 def _inputs(root: Path, rides: list[tuple[dict[str, Any], Path]]) -> list[Any]:
@@ -722,7 +756,7 @@ def _inputs(root: Path, rides: list[tuple[dict[str, Any], Path]]) -> list[Any]:
 def _update_route(
     rides: list[tuple[dict[str, Any], Path]],
     inputs: list[Any],
-    kept: KeptRoute | None,
+    kept: tuple[dict[str, Any], dict[str, list[Entry]]] | None,
     options: dict[str, Any],
 ) -> tuple[_Route, dict[str, dict[str, Any]]] | None:
     """A route's state and its passes' ride rows (in its order): resumed from ``kept`` when
@@ -736,49 +770,31 @@ def _update_route(
             raise DataError(f"{rows[rid][1]}: the pass's samples file is gone")
         return p
 
-    n = len(kept.inputs) if kept is not None else 0
-    usable = (
-        kept is not None
-        and json.dumps(kept.options, sort_keys=True) == json.dumps(options, sort_keys=True)
-        and json.dumps(kept.inputs, sort_keys=True) == json.dumps(inputs[:n], sort_keys=True)
-    )
-    if kept is not None and usable:
+    resumed = _resumable(kept, options, inputs)
+    route: _Route | None = None
+    if resumed is not None:
+        route, late, n = resumed
         new = [p for row, f in rides[n:] if (p := _read_pass(row, f))]
-        route, late_ids = _resume(kept)
-        todo = [load(r) for r in late_ids] + new
-        priors = {p.ride_id: _prior(p) for p in todo}
-        profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in todo}
-        if all(profiles[p.ride_id][0].size <= kept.ref_size for p in new):
-            fresh = {p.ride_id for p in new}
-            route = _align_all(
-                todo,
-                priors,
-                profiles,
-                route=route,
-                fresh=fresh,
-                load=load,
-                max_shift_m=options["max_shift_m"],
-            )
-            for p in todo:
-                route.segments[p.ride_id] = _segment_entries(
-                    p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
-                )
-            return _in_order(route, rides)
-    passes = [p for row, f in rides if (p := _read_pass(row, f))]
-    if not passes:
-        return None
-    priors = {p.ride_id: _prior(p) for p in passes}
-    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in passes}
+        todo, fresh = [load(r) for r in late] + new, {p.ride_id for p in new}
+    else:
+        todo = [p for row, f in rides if (p := _read_pass(row, f))]
+        if not todo:
+            return None
+        fresh = {p.ride_id for p in todo}
+    priors = {p.ride_id: _prior(p) for p in todo}
+    profiles = {p.ride_id: _alignment_profile(p, priors[p.ride_id]) for p in todo}
+    if route is not None and any(profiles[r][0].size > route.ref_size for r in fresh):
+        return _update_route(rides, inputs, None, options)  # a new reference: rebuild
     route = _align_all(
-        passes,
+        todo,
         priors,
         profiles,
-        route=None,
-        fresh={p.ride_id for p in passes},
+        route=route,
+        fresh=fresh,
         load=load,
         max_shift_m=options["max_shift_m"],
     )
-    for p in passes:
+    for p in todo:
         route.segments[p.ride_id] = _segment_entries(
             p, priors[p.ride_id], route.aligns[p.ride_id], options["segment_m"]
         )
@@ -896,7 +912,7 @@ def update_passes(
         route, facts = done
         tables = _route_tables(route_id, route, facts, segment_m=L, inputs_sha256=digest)
         written.extend(write_atomic(t, path) for t, path in zip(tables, targets, strict=True))
-        write_kept(cache, _kept(route, options, inputs))
+        write_kept(cache, _kept(route, options, inputs), route.segments)
     if refused:
         more = f" (and {len(refused) - 1} more routes)" if len(refused) > 1 else ""
         raise DataError(
